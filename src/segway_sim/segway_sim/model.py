@@ -1,0 +1,182 @@
+"""The nonlinear 4-state Segway model: the single source of the plant for the whole project.
+
+State ``x = [p, v, theta, omega]`` (m, m/s, rad, rad/s), input ``u`` = motor voltage (V).
+The equations are those of Gurriet et al. 2018 (Sec. IV.B) as used by Garg et al. 2021; see
+``../shared/REFERENCE.md`` section 4. The model is control affine, ``x' = f(x) + g(x) u``.
+
+Linearisation: :func:`linearization` differentiates the model at the origin. The authors'
+MATLAB reference hard-codes ``B[1] = 12.8/23.7``; the exact Jacobian of ``g`` at 0 is
+``(1.8 + 10.9)/23.7 = 12.7/23.7``. We use the exact value (the planner plans for the model the
+plant integrates) and keep the MATLAB constants in :data:`MATLAB_A`, :data:`MATLAB_B` for
+comparison.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import scipy.linalg
+
+__all__ = [
+    "MATLAB_A",
+    "MATLAB_B",
+    "N_STATES",
+    "STATE_NAMES",
+    "SegwayModel",
+    "dynamics",
+    "f",
+    "g",
+    "jacobian_f",
+    "jacobian_g",
+    "linearization",
+    "zoh",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+N_STATES = 4
+STATE_NAMES = ("p", "v", "theta", "omega")
+
+# Physical constants of the model (dimensionless coefficients of the published equations).
+_D1 = 24.7  # v' denominator: cos(theta) - 24.7
+_D2 = 24.7  # omega' denominator: cos(theta)^2 - 24.7
+
+MATLAB_A = np.array(
+    [
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, (11.5 + 68.4) / (-23.7), 9.8 / (-23.7), 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, (-58.8 - 234.5) / (-23.7), -208.3 / (-23.7), 0.0],
+    ]
+)
+"""The authors' MATLAB ``A`` (``main.m``); equal to the exact Jacobian of ``f`` at 0."""
+
+MATLAB_B = np.array([0.0, 12.8 / 23.7, 0.0, -47.9 / 23.7])
+"""The authors' MATLAB ``B``; its second entry is 12.8/23.7, the exact value is 12.7/23.7."""
+
+
+def dynamics(p: float, v: float, theta: float, omega: float, u: float) -> tuple[float, float, float, float]:
+    """Return ``x' = f(x) + g(x) u`` on plain floats (the integrator's hot path)."""
+    c = math.cos(theta)
+    s = math.sin(theta)
+    w2 = omega * omega
+    v_dot = (c * (-1.8 * u + 11.5 * v + 9.8 * s) - 10.9 * u + 68.4 * v - 1.2 * w2 * s) / (c - _D1)
+    omega_dot = ((9.3 * u - 58.8 * v) * c + 38.6 * u - 234.5 * v - s * (208.3 + w2 * c)) / (c * c - _D2)
+    return v, v_dot, omega, omega_dot
+
+
+def f(x: FloatArray) -> FloatArray:
+    """Drift ``f(x)`` of the control-affine model, shape (4,)."""
+    _, v, theta, omega = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
+    c = math.cos(theta)
+    s = math.sin(theta)
+    w2 = omega * omega
+    return np.array(
+        [
+            v,
+            (c * (11.5 * v + 9.8 * s) + 68.4 * v - 1.2 * w2 * s) / (c - _D1),
+            omega,
+            (-58.8 * v * c - 234.5 * v - s * (208.3 + w2 * c)) / (c * c - _D2),
+        ]
+    )
+
+
+def g(x: FloatArray) -> FloatArray:
+    """Input vector field ``g(x)`` of the control-affine model, shape (4,) (one input)."""
+    c = math.cos(float(x[2]))
+    return np.array([0.0, (-1.8 * c - 10.9) / (c - _D1), 0.0, (9.3 * c + 38.6) / (c * c - _D2)])
+
+
+def jacobian_f(x: FloatArray) -> FloatArray:
+    """Exact Jacobian ``df/dx`` (4x4)."""
+    _, v, theta, omega = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
+    c = math.cos(theta)
+    s = math.sin(theta)
+    w2 = omega * omega
+    jac = np.zeros((4, 4))
+    jac[0, 1] = 1.0
+    jac[2, 3] = 1.0
+    # v' = n1 / d1 with n1 = c (11.5 v + 9.8 s) + 68.4 v - 1.2 w^2 s, d1 = c - 24.7
+    n1 = c * (11.5 * v + 9.8 * s) + 68.4 * v - 1.2 * w2 * s
+    d1 = c - _D1
+    dn1_dth = -s * (11.5 * v + 9.8 * s) + 9.8 * c * c - 1.2 * w2 * c
+    jac[1, 1] = (11.5 * c + 68.4) / d1
+    jac[1, 2] = (dn1_dth * d1 - n1 * (-s)) / (d1 * d1)
+    jac[1, 3] = -2.4 * omega * s / d1
+    # omega' = n2 / d2 with n2 = -58.8 v c - 234.5 v - s (208.3 + w^2 c), d2 = c^2 - 24.7
+    n2 = -58.8 * v * c - 234.5 * v - s * (208.3 + w2 * c)
+    d2 = c * c - _D2
+    dn2_dth = 58.8 * v * s - c * (208.3 + w2 * c) + s * s * w2
+    dd2_dth = -2.0 * c * s
+    jac[3, 1] = (-58.8 * c - 234.5) / d2
+    jac[3, 2] = (dn2_dth * d2 - n2 * dd2_dth) / (d2 * d2)
+    jac[3, 3] = -2.0 * omega * s * c / d2
+    return jac
+
+
+def jacobian_g(x: FloatArray) -> FloatArray:
+    """Exact Jacobian ``dg/dx`` (4x4); only the theta column is non-zero."""
+    c = math.cos(float(x[2]))
+    s = math.sin(float(x[2]))
+    jac = np.zeros((4, 4))
+    d1 = c - _D1
+    n1 = -1.8 * c - 10.9
+    jac[1, 2] = (1.8 * s * d1 - n1 * (-s)) / (d1 * d1)
+    d2 = c * c - _D2
+    n2 = 9.3 * c + 38.6
+    jac[3, 2] = (-9.3 * s * d2 - n2 * (-2.0 * c * s)) / (d2 * d2)
+    return jac
+
+
+def linearization(x_eq: FloatArray | None = None, u_eq: float = 0.0) -> tuple[FloatArray, FloatArray]:
+    """Exact linearisation ``(A, B)`` of the model at ``(x_eq, u_eq)`` (default: the origin).
+
+    ``A = df/dx + dg/dx u_eq`` (4x4), ``B = g(x_eq)`` (shape (4,)).
+    """
+    x0 = np.zeros(N_STATES) if x_eq is None else np.asarray(x_eq, dtype=float)
+    return jacobian_f(x0) + jacobian_g(x0) * u_eq, g(x0)
+
+
+def zoh(a: FloatArray, b: FloatArray, period_s: float) -> tuple[FloatArray, FloatArray]:
+    """Exact zero-order-hold discretisation over ``period_s``.
+
+    Returns ``(Abar, Bbar)`` with ``Abar = e^{A T}`` and ``Bbar = int_0^T e^{A s} ds B``, from the
+    matrix exponential of the augmented matrix ``[[A, B], [0, 0]] T`` (Van Loan).
+    """
+    if not period_s > 0.0:
+        msg = f"period_s must be > 0, got {period_s}"
+        raise ValueError(msg)
+    a = np.asarray(a, dtype=float)
+    b2 = np.asarray(b, dtype=float).reshape(a.shape[0], -1)
+    n, m = b2.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n] = a
+    aug[:n, n:] = b2
+    e = scipy.linalg.expm(aug * period_s)
+    bbar = e[:n, n:]
+    return e[:n, :n], bbar.reshape(np.asarray(b).shape)
+
+
+@dataclass(frozen=True)
+class SegwayModel:
+    """The Segway as a control-affine model object (what the controller and planner accept).
+
+    Any object with ``f(x)``, ``g(x)`` and ``n_states`` can replace it.
+    """
+
+    n_states: int = N_STATES
+
+    def f(self, x: FloatArray) -> FloatArray:
+        """Drift vector field."""
+        return f(x)
+
+    def g(self, x: FloatArray) -> FloatArray:
+        """Input vector field (single input)."""
+        return g(x)
+
+    def linearization(self) -> tuple[FloatArray, FloatArray]:
+        """``(A, B)`` at the origin."""
+        return linearization()
