@@ -1,0 +1,1 @@
+"""Scenarios, MCAP recording, summaries, plots, replay and sweeps of fxts (used by launch.py)."""
