@@ -1,0 +1,292 @@
+"""Tests of the MPC planner: constraints, optimality against an independent model, fallbacks."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import cvxpy as cp
+import numpy as np
+import pytest
+from fxts_planner.errors import ConfigError
+from fxts_planner.mpc import MpcPlanner, MpcSettings, Plan, shifted_sequence
+from fxts_planner.status import INFEASIBLE, OPTIMAL, SHIFTED
+from segway_sim.model import linearization, zoh
+
+A, B = linearization()
+TOL = 1e-6  # constraint residual accepted as "solver tolerance" (Clarabel: 1e-8 relative)
+PAPER1_X0 = np.array([-1.0, 0.0, 0.1, 0.3])
+PAPER2_X0 = np.array([-1.0, 0.0, 0.495, 0.3])
+PAPER2 = MpcSettings(period_s=0.25, d=1.0, c=0.04, x_t_bounds=(10.0, 5.0, 0.5, 10.0 * math.pi))
+
+
+@pytest.fixture(scope="module", params=["clarabel", "cvxpy"])
+def planner(request: pytest.FixtureRequest) -> MpcPlanner:
+    return MpcPlanner(MpcSettings(backend=request.param), A, B)
+
+
+@pytest.fixture(scope="module")
+def planners() -> dict[str, MpcPlanner]:
+    return {be: MpcPlanner(MpcSettings(backend=be), A, B) for be in ("clarabel", "cvxpy")}
+
+
+def violations(s: MpcSettings, abar: np.ndarray, bbar: np.ndarray, x: np.ndarray, z: np.ndarray, v: np.ndarray) -> dict[str, float]:
+    """Each constraint of REFERENCE.md section 2, written out again, as a residual (<= 0 is met)."""
+    n_steps = len(v)
+    box = np.asarray(s.x_t_bounds) - s.c
+    out = {
+        "dynamics": max(float(np.max(np.abs(z[k + 1] - abar @ z[k] - bbar * v[k]))) for k in range(n_steps)),
+        "rate": max(float(np.linalg.norm(z[k + 1] - z[k])) - (s.d - s.c) for k in range(n_steps)),
+        "box": max(float(np.max(np.abs(z[k]) - box)) for k in range(n_steps + 1)),
+        "input": float(np.max(np.abs(v))) - s.um_max,
+        "reset": float(np.linalg.norm(z[0] - x)) - s.c,
+    }
+    if s.terminal == "origin":
+        out["terminal"] = float(np.max(np.abs(z[n_steps])))
+    return out
+
+
+def assert_valid(s: MpcSettings, abar: np.ndarray, bbar: np.ndarray, x: np.ndarray, z: np.ndarray, v: np.ndarray) -> None:
+    bad = {k: r for k, r in violations(s, abar, bbar, x, z, v).items() if r > TOL}
+    assert not bad, f"violated: {bad}"
+
+
+def reference_cost(s: MpcSettings, x: np.ndarray) -> float | None:
+    """The SOCP rebuilt from scratch, one constraint at a time, no Parameters; None if infeasible."""
+    abar, bbar = zoh(A, B, s.period_s)
+    n_steps = s.horizon
+    z = [cp.Variable(4) for _ in range(n_steps + 1)]
+    v = [cp.Variable() for _ in range(n_steps)]
+    q, qf = np.diag(s.q_diag), np.diag(s.qf_diag)
+    box = np.asarray(s.x_t_bounds) - s.c
+    cost = sum(cp.quad_form(z[k], q) + s.r * cp.square(v[k]) for k in range(n_steps)) + cp.quad_form(z[n_steps], qf)
+    cons = [cp.norm(z[0] - x) <= s.c]
+    for k in range(n_steps):
+        cons += [
+            z[k + 1] == abar @ z[k] + bbar * v[k],
+            cp.norm(z[k + 1] - z[k]) <= s.d - s.c,
+            cp.abs(v[k]) <= s.um_max,
+        ]
+    cons += [cp.abs(zk) <= box for zk in z]
+    if s.terminal == "origin":
+        cons.append(z[n_steps] == 0)
+    prob = cp.Problem(cp.Minimize(cost), cons)
+    prob.solve(solver=cp.CLARABEL)
+    return float(prob.value) if prob.status == cp.OPTIMAL else None
+
+
+def random_starts(count: int, seed: int) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return [rng.uniform(-1, 1, 4) * np.array([3.0, 0.5, 0.15, 0.5]) for _ in range(count)]
+
+
+# --- settings ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("period_s", 0.0),
+        ("period_s", math.nan),
+        ("horizon", 0),
+        ("horizon", 2.5),
+        ("c", 0.0),
+        ("c", 0.7),
+        ("d", 0.001),
+        ("x_t_bounds", (10.0, 5.0, 0.004, 1.0)),
+        ("x_t_bounds", (10.0, 5.0, 0.3)),
+        ("um_max", 0.0),
+        ("q_diag", (1.0, -1.0, 0.0, 0.0)),
+        ("qf_diag", (1.0, 1.0)),
+        ("r", -1e-3),
+        ("terminal", "ball"),
+        ("backend", "osqp"),
+    ],
+)
+def test_settings_reject_with_parameter_name(field: str, value: object) -> None:
+    with pytest.raises(ConfigError, match=field if field != "d" else "c and d"):
+        MpcSettings(**{field: value})
+
+
+def test_settings_accept_lists_and_freeze() -> None:
+    s = MpcSettings(x_t_bounds=[10, 5, 0.3, 31], q_diag=[1, 1, 1, 1])
+    assert s.x_t_bounds == (10.0, 5.0, 0.3, 31.0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.c = 0.1  # type: ignore[misc]
+
+
+def test_planner_rejects_mismatched_model() -> None:
+    with pytest.raises(ConfigError, match="a must be"):
+        MpcPlanner(MpcSettings(), np.eye(3), np.ones(3))
+    with pytest.raises(ConfigError, match="b must be"):
+        MpcPlanner(MpcSettings(), A, np.ones((4, 2)))
+
+
+# --- the optimum ------------------------------------------------------------------------------
+
+
+def test_paper1_start_is_feasible_and_meets_every_constraint(planner: MpcPlanner) -> None:
+    plan = planner.solve(PAPER1_X0)
+    assert plan.status == OPTIMAL
+    assert plan.feasible
+    assert plan.z.shape == (26, 4)
+    assert plan.v.shape == (25,)
+    assert_valid(planner.settings, planner.abar, planner.bbar, PAPER1_X0, plan.z, plan.v)
+    np.testing.assert_allclose(plan.z_target, planner.abar @ plan.z_reset + planner.bbar * plan.u_m, atol=1e-7)
+    assert np.array_equal(plan.z_reset, plan.z[0])
+    assert np.array_equal(plan.z_target, plan.z[1])
+    assert plan.u_m == plan.v[0]
+    assert not plan.z.flags.writeable
+
+
+def test_optimal_cost_matches_independent_formulation(planner: MpcPlanner) -> None:
+    checked = 0
+    for x in random_starts(12, seed=1):
+        ref = reference_cost(planner.settings, x)
+        plan = planner.solve(x)
+        assert (ref is not None) == (plan.status == OPTIMAL), x
+        if ref is None:
+            continue
+        assert_valid(planner.settings, planner.abar, planner.bbar, x, plan.z, plan.v)
+        assert plan.cost == pytest.approx(ref, rel=1e-5)
+        checked += 1
+        if checked == 5:
+            break
+    assert checked == 5
+
+
+def test_terminal_none_matches_independent_formulation() -> None:
+    s = MpcSettings(terminal="none")
+    planner = MpcPlanner(s, A, B)
+    for x in (PAPER1_X0, np.array([1.0, 0.2, -0.05, 0.1])):
+        plan = planner.solve(x)
+        assert plan.status == OPTIMAL
+        assert_valid(s, planner.abar, planner.bbar, x, plan.z, plan.v)
+        assert plan.cost == pytest.approx(reference_cost(s, x), rel=1e-5)
+
+
+def test_backends_agree(planners: dict[str, MpcPlanner]) -> None:
+    for x in [PAPER1_X0, *random_starts(10, seed=2)]:
+        a, b = planners["clarabel"].solve(x), planners["cvxpy"].solve(x)
+        assert a.status == b.status, x
+        if a.status == OPTIMAL:
+            assert a.cost == pytest.approx(b.cost, rel=1e-5)
+            np.testing.assert_allclose(a.z_target, b.z_target, atol=1e-5)
+
+
+def test_paper2_start(capsys: pytest.CaptureFixture[str]) -> None:
+    for backend in ("clarabel", "cvxpy"):
+        s = dataclasses.replace(PAPER2, backend=backend)
+        planner = MpcPlanner(s, A, B)
+        plan = planner.solve(PAPER2_X0)
+        with capsys.disabled():
+            print(f"\npaper scenario 2 start, {backend}: status={plan.status} feasible={plan.feasible} cost={plan.cost:.6g} u_m={plan.u_m:.4f} {plan.reason}")
+        if plan.feasible:
+            assert_valid(s, planner.abar, planner.bbar, PAPER2_X0, plan.z, plan.v)
+
+
+# --- infeasibility ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "x",
+    [
+        np.array([50.0, 0.0, 0.0, 0.0]),  # far outside X_T
+        np.array([0.0, 0.0, 0.3 + 0.006, 0.0]),  # theta beyond the box by more than c
+        np.array([0.0, 0.0, -0.31, 0.0]),
+        np.array([0.0, 0.0, 0.0, 40.0]),
+    ],
+)
+@pytest.mark.parametrize("backend", ["clarabel", "cvxpy"])
+def test_infeasible_start_gives_recovery_plan(x: np.ndarray, backend: str) -> None:
+    s = MpcSettings(backend=backend)
+    planner = MpcPlanner(s, A, B)
+    plan = planner.solve(x)
+    assert plan.status == INFEASIBLE
+    assert not plan.feasible
+    assert "infeasible" in plan.reason.lower()
+    assert np.array_equal(plan.z_reset, x)
+    np.testing.assert_allclose(plan.z_target, planner.abar @ x + planner.bbar * plan.u_m, atol=1e-12)
+    assert abs(plan.u_m) <= s.um_max
+    assert np.all(np.isfinite(plan.z))
+
+
+def test_recovery_plan_picks_the_input_closest_to_the_box() -> None:
+    s = MpcSettings()
+    planner = MpcPlanner(s, A, B)
+    x = np.array([0.0, 0.0, 0.31, 0.0])
+    plan = planner.solve(x)
+    box = s.box
+
+    def dist(u: float) -> float:
+        y = planner.abar @ x + planner.bbar * u
+        return float(np.linalg.norm(np.maximum(np.abs(y) - box, 0.0)))
+
+    def rate_ok(u: float) -> bool:
+        return float(np.linalg.norm(planner.abar @ x + planner.bbar * u - x)) <= s.d - s.c + 1e-9
+
+    grid = [u for u in np.linspace(-s.um_max, s.um_max, 3001) if rate_ok(u)]
+    assert grid
+    assert rate_ok(plan.u_m)
+    assert dist(plan.u_m) <= min(dist(u) for u in grid) + 1e-9
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_state_never_calls_the_solver(bad: float, monkeypatch: pytest.MonkeyPatch) -> None:
+    planner = MpcPlanner(MpcSettings(), A, B)
+
+    def boom(x: np.ndarray) -> None:
+        raise AssertionError("solver called")
+
+    monkeypatch.setattr(planner._backend, "solve", boom)
+    plan = planner.solve(np.array([0.0, bad, 0.0, 0.0]))
+    assert plan.status == INFEASIBLE
+    assert plan.reason == "non-finite state"
+    assert plan.u_m == 0.0
+    assert np.all(plan.z == 0.0)
+
+
+# --- the shifted plan (Theorem 1) -------------------------------------------------------------
+
+
+def test_shifted_plan_is_feasible_by_construction(planner: MpcPlanner) -> None:
+    s = planner.settings
+    rng = np.random.default_rng(3)
+    checked = 0
+    for x in random_starts(80, seed=4):
+        plan = planner.solve(x)
+        if plan.status != OPTIMAL:
+            continue
+        zs, vs = shifted_sequence(plan.z, plan.v, planner.abar)
+        direction = rng.normal(size=4)
+        x_next = plan.z[1] + direction / np.linalg.norm(direction) * s.c * rng.uniform(0.0, 0.999)
+        assert_valid(s, planner.abar, planner.bbar, x_next, zs, vs)
+        checked += 1
+    assert checked >= 30
+
+
+def test_solver_failure_returns_shifted_plan_then_recovery(monkeypatch: pytest.MonkeyPatch) -> None:
+    planner = MpcPlanner(MpcSettings(), A, B)
+    first = planner.solve(PAPER1_X0)
+    assert first.status == OPTIMAL
+    monkeypatch.setattr(planner._backend, "solve", lambda x: (False, "Clarabel status NumericalError", None, None))
+    x1 = first.z[1] + np.array([0.002, 0.0, 0.0, -0.002])
+    second = planner.solve(x1)
+    assert second.status == SHIFTED
+    assert not second.feasible
+    assert "shifted" in second.reason and "NumericalError" in second.reason
+    zs, vs = shifted_sequence(first.z, first.v, planner.abar)
+    np.testing.assert_array_equal(second.z, zs)
+    np.testing.assert_array_equal(second.v, vs)
+    assert_valid(planner.settings, planner.abar, planner.bbar, x1, second.z, second.v)
+    far = second.z[1] + np.array([0.0, 0.0, 0.05, 0.0])  # not within c of the shifted z_1
+    third = planner.solve(far)
+    assert third.status == INFEASIBLE
+    assert "not valid" in third.reason
+
+
+def test_plan_is_frozen() -> None:
+    plan = MpcPlanner(MpcSettings(), A, B).solve(PAPER1_X0)
+    assert isinstance(plan, Plan)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        plan.status = 3  # type: ignore[misc]
