@@ -209,6 +209,7 @@ def test_infeasible_start_gives_recovery_plan(x: np.ndarray, backend: str) -> No
     np.testing.assert_allclose(plan.z_target, planner.abar @ x + planner.bbar * plan.u_m, atol=1e-12)
     assert abs(plan.u_m) <= s.um_max
     assert np.all(np.isfinite(plan.z))
+    assert math.isnan(plan.cost)
 
 
 def test_recovery_plan_picks_the_input_closest_to_the_box() -> None:
@@ -275,6 +276,7 @@ def test_solver_failure_returns_shifted_plan_then_recovery(monkeypatch: pytest.M
     assert second.status == SHIFTED
     assert not second.feasible
     assert "shifted" in second.reason and "NumericalError" in second.reason
+    assert math.isnan(second.cost)
     zs, vs = shifted_sequence(first.z, first.v, planner.abar)
     np.testing.assert_array_equal(second.z, zs)
     np.testing.assert_array_equal(second.v, vs)

@@ -202,7 +202,7 @@ class Plan:
     """Planner inputs ``v_0..v_{N-1}``, shape (N,)."""
 
     cost: float
-    """Objective of ``(z, v)`` (``inf`` for the safe default, which is not a horizon plan)."""
+    """Optimal objective when ``OPTIMAL``; NaN otherwise (as in ``PlannerReference.msg``)."""
 
     solve_time_s: float
     """Wall time of :meth:`MpcPlanner.solve`, in seconds."""
@@ -481,7 +481,7 @@ class MpcPlanner:
                 reason="non-finite state",
                 z=np.zeros((horizon + 1, n)),
                 v=np.zeros(horizon),
-                cost=math.inf,
+                cost=math.nan,
                 solve_time_s=time.perf_counter() - t0,
             )
         ok, reason, z, v = self._backend.solve(x)
@@ -506,7 +506,7 @@ class MpcPlanner:
                     reason=f"{reason}; returned the previous plan shifted by one period (valid for this state)",
                     z=zs,
                     v=vs,
-                    cost=self.cost(zs, vs),
+                    cost=math.nan,
                     solve_time_s=time.perf_counter() - t0,
                 )
                 self._previous = plan
@@ -519,7 +519,7 @@ class MpcPlanner:
             reason=f"{reason}; returned the one-step recovery plan",
             z=np.vstack([x, np.tile(z_t, (horizon, 1))]),
             v=np.concatenate([[u_m], np.zeros(horizon - 1)]),
-            cost=math.inf,
+            cost=math.nan,
             solve_time_s=time.perf_counter() - t0,
         )
 

@@ -1,7 +1,7 @@
 """Plan status codes, mirroring the constants of the planner's ROS message.
 
-The message declares ``uint8 OPTIMAL=0``, ``uint8 SHIFTED=1``, ``uint8 INFEASIBLE=2``; keep the
-two in step.
+``fxts_msgs/msg/PlannerReference.msg`` declares ``STATUS_OPTIMAL=0``, ``STATUS_SHIFTED=1``,
+``STATUS_INFEASIBLE=2``; keep the two in step.
 """
 
 from __future__ import annotations
