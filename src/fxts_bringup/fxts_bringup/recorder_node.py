@@ -1,0 +1,276 @@
+"""The recorder: every topic of the graph, as raw CDR, into one MCAP file in rosbag2's convention.
+
+Known topics are subscribed before anything else starts (reliable, KEEP_ALL, the durability
+their publishers offer per ``fxts_ros.qos``); any other topic is picked up by polling the graph
+a few times a second, with a QoS compatible with what its publishers offer. The receive loop
+takes raw messages from every subscription until none is left, and only then blocks in a wait
+set, so it costs nothing while the graph is idle and never lets a backlog grow. Nothing is
+decoded: the CDR bytes go straight into MCAP chunks.
+
+On SIGINT/SIGTERM it keeps taking until every subscription has been idle for ``drain_idle_s``,
+then finalises the file (summary with statistics) and writes its counts to the status file.
+
+Parameters: ``out`` (MCAP path, required), ``status_file`` (JSON progress, optional),
+``graph_poll_s`` (0.25), ``drain_idle_s`` (0.5), ``chunk_size`` (bytes, 4 MiB).
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from mcap.writer import CompressionType, Writer
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from fxts_bringup import bagqos, msgdefs
+from fxts_ros import node_main, qos, topics
+
+LIBRARY = "fxts_recorder 0.1 (mcap python)"
+
+
+def known_topics() -> dict[str, tuple[str, DurabilityPolicy]]:
+    """Topics subscribed up front: ``{absolute name: (type, durability their publishers offer)}``."""
+
+    def absolute(name: str) -> str:
+        return name if name.startswith("/") else "/" + name
+
+    return {
+        absolute(topics.STATE): ("fxts_msgs/msg/SegwayState", qos.STREAM.durability),
+        absolute(topics.VOLTAGE): ("fxts_msgs/msg/VoltageCommand", qos.STREAM.durability),
+        absolute(topics.CONTROLLER_STATUS): ("fxts_msgs/msg/ControllerStatus", qos.STREAM.durability),
+        absolute(topics.REFERENCE): ("fxts_msgs/msg/PlannerReference", qos.REFERENCE.durability),
+        topics.CLOCK: ("rosgraph_msgs/msg/Clock", qos.STREAM.durability),
+        topics.DIAGNOSTICS: ("diagnostic_msgs/msg/DiagnosticArray", qos.DIAGNOSTICS.durability),
+        "/rosout": ("rcl_interfaces/msg/Log", DurabilityPolicy.TRANSIENT_LOCAL),
+        "/parameter_events": ("rcl_interfaces/msg/ParameterEvent", DurabilityPolicy.VOLATILE),
+    }
+
+
+def import_type(type_name: str) -> Any:
+    """The Python class of ``pkg/msg/Type``."""
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+@dataclass
+class _Topic:
+    name: str
+    type_name: str
+    sub: Any
+    reliability: ReliabilityPolicy
+    durability: DurabilityPolicy
+    channel_id: int | None = None
+    count: int = 0
+    retired: list[Any] = field(default_factory=list)
+
+
+class Recorder(Node):
+    """Subscribes raw to everything and appends to an MCAP writer."""
+
+    def __init__(self) -> None:
+        super().__init__("fxts_recorder", start_parameter_services=False)
+        out = self.declare_parameter("out", "").value
+        if not out:
+            msg = "parameter 'out' (path of the MCAP file to write) is required"
+            raise ValueError(msg)
+        self._status_path = self.declare_parameter("status_file", "").value
+        self._graph_poll_s = float(self.declare_parameter("graph_poll_s", 0.25).value)
+        self._drain_idle_s = float(self.declare_parameter("drain_idle_s", 0.5).value)
+        chunk_size = int(self.declare_parameter("chunk_size", 4 << 20).value)
+        self._path = Path(out)
+        self._path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self._path, "wb")  # noqa: SIM115 - closed in finish()
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library=LIBRARY)
+        self._schemas: dict[str, int] = {}
+        self._topics: dict[str, _Topic] = {}
+        self._skipped: dict[str, str] = {}
+        self._waitset: Any = None
+        self._latest_clock_ns: int | None = None
+        self._clock_topic = topics.CLOCK
+        self._t_start = time.monotonic()
+        self._finished = False
+        for name, (type_name, durability) in known_topics().items():
+            self._subscribe(name, type_name, ReliabilityPolicy.RELIABLE, durability)
+        self._write_status(state="ready")
+
+    # --- subscriptions ---------------------------------------------------------------------
+
+    def _subscribe(
+        self, name: str, type_name: str, reliability: ReliabilityPolicy, durability: DurabilityPolicy
+    ) -> None:
+        try:
+            cls = import_type(type_name)
+        except (ImportError, AttributeError, ValueError) as exc:
+            if name not in self._skipped:
+                self._skipped[name] = f"{type_name}: {exc}"
+                self.get_logger().warning(f"not recording {name}: cannot import {type_name} ({exc})")
+            return
+        profile = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=reliability, durability=durability)
+        sub = self.create_subscription(cls, name, lambda _msg: None, profile, raw=True)
+        old = self._topics.get(name)
+        if old is None:
+            self._topics[name] = _Topic(name, type_name, sub, reliability, durability)
+        else:
+            # The new subscription exists before the old one goes, so nothing falls in between.
+            self._drain_one(old)
+            self.destroy_subscription(old.sub)
+            old.sub, old.reliability, old.durability = sub, reliability, durability
+        self._waitset = None
+
+    def poll_graph(self) -> None:
+        """Subscribe to new topics; re-subscribe where a publisher's offer is incompatible."""
+        for name, types in self.get_topic_names_and_types():
+            if len(types) != 1 or name in self._skipped:
+                continue
+            infos = self.get_publishers_info_by_topic(name)
+            if not infos:
+                continue
+            reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+            latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+            reliability = ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT
+            durability = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
+            topic = self._topics.get(name)
+            if topic is None:
+                self._subscribe(name, types[0], reliability, durability)
+                continue
+            too_strict = (
+                topic.reliability == ReliabilityPolicy.RELIABLE and not reliable
+            ) or (topic.durability == DurabilityPolicy.TRANSIENT_LOCAL and not latched)
+            if too_strict:
+                self.get_logger().info(f"{name}: a publisher offers less; re-subscribing compatibly")
+                self._subscribe(name, topic.type_name, reliability, durability)
+
+    # --- writing ----------------------------------------------------------------------------
+
+    def _channel(self, topic: _Topic) -> int:
+        schema_id = self._schemas.get(topic.type_name)
+        if schema_id is None:
+            text = msgdefs.schema_text(topic.type_name)
+            schema_id = self._writer.register_schema(topic.type_name, "ros2msg", text.encode())
+            self._schemas[topic.type_name] = schema_id
+        offered = bagqos.dump(i.qos_profile for i in self.get_publishers_info_by_topic(topic.name))
+        topic.channel_id = self._writer.register_channel(
+            topic=topic.name,
+            message_encoding="cdr",
+            schema_id=schema_id,
+            metadata={"offered_qos_profiles": offered},
+        )
+        return topic.channel_id
+
+    def _drain_one(self, topic: _Topic, limit: int = 2000) -> int:
+        take = topic.sub.handle.take_message
+        cls = topic.sub.msg_type
+        add = self._writer.add_message
+        channel = topic.channel_id
+        n = 0
+        while n < limit:
+            got = take(cls, True)
+            if got is None:
+                break
+            data, info = got
+            if channel is None:
+                channel = self._channel(topic)
+            recv = info["received_timestamp"]
+            add(channel, log_time=recv, data=data, publish_time=info["source_timestamp"] or recv,
+                sequence=(info["publication_sequence_number"] or 0) & 0xFFFFFFFF)
+            n += 1
+            if topic.name == self._clock_topic:
+                # rosgraph_msgs/Clock in CDR: 4-byte encapsulation header, int32 sec, uint32 nanosec.
+                self._latest_clock_ns = int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000 + int.from_bytes(data[8:12], "little")
+        topic.count += n
+        return n
+
+    def drain(self) -> int:
+        """Take everything waiting on every subscription once round; return how many."""
+        return sum(self._drain_one(t) for t in list(self._topics.values()))
+
+    def wait(self, timeout_s: float) -> None:
+        """Block until a subscription has data (or ``timeout_s``)."""
+        subs = [t.sub for t in self._topics.values()]
+        if self._waitset is None:
+            self._waitset = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.context.handle)
+        ws = self._waitset
+        ws.clear_entities()
+        for s in subs:
+            ws.add_subscription(s.handle)
+        ws.wait(int(timeout_s * 1e9))
+
+    # --- status -----------------------------------------------------------------------------
+
+    def counts(self) -> dict[str, int]:
+        return {t.name: t.count for t in self._topics.values() if t.count}
+
+    def _write_status(self, state: str) -> None:
+        if not self._status_path:
+            return
+        elapsed = time.monotonic() - self._t_start
+        total = sum(t.count for t in self._topics.values())
+        status = {
+            "state": state,
+            "pid": os.getpid(),
+            "wall_elapsed_s": elapsed,
+            "clock_ns": self._latest_clock_ns,
+            "messages": total,
+            "counts": self.counts(),
+            "subscribed": sorted(self._topics),
+            "skipped": self._skipped,
+        }
+        tmp = f"{self._status_path}.tmp"
+        with open(tmp, "w") as f:
+            json.dump(status, f)
+        os.replace(tmp, self._status_path)
+
+    # --- FxtsNode ---------------------------------------------------------------------------
+
+    def run(self, stop: node_main.StopFlag) -> int:
+        next_poll = next_status = time.monotonic()
+        while not stop.requested:
+            got = self.drain()
+            now = time.monotonic()
+            if now >= next_poll:
+                self.poll_graph()
+                next_poll = now + self._graph_poll_s
+            if now >= next_status:
+                self._write_status(state="recording")
+                next_status = now + 0.5
+            if not got:
+                self.wait(0.05)
+        # Stop requested: publishers that are shutting down may still be delivering.
+        idle_since = time.monotonic()
+        while time.monotonic() - idle_since < self._drain_idle_s:
+            if self.drain():
+                idle_since = time.monotonic()
+            else:
+                self.poll_graph()
+                self.wait(0.05)
+        return 0
+
+    def finish(self) -> None:
+        if self._finished:
+            return
+        self._finished = True
+        self._writer.finish()
+        self._file.close()
+        elapsed = time.monotonic() - self._t_start
+        self._write_status(state="done")
+        total = sum(t.count for t in self._topics.values())
+        print(f"fxts_recorder: {total} messages on {len(self.counts())} topics in {elapsed:.1f} s -> {self._path}",
+              file=sys.stderr)
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(node_main.run(Recorder, args))
+
+
+if __name__ == "__main__":
+    main()
