@@ -73,9 +73,10 @@ if [[ "${FXTS_SETUP_FORCE:-0}" == 1 || "$(cat "$VENV/.fxts-workspace" 2>/dev/nul
       || { tail -40 "$ROOT/log/setup-build.txt" >&2; die "colcon build failed (full log: log/setup-build.txt)"; }
   )
   # colcon's --symlink-install puts the ament_python packages on sys.path through its setup
-  # scripts (which we never source); a .pth file in the venv does the same for every process.
+  # scripts (which we never source); a .pth file listing the egg-link targets (build/<pkg>: it
+  # symlinks the sources and holds the entry-point metadata) does the same for every process.
   SITE="$("$PY" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
-  find "$ROOT/src" -mindepth 2 -maxdepth 2 -name setup.py -printf '%h\n' | LC_ALL=C sort > "$SITE/fxts_workspace.pth"
+  for link in "$SITE"/*.egg-link; do head -n1 "$link"; done | LC_ALL=C sort > "$SITE/fxts_workspace.pth"
   echo "$WS_STAMP" > "$VENV/.fxts-workspace"
   say "workspace built"
 else

@@ -1,0 +1,153 @@
+"""fxts_planner: the paper's MPC solved at every period boundary of simulated time.
+
+A thin adapter around :class:`fxts_planner.mpc.MpcPlanner`: it converts the boundary state to an
+array, solves, and publishes the plan as a ``PlannerReference`` (docs/protocol.md).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from fxts_msgs.msg import PlannerReference, SegwayState
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from fxts_planner.mpc import MpcPlanner, MpcSettings
+from fxts_planner.status import OPTIMAL, SHIFTED
+from fxts_ros import diagnostics, node_main, qos, topics
+from fxts_ros.params import Param, declare, install_validator
+from fxts_ros.timebase import ns_from_stamp, period_index, seconds_to_ns
+from segway_sim.model import linearization
+
+_D = MpcSettings()
+PARAMS = (
+    Param("period_s", _D.period_s, "Planning period T [s] (the paper: 0.2 s, i.e. 5 Hz)."),
+    Param("horizon", _D.horizon, "Horizon N in periods."),
+    Param("c", _D.c, "Radius of C: the reset stays within c of the state, and X_T shrinks by c."),
+    Param("d", _D.d, "Radius of D: the reference moves at most d - c per period."),
+    Param("x_t_bounds", list(_D.x_t_bounds), "Half-widths of the box X_T [m, m/s, rad, rad/s]."),
+    Param("um_max", _D.um_max, "Bound of the planner's input |u_m| <= um_max [V] (U_m)."),
+    Param("q_diag", list(_D.q_diag), "Diagonal of the stage weight Q."),
+    Param("r_weight", _D.r, "Input weight R."),
+    Param("qf_diag", list(_D.qf_diag), "Diagonal of the terminal weight Q_f."),
+    Param("terminal", _D.terminal, "Terminal set X_F: origin ({0}, the paper) or none."),
+    Param("backend", _D.backend, "SOCP backend: clarabel (direct API, default) or cvxpy (DPP)."),
+    Param("lockstep", True, "true: plan exactly on boundary states; false (realtime): on the first state at or after each boundary."),
+)
+_ACK_TIMEOUT = Duration(seconds=2.0)
+
+
+def settings_from(values: dict[str, object]) -> MpcSettings:
+    """Map ROS parameter values onto validated settings (raises ValueError)."""
+    return MpcSettings(
+        period_s=float(values["period_s"]),  # type: ignore[arg-type]
+        horizon=int(values["horizon"]),  # type: ignore[call-overload]
+        c=float(values["c"]),  # type: ignore[arg-type]
+        d=float(values["d"]),  # type: ignore[arg-type]
+        x_t_bounds=tuple(values["x_t_bounds"]),  # type: ignore[arg-type]
+        um_max=float(values["um_max"]),  # type: ignore[arg-type]
+        q_diag=tuple(values["q_diag"]),  # type: ignore[arg-type]
+        r=float(values["r_weight"]),  # type: ignore[arg-type]
+        qf_diag=tuple(values["qf_diag"]),  # type: ignore[arg-type]
+        terminal=str(values["terminal"]),  # type: ignore[arg-type]
+        backend=str(values["backend"]),  # type: ignore[arg-type]
+    )
+
+
+class PlannerNode(Node):
+    """Solves the MPC on period-boundary states and publishes PlannerReference."""
+
+    def __init__(self) -> None:
+        super().__init__("fxts_planner")
+        values = declare(self, PARAMS)
+        self._lockstep = bool(values["lockstep"])
+        self._build(settings_from(values))
+        install_validator(self, values, settings_from, lambda s: self._build(s))  # type: ignore[arg-type]
+        self._pub = self.create_publisher(PlannerReference, topics.REFERENCE, qos.REFERENCE)
+        self.create_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB)
+        self.diag = diagnostics.Diagnostics(self, status=self._status)
+        self.diag.published[topics.REFERENCE] = 0
+        self.diag.counters.update(plans=0, optimal=0, shifted=0, infeasible=0, max_solve_ms=0.0, late_periods=0)
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self)
+        self._last_period = -1
+        self._last_reason = ""
+
+    def _build(self, settings: MpcSettings) -> None:
+        a, b = linearization()
+        self.planner = MpcPlanner(settings, a, b)
+        self._period_ns = seconds_to_ns(settings.period_s)
+        self.planner.reset()
+
+    def _on_state(self, msg: SegwayState) -> None:
+        i, on_boundary = period_index(ns_from_stamp(msg.header.stamp), self._period_ns)
+        if i <= self._last_period or (self._lockstep and not on_boundary):
+            return
+        if not on_boundary:
+            self.diag.count("late_periods")
+        self._last_period = i
+        t0 = time.perf_counter()
+        plan = self.planner.solve(np.array([msg.p, msg.v, msg.theta, msg.omega]))
+        solve_s = time.perf_counter() - t0
+        self._publish(msg, i, plan, solve_s)
+        if not self._lockstep and solve_s > self.planner.settings.period_s:
+            self.get_logger().warn(
+                f"plan {i} took {solve_s * 1e3:.1f} ms, longer than the period", throttle_duration_sec=1.0
+            )
+
+    def _publish(self, state: SegwayState, i: int, plan, solve_s: float) -> None:  # noqa: ANN001
+        out = PlannerReference()
+        out.header.stamp = state.header.stamp
+        out.header.frame_id = state.header.frame_id
+        out.period = i
+        out.step = state.step
+        out.period_s = self.planner.settings.period_s
+        out.z_reset = [float(v) for v in plan.z_reset]
+        out.z_target = [float(v) for v in plan.z_target]
+        out.u_m = float(plan.u_m)
+        out.feasible = bool(plan.feasible)
+        out.status = int(plan.status)
+        out.reason = plan.reason
+        out.cost = float(plan.cost)
+        out.solve_time_s = solve_s
+        out.horizon = self.planner.settings.horizon
+        out.plan_z = plan.z.ravel().tolist()
+        out.plan_v = plan.v.tolist()
+        self._pub.publish(out)
+        d = self.diag
+        d.published[topics.REFERENCE] += 1
+        d.count("plans")
+        d.count({OPTIMAL: "optimal", SHIFTED: "shifted"}.get(plan.status, "infeasible"))
+        d.counters["max_solve_ms"] = max(float(d.counters["max_solve_ms"]), round(solve_s * 1e3, 3))
+        if plan.status != OPTIMAL:
+            self._last_reason = f"period {i}: {plan.reason}"
+            self.get_logger().warn(f"plan {i} not optimal: {plan.reason}", throttle_duration_sec=1.0)
+
+    def _status(self) -> tuple[int, str]:
+        if self.diag.counters.get("infeasible"):
+            return diagnostics.WARN, self._last_reason
+        return diagnostics.OK, f"{self.diag.counters['plans']} plans"
+
+    def run(self, stop: node_main.StopFlag) -> int:
+        """Spin until asked to stop."""
+        while not stop.requested:
+            self._executor.spin_once(timeout_sec=0.05)
+        return 0
+
+    def finish(self) -> None:
+        """Final diagnostics, then wait until every subscriber acknowledged everything."""
+        self.diag.stop()
+        self.diag.publish()
+        for pub in (self._pub, self.diag.publisher):
+            pub.wait_for_all_acked(timeout=_ACK_TIMEOUT)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point ``fxts_planner``."""
+    return node_main.run(PlannerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

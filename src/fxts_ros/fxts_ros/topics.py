@@ -1,0 +1,12 @@
+"""Default topic names of the fxts graph (remappable with ``--ros-args -r``).
+
+Our own topics are relative, so ``-r __ns:=/robot1`` moves them; ``/clock`` and ``/diagnostics``
+keep their ROS-wide absolute names.
+"""
+
+STATE = "segway/state"
+VOLTAGE = "segway/voltage"
+REFERENCE = "fxts/reference"
+CONTROLLER_STATUS = "fxts/controller_status"
+CLOCK = "/clock"
+DIAGNOSTICS = "/diagnostics"

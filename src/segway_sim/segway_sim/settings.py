@@ -1,0 +1,84 @@
+"""Settings of the plant node, validated once (ROS-free, so tests and the launcher reuse them)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["MODES", "PlantSettings"]
+
+MODES = ("lockstep", "realtime")
+
+
+@dataclass(frozen=True)
+class PlantSettings:
+    """What the plant integrates and how it paces itself."""
+
+    x0: tuple[float, float, float, float] = (-1.0, 0.0, 0.1, 0.3)
+    """Initial state [p m, v m/s, theta rad, omega rad/s]."""
+    dt: float = 1e-4
+    """Integration step [s]; a whole number of nanoseconds (default 10 kHz)."""
+    u_max: float = 25.0
+    """Input saturation |u| <= u_max [V], applied to every command."""
+    mode: str = "lockstep"
+    """lockstep: wait for the command of each step; realtime: integrate against the wall clock."""
+    duration_s: float = 0.0
+    """Simulated time after which the plant stops by itself [s]; 0 runs until stopped."""
+    command_timeout_s: float = 10.0
+    """Lockstep: wall time to wait for a valid command before giving up with an error [s]."""
+    expected_subscribers: int = 0
+    """Number of /segway/state subscriptions to wait for (by discovery) before step 0."""
+    start_timeout_s: float = 30.0
+    """Wall time to wait for ``expected_subscribers`` before giving up [s]."""
+
+    @property
+    def dt_ns(self) -> int:
+        """Integration step in integer nanoseconds."""
+        return round(self.dt * 1e9)
+
+    @property
+    def steps(self) -> int:
+        """Number of steps of a finite run (0: unbounded)."""
+        return round(self.duration_s / self.dt) if self.duration_s > 0 else 0
+
+    def validate(self) -> PlantSettings:
+        """Raise ValueError naming the parameter and the rule; return self when valid."""
+        if len(self.x0) != 4 or not all(math.isfinite(v) for v in self.x0):
+            msg = f"segway_sim.x0 must be 4 finite numbers [p, v, theta, omega] (got {list(self.x0)})"
+            raise ValueError(msg)
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            msg = f"segway_sim.dt must be > 0 s (got {self.dt})"
+            raise ValueError(msg)
+        if abs(self.dt * 1e9 - self.dt_ns) > 1e-6 or self.dt_ns == 0:
+            msg = f"segway_sim.dt must be a whole number of nanoseconds (got {self.dt})"
+            raise ValueError(msg)
+        if not (math.isfinite(self.u_max) and self.u_max > 0):
+            msg = f"segway_sim.u_max must be > 0 V (got {self.u_max})"
+            raise ValueError(msg)
+        if self.mode not in MODES:
+            msg = f"segway_sim.mode must be one of {', '.join(MODES)} (got {self.mode!r})"
+            raise ValueError(msg)
+        if not (math.isfinite(self.duration_s) and self.duration_s >= 0):
+            msg = f"segway_sim.duration_s must be >= 0 s (got {self.duration_s})"
+            raise ValueError(msg)
+        if self.duration_s > 0 and abs(self.duration_s / self.dt - self.steps) > 1e-6:
+            msg = f"segway_sim.duration_s must be a multiple of dt={self.dt} (got {self.duration_s})"
+            raise ValueError(msg)
+        for name in ("command_timeout_s", "start_timeout_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                msg = f"segway_sim.{name} must be > 0 s (got {value})"
+                raise ValueError(msg)
+        if self.expected_subscribers < 0:
+            msg = f"segway_sim.expected_subscribers must be >= 0 (got {self.expected_subscribers})"
+            raise ValueError(msg)
+        return self
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> PlantSettings:
+        """Build and validate from ROS parameter values (unknown keys are ignored)."""
+        x0: Sequence[float] = values.get("x0", cls.x0)
+        kwargs = {k: values[k] for k in cls.__dataclass_fields__ if k in values and k != "x0"}
+        return cls(x0=tuple(float(v) for v in x0), **kwargs).validate()  # type: ignore[arg-type]

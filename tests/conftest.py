@@ -1,0 +1,69 @@
+"""Shared fixtures: an isolated ROS domain per test, and node processes that always get killed."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from fxts_ros.domain import isolated_env, reserve_domain_id
+
+ROOT = Path(__file__).resolve().parents[1]
+VENV = Path(sys.prefix)
+
+
+def node_executable(package: str, executable: str | None = None) -> Path:
+    """Path of an installed node entry point (colcon installs them under <prefix>/lib/<pkg>)."""
+    return VENV / "lib" / package / (executable or package)
+
+
+@pytest.fixture
+def ros_env() -> Iterator[dict[str, str]]:
+    """Environment of a fresh, localhost-only ROS domain reserved for this test."""
+    with reserve_domain_id() as domain_id:
+        env = isolated_env(domain_id)
+        env.setdefault("AMENT_PREFIX_PATH", str(VENV))
+        env["PYTHONUNBUFFERED"] = "1"
+        yield env
+
+
+class Processes:
+    """Processes started by a test; whatever is still running at the end is killed."""
+
+    def __init__(self, env: dict[str, str]) -> None:
+        self.env = env
+        self.procs: list[subprocess.Popen[str]] = []
+
+    def start(self, *cmd: str | os.PathLike[str], **kwargs: object) -> subprocess.Popen[str]:
+        proc = subprocess.Popen(
+            [str(c) for c in cmd],
+            env=self.env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            **kwargs,  # type: ignore[arg-type]
+        )
+        self.procs.append(proc)
+        return proc
+
+    def close(self) -> None:
+        for proc in self.procs:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait(timeout=10)
+            if proc.stdout:
+                proc.stdout.close()
+
+
+@pytest.fixture
+def processes(ros_env: dict[str, str]) -> Iterator[Processes]:
+    """Start processes on the test's own ROS domain; all are killed at teardown."""
+    procs = Processes(ros_env)
+    try:
+        yield procs
+    finally:
+        procs.close()

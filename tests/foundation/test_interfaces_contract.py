@@ -1,0 +1,50 @@
+"""The messages carry at least the fields of ../shared/INTERFACES.md, with their types."""
+
+from __future__ import annotations
+
+import pytest
+
+import fxts_msgs.msg as m
+
+# INTERFACES.md, "Minimum fields" (the contract users' scripts and recorded bags rely on).
+CONTRACT = {
+    "SegwayState": {
+        "header": "std_msgs/Header", "step": "uint64", "p": "double", "v": "double",
+        "theta": "double", "omega": "double",
+    },
+    "VoltageCommand": {
+        "header": "std_msgs/Header", "step": "uint64", "u": "double", "u_l": "double", "u_m": "double",
+    },
+    "PlannerReference": {
+        "header": "std_msgs/Header", "period": "uint32", "period_s": "double",
+        "z_reset": "double[4]", "z_target": "double[4]", "u_m": "double", "feasible": "boolean",
+        "status": "uint8", "solve_time_s": "double", "plan_z": "sequence<double>",
+        "plan_v": "sequence<double>",
+    },
+    "ControllerStatus": {
+        "header": "std_msgs/Header", "step": "uint64", "period": "uint32", "h": "double",
+        "slack": "double", "u_l": "double", "u_m": "double", "u": "double", "qp_status": "uint8",
+        "solve_time_s": "double",
+    },
+}
+
+CONSTANTS = {
+    "PlannerReference": ["STATUS_OPTIMAL", "STATUS_SHIFTED", "STATUS_INFEASIBLE"],
+    "ControllerStatus": [
+        "QP_SOLVED", "QP_RELAXED", "QP_FALLBACK", "QP_STALE_REFERENCE", "QP_BAD_INPUT", "QP_NO_REFERENCE",
+    ],
+}
+
+
+@pytest.mark.parametrize("type_name", sorted(CONTRACT))
+def test_fields_match_the_contract(type_name: str) -> None:
+    fields = getattr(m, type_name).get_fields_and_field_types()
+    for name, kind in CONTRACT[type_name].items():
+        assert fields.get(name) == kind, f"{type_name}.{name}: {fields.get(name)} != {kind}"
+
+
+@pytest.mark.parametrize("type_name", sorted(CONSTANTS))
+def test_status_codes_are_named_and_distinct(type_name: str) -> None:
+    cls = getattr(m, type_name)
+    values = [getattr(cls, c) for c in CONSTANTS[type_name]]
+    assert len(set(values)) == len(values)
