@@ -13,20 +13,16 @@ import pytest
 from fxts_ros.domain import isolated_env, reserve_domain_id
 
 ROOT = Path(__file__).resolve().parents[1]
-VENV = Path(sys.prefix)
 
 
-def node_executable(package: str, executable: str | None = None) -> Path:
-    """Path of an installed node entry point (colcon installs them under <prefix>/lib/<pkg>)."""
-    return VENV / "lib" / package / (executable or package)
+from fxts_ros.workspace import ament_env, node_executable  # noqa: E402,F401  (re-exported for tests)
 
 
 @pytest.fixture
 def ros_env() -> Iterator[dict[str, str]]:
     """Environment of a fresh, localhost-only ROS domain reserved for this test."""
     with reserve_domain_id() as domain_id:
-        env = isolated_env(domain_id)
-        env.setdefault("AMENT_PREFIX_PATH", str(VENV))
+        env = isolated_env(domain_id, ament_env())
         env["PYTHONUNBUFFERED"] = "1"
         yield env
 
