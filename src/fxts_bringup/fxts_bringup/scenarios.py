@@ -1,0 +1,318 @@
+"""Scenarios: ROS 2 parameter files of the three nodes, ``--set`` overrides, and their validation.
+
+A scenario is a ROS 2 parameter-file YAML (``node: {ros__parameters: {...}}``) for
+``segway_sim``, ``fxts_planner`` and ``fxts_controller``, plus an optional ``fxts_launch``
+mapping for the launcher itself (``name``, ``description``, ``duration_s``). ``paper1`` and
+``paper2`` are built in (``config/``). Everything is checked before any process starts; a
+problem raises :class:`ScenarioError` with one line that says what to change.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import math
+import sys
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+__all__ = ["NODES", "Scenario", "ScenarioError", "Numbers", "builtin_names", "load"]
+
+NODES = ("segway_sim", "fxts_planner", "fxts_controller")
+LAUNCH_KEY = "fxts_launch"
+NS_PER_S = 1_000_000_000
+
+# Parameter names known from the nodes' contracts, used when a node's table cannot be imported.
+_KNOWN: dict[str, dict[str, Any]] = {
+    "segway_sim": {
+        "x0": [-1.0, 0.0, 0.1, 0.3], "dt": 1e-4, "u_max": 25.0, "mode": "lockstep",
+        "duration_s": 0.0, "command_timeout_s": 10.0, "expected_subscribers": 0,
+        "start_timeout_s": 30.0,
+    },
+    "fxts_controller": {
+        "mode": "fxt", "period_s": 0.2, "c": 0.005, "d": 0.6, "u_max": 25.0, "mu": 2.0, "k": 0.33,
+        "r": 0.5, "alpha_rule": "paper", "lockstep": True, "reference_timeout_s": 10.0,
+    },
+    "fxts_planner": {
+        "period_s": 0.2, "horizon": 25, "c": 0.005, "d": 0.6,
+        "x_t_bounds": [10.0, 5.0, 0.3, 10 * math.pi], "um_max": 15.0, "backend": "clarabel",
+        "lockstep": True,
+    },
+}
+
+
+class ScenarioError(ValueError):
+    """A scenario or an override is invalid; the message is one line for the user."""
+
+
+def config_dir() -> Path:
+    """Directory of the built-in scenarios (the source tree, else the install prefix)."""
+    here = Path(__file__).resolve().parent.parent / "config"
+    if here.is_dir():
+        return here
+    return Path(sys.prefix) / "share" / "fxts_bringup" / "config"
+
+
+def builtin_names() -> list[str]:
+    return sorted(p.stem for p in config_dir().glob("*.yaml"))
+
+
+def node_table(node: str) -> dict[str, Any] | None:
+    """``{param: default}`` of a node, from its ``PARAMS`` table when the node module imports.
+
+    The tables only declare parameters (no ROS context needed); a node that cannot be imported
+    yet falls back to the names of the interface contract, with unknown names allowed.
+    """
+    try:
+        module = importlib.import_module(f"{node}.node")
+        return {p.name: p.default for p in module.PARAMS}
+    except Exception:  # noqa: BLE001 - any import problem means "not introspectable"
+        return None
+
+
+@dataclass(frozen=True)
+class Numbers:
+    """The scenario's numbers the summary and plots need (SI units)."""
+
+    name: str
+    controller_mode: str
+    period_s: float
+    dt_s: float
+    c: float
+    d: float
+    x_t_bounds: tuple[float, float, float, float]
+    u_max: float
+    um_max: float
+    duration_s: float
+
+
+@dataclass
+class Scenario:
+    """A validated scenario: per-node parameters and launcher settings."""
+
+    name: str
+    description: str
+    duration_s: float
+    params: dict[str, dict[str, Any]]
+    source: str
+    defaults: dict[str, dict[str, Any]]
+
+    def value(self, node: str, name: str) -> Any:
+        """The value a node will run with: the scenario's, else the node's default."""
+        if name in self.params[node]:
+            return self.params[node][name]
+        return self.defaults[node].get(name)
+
+    def numbers(self) -> Numbers:
+        sim, plan, ctl = ({k: self.value(n, k) for k in {*self.params[n], *self.defaults[n]}} for n in NODES)
+        return Numbers(
+            name=self.name,
+            controller_mode=str(ctl.get("mode", "fxt")),
+            period_s=float(plan["period_s"]),
+            dt_s=float(sim["dt"]),
+            c=float(plan["c"]),
+            d=float(plan["d"]),
+            x_t_bounds=tuple(float(b) for b in plan["x_t_bounds"]),  # type: ignore[arg-type]
+            u_max=float(sim["u_max"]),
+            um_max=float(plan["um_max"]),
+            duration_s=self.duration_s,
+        )
+
+    def params_yaml(self) -> str:
+        """The parameter file handed to every node."""
+        doc = {n: {"ros__parameters": self.params[n]} for n in NODES}
+        return yaml.safe_dump(doc, sort_keys=False, default_flow_style=False)
+
+
+def _read(name_or_path: str) -> tuple[dict[str, Any], str]:
+    path = Path(name_or_path)
+    if not (path.suffix in (".yaml", ".yml") or path.exists()):
+        path = config_dir() / f"{name_or_path}.yaml"
+        if not path.is_file():
+            msg = (f"unknown scenario {name_or_path!r}: built in are {', '.join(builtin_names())}, "
+                   "or give a path to a .yaml parameter file")
+            raise ScenarioError(msg)
+    if not path.is_file():
+        msg = f"scenario file {str(path)!r} does not exist"
+        raise ScenarioError(msg)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        first = str(exc).splitlines()[0]
+        msg = f"scenario file {str(path)!r} is not valid YAML: {first}"
+        raise ScenarioError(msg) from None
+    if not isinstance(doc, dict):
+        msg = f"scenario file {str(path)!r} must be a mapping of node names to {{ros__parameters: ...}}"
+        raise ScenarioError(msg)
+    return doc, str(path)
+
+
+def parse_set(item: str) -> tuple[str, str, Any]:
+    """``NODE.PARAM=VALUE`` with VALUE parsed as YAML (``[1, 2]``, ``true``, ``0.5``, ``fxt``)."""
+    key, sep, raw = item.partition("=")
+    node, dot, param = key.strip().partition(".")
+    if not sep or not dot or not node or not param or not raw.strip():
+        msg = f"malformed --set {item!r}: expected NODE.PARAM=VALUE, e.g. fxts_controller.mode=exponential"
+        raise ScenarioError(msg)
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        msg = f"malformed --set {item!r}: the value is not valid YAML"
+        raise ScenarioError(msg) from None
+    return node, param, value
+
+
+def _coerce(node: str, param: str, value: Any, default: Any) -> Any:
+    """Make ``value`` the type ROS will demand (ints where doubles are declared are fine)."""
+    where = f"{node}.{param}"
+
+    def fail(want: str) -> ScenarioError:
+        return ScenarioError(f"{where} must be {want}, got {value!r}")
+
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise fail("true or false")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise fail("an integer")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise fail("a number")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise fail("a string")
+        return value
+    if isinstance(default, (list, tuple)):
+        if not isinstance(value, list):
+            raise fail("a list, e.g. [1.0, 0.0]")
+        if default and all(isinstance(x, float) for x in default):
+            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
+                raise fail("a list of numbers")
+            return [float(x) for x in value]
+        return value
+    return value
+
+
+def load(
+    name_or_path: str,
+    *,
+    overrides: Iterable[str] = (),
+    duration_s: float | None = None,
+    mode: str | None = None,
+    tables: Mapping[str, dict[str, Any] | None] | None = None,
+) -> Scenario:
+    """Read, override and validate a scenario. Raises :class:`ScenarioError`."""
+    doc, source = _read(name_or_path)
+    doc = copy.deepcopy(doc)
+    launch = doc.pop(LAUNCH_KEY, None) or {}
+    if not isinstance(launch, dict):
+        msg = f"{LAUNCH_KEY} in {source!r} must be a mapping (name, description, duration_s)"
+        raise ScenarioError(msg)
+    tables = dict(tables) if tables is not None else {n: node_table(n) for n in NODES}
+    params: dict[str, dict[str, Any]] = {n: {} for n in NODES}
+    for node, body in doc.items():
+        if node not in NODES:
+            msg = f"unknown node {node!r} in {source!r}: the nodes are {', '.join(NODES)}"
+            raise ScenarioError(msg)
+        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters", {}), dict):
+            msg = f"{node} in {source!r} must be a mapping with a ros__parameters mapping"
+            raise ScenarioError(msg)
+        params[node].update(body.get("ros__parameters") or {})
+    for item in overrides:
+        node, param, value = parse_set(item)
+        if node not in NODES:
+            msg = f"unknown node {node!r} in --set {item!r}: the nodes are {', '.join(NODES)}"
+            raise ScenarioError(msg)
+        params[node][param] = value
+    for node in NODES:
+        table = tables.get(node)
+        known = table if table is not None else _KNOWN[node]
+        for param, value in list(params[node].items()):
+            if param not in known:
+                if table is None:
+                    continue  # the node's own table is not importable: let the node judge
+                names = ", ".join(sorted(known))
+                msg = f"unknown parameter {node}.{param} (known: {names})"
+                raise ScenarioError(msg)
+            params[node][param] = _coerce(node, param, value, known[param])
+    # Launcher-owned settings.
+    if mode is not None:
+        params["segway_sim"]["mode"] = mode
+    sim_mode = params["segway_sim"].setdefault("mode", "lockstep")
+    if sim_mode not in ("lockstep", "realtime"):
+        msg = f"segway_sim.mode must be lockstep or realtime, got {sim_mode!r}"
+        raise ScenarioError(msg)
+    duration = duration_s if duration_s is not None else launch.get("duration_s", 5.0)
+    if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not duration > 0:
+        msg = f"duration must be a positive number of simulated seconds, got {duration!r}"
+        raise ScenarioError(msg)
+    params["segway_sim"]["duration_s"] = float(duration)
+    params["segway_sim"]["expected_subscribers"] = 3  # controller, planner, recorder
+    params["fxts_controller"]["lockstep"] = sim_mode == "lockstep"
+    if tables.get("fxts_planner") is None or "lockstep" in (tables.get("fxts_planner") or {}):
+        params["fxts_planner"]["lockstep"] = sim_mode == "lockstep"
+    scenario = Scenario(
+        name=str(launch.get("name", Path(source).stem)),
+        description=str(launch.get("description", "")),
+        duration_s=float(duration),
+        params=params,
+        source=source,
+        defaults={n: {**_KNOWN[n], **(tables.get(n) or {})} for n in NODES},
+    )
+    _check_numbers(scenario)
+    return scenario
+
+
+def _check_numbers(s: Scenario) -> None:
+    p = None
+    _get = lambda _p, node, name: s.value(node, name)  # noqa: E731
+    dt = _get(p, "segway_sim", "dt")
+    dt_ns = round(dt * NS_PER_S)
+    if dt <= 0 or abs(dt_ns - dt * NS_PER_S) > 1e-3:
+        msg = f"segway_sim.dt must be a positive whole number of nanoseconds, got {dt!r}"
+        raise ScenarioError(msg)
+    periods = {n: _get(p, n, "period_s") for n in ("fxts_planner", "fxts_controller")}
+    if periods["fxts_planner"] != periods["fxts_controller"]:
+        msg = (f"fxts_planner.period_s ({periods['fxts_planner']}) and fxts_controller.period_s "
+               f"({periods['fxts_controller']}) must be the same T")
+        raise ScenarioError(msg)
+    period = periods["fxts_planner"]
+    if period <= 0 or round(period * NS_PER_S) % dt_ns:
+        msg = f"the period T = {period} s is not a multiple of segway_sim.dt = {dt} s"
+        raise ScenarioError(msg)
+    for name in ("c", "d"):
+        a, b = _get(p, "fxts_planner", name), _get(p, "fxts_controller", name)
+        if a != b:
+            msg = f"fxts_planner.{name} ({a}) and fxts_controller.{name} ({b}) must be equal"
+            raise ScenarioError(msg)
+    c, d = _get(p, "fxts_planner", "c"), _get(p, "fxts_planner", "d")
+    if not 0 < c < d:
+        msg = f"need 0 < c < d (radii of C and D), got c = {c}, d = {d}"
+        raise ScenarioError(msg)
+    x0 = _get(p, "segway_sim", "x0")
+    if len(x0) != 4 or not all(math.isfinite(v) for v in x0):
+        msg = f"segway_sim.x0 must be 4 finite numbers [p, v, theta, omega], got {x0!r}"
+        raise ScenarioError(msg)
+    bounds = _get(p, "fxts_planner", "x_t_bounds")
+    if len(bounds) != 4 or not all(b > 0 for b in bounds):
+        msg = f"fxts_planner.x_t_bounds must be 4 positive half-widths, got {bounds!r}"
+        raise ScenarioError(msg)
+    u_max, um_max = _get(p, "segway_sim", "u_max"), _get(p, "fxts_planner", "um_max")
+    ctl_u_max = _get(p, "fxts_controller", "u_max")
+    if not 0 < um_max <= u_max:
+        msg = f"need 0 < fxts_planner.um_max <= segway_sim.u_max, got {um_max} and {u_max}"
+        raise ScenarioError(msg)
+    if ctl_u_max != u_max:
+        msg = f"fxts_controller.u_max ({ctl_u_max}) and segway_sim.u_max ({u_max}) must be equal"
+        raise ScenarioError(msg)
+    mode = _get(p, "fxts_controller", "mode")
+    if mode not in ("fxt", "exponential", "off"):
+        msg = f"fxts_controller.mode must be fxt, exponential or off, got {mode!r}"
+        raise ScenarioError(msg)
