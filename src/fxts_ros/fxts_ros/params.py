@@ -18,6 +18,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -49,10 +50,19 @@ def _descriptor(p: Param) -> ParameterDescriptor:
 
 
 def declare(node: Node, table: Sequence[Param]) -> dict[str, Any]:
-    """Declare every parameter of ``table`` on ``node``; return ``{name: value}``."""
+    """Declare every parameter of ``table`` on ``node``; return ``{name: value}``.
+
+    Raises ValueError naming the parameter when an override is out of range or of the wrong type.
+    """
     values: dict[str, Any] = {}
     for p in table:
-        param = node.declare_parameter(p.name, p.default, _descriptor(p))
+        try:
+            param = node.declare_parameter(p.name, p.default, _descriptor(p))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            # rclpy rejects out-of-range or mistyped overrides before any validate() sees them;
+            # raise them as configuration errors so node_main reports one line and exits 2.
+            msg = f"{node.get_name()}.{p.name}: {exc}"
+            raise ValueError(msg) from exc
         values[p.name] = _plain(param.value)
     return values
 
