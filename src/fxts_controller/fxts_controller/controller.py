@@ -1,0 +1,262 @@
+"""The low-level controller: one barrier QP per tick around the planner's input ``u_m``.
+
+``LowLevelController.step(x, z_target, u_m)`` returns ``u = u_m + u_l`` with ``|u| <= u_max``;
+the QP and its sign convention are documented in :mod:`fxts_controller.fxt_qp`. Modes:
+
+* ``"fxt"``: the fixed-time condition ``h' >= -delta |h| + alpha |min(0,h)|^g1 + alpha |min(0,h)|^g2``.
+* ``"exponential"``: the baseline ``h' >= -lambda h - delta |h|`` (Ames et al. 2017's exponential
+  CBF/CLF rate), with ``lambda`` from :attr:`ControllerSettings.exp_rate_rule`.
+* ``"off"``: ``u_l = 0``, ``u = clip(u_m)``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+from segway_sim.model import SegwayModel, dynamics
+
+from fxts_controller.errors import ConfigError
+from fxts_controller.fxt_params import FxtParams
+from fxts_controller.fxt_qp import solve_closed_form
+from fxts_controller.status import BAD_INPUT, FALLBACK, SOLVED
+
+__all__ = ["MODES", "ControlResult", "ControllerSettings", "LowLevelController"]
+
+MODES = ("fxt", "exponential", "off")
+SLACK_BOUNDS = ("none", "assumption3")
+SOLVERS = ("closed_form", "osqp")
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Settings of :class:`LowLevelController`; validated when the controller is built."""
+
+    mode: str = "fxt"
+    """``"fxt"``, ``"exponential"`` or ``"off"`` (see the module docstring)."""
+    u_max: float = 25.0
+    """Input bound (V): ``|u_m + u_l| <= u_max``."""
+    fxt: FxtParams = field(default_factory=FxtParams)
+    """Fixed-time parameters (``mu, k, r, T, c, d``, the alpha rule)."""
+    w_delta: float = 1.0
+    """Quadratic slack weight ``w_delta > 0`` in ``0.5 w_delta delta^2``."""
+    c_delta: float = 10.0
+    """Linear slack weight ``c_delta >= 0`` (the paper's ``c``, the MATLAB reference's 10)."""
+    slack_bound: str = "none"
+    """``"none"`` (``delta_max = inf``) or ``"assumption3"`` (``delta_max = 2 alpha r_bar``)."""
+    exp_rate_rule: str | float = "matched"
+    """Exponential rate ``lambda`` (1/s): a positive float, or ``"matched"``.
+
+    ``"matched"``: ``lambda = alpha (V_max^(gamma1-1) + V_max^(gamma2-1))``, ``V_max = (d^2-c^2)/2``,
+    so that at the edge of ``D_i`` both conditions demand the same decay ``V' <= -lambda V``;
+    inside, the fixed-time one demands more (``V^(gamma2-1)`` grows as ``V -> 0``). The rule is
+    stated before any comparison and is not tuned against either method.
+    """
+    solver: str = "closed_form"
+    """``"closed_form"`` (:func:`~fxts_controller.fxt_qp.solve_closed_form`) or ``"osqp"``."""
+
+    def validate(self) -> ControllerSettings:
+        """Raise :class:`ConfigError` naming the first violated rule; return ``self``."""
+        if self.mode not in MODES:
+            msg = f"controller.mode must be one of {MODES} (got {self.mode!r})"
+            raise ConfigError(msg)
+        if not 0.0 < self.u_max < math.inf:
+            msg = f"controller.u_max must be finite and > 0 (got {self.u_max!r})"
+            raise ConfigError(msg)
+        if not isinstance(self.fxt, FxtParams):
+            msg = f"controller.fxt must be an FxtParams (got {type(self.fxt).__name__})"
+            raise ConfigError(msg)
+        self.fxt.validate()
+        if not 0.0 < self.w_delta < math.inf:
+            msg = f"controller.w_delta must be finite and > 0 (got {self.w_delta!r})"
+            raise ConfigError(msg)
+        if not 0.0 <= self.c_delta < math.inf:
+            msg = f"controller.c_delta must be finite and >= 0 (got {self.c_delta!r})"
+            raise ConfigError(msg)
+        if self.slack_bound not in SLACK_BOUNDS:
+            msg = f"controller.slack_bound must be one of {SLACK_BOUNDS} (got {self.slack_bound!r})"
+            raise ConfigError(msg)
+        rule = self.exp_rate_rule
+        if isinstance(rule, str):
+            if rule != "matched":
+                msg = f"controller.exp_rate_rule must be 'matched' or a float > 0 (got {rule!r})"
+                raise ConfigError(msg)
+        elif isinstance(rule, bool) or not isinstance(rule, (int, float)) or not 0.0 < rule < math.inf:
+            msg = f"controller.exp_rate_rule must be 'matched' or a float > 0 (got {rule!r})"
+            raise ConfigError(msg)
+        if self.solver not in SOLVERS:
+            msg = f"controller.solver must be one of {SOLVERS} (got {self.solver!r})"
+            raise ConfigError(msg)
+        return self
+
+    @property
+    def exp_rate(self) -> float:
+        """The exponential baseline's ``lambda`` (1/s) by :attr:`exp_rate_rule`."""
+        if isinstance(self.exp_rate_rule, str):
+            p = self.fxt
+            v_max = p.v_max
+            return p.alpha * (v_max ** (p.gamma1 - 1.0) + v_max ** (p.gamma2 - 1.0))
+        return float(self.exp_rate_rule)
+
+    @property
+    def delta_max(self) -> float:
+        """Slack bound (1/s): ``inf`` or Assumption 3's ``2 alpha r_bar`` (both modes)."""
+        if self.slack_bound == "assumption3":
+            return 2.0 * self.fxt.alpha * self.fxt.r_bar
+        return math.inf
+
+
+class ControlResult(NamedTuple):
+    """Outcome of one :meth:`LowLevelController.step`."""
+
+    u: float
+    """Applied input ``u_m + u_l`` (V), finite, ``|u| <= u_max``."""
+    u_l: float
+    """Low-level correction (V)."""
+    u_m: float
+    """Planner input as received (may be non-finite when ``status`` is ``BAD_INPUT``)."""
+    h: float
+    """Barrier value ``h_i(x)`` (nan when ``status`` is ``BAD_INPUT``)."""
+    slack: float
+    """Slack ``delta`` (1/s)."""
+    status: int
+    """A code of :mod:`fxts_controller.status`."""
+    solve_time_s: float
+    """Wall time of the QP solve (s)."""
+
+
+_new = tuple.__new__
+_isfinite = math.isfinite
+_perf = time.perf_counter
+
+
+class LowLevelController:
+    """Barrier-QP low-level controller; ``step`` never raises and always returns a bounded ``u``."""
+
+    def __init__(self, settings: ControllerSettings | None = None, model: Any = None) -> None:
+        """Validate ``settings`` and precompute the constants of the hot path.
+
+        ``model`` needs ``f(x)`` and ``g(x)`` (arrays, shape (n,)); the default, a
+        :class:`segway_sim.model.SegwayModel`, takes a float-only fast path.
+        """
+        self.settings = (settings if settings is not None else ControllerSettings()).validate()
+        self.model = model if model is not None else SegwayModel()
+        s = self.settings
+        p = s.fxt
+        self._mode = s.mode
+        self._u_max = float(s.u_max)
+        self._half_c2 = 0.5 * p.c * p.c
+        self._alpha = p.alpha
+        self._g1 = p.gamma1
+        self._g2 = p.gamma2
+        self._lam = s.exp_rate
+        self._w = float(s.w_delta)
+        self._q = float(s.c_delta)
+        self._s_hi = s.delta_max
+        self._segway = isinstance(self.model, SegwayModel)
+        if s.solver == "osqp":
+            from fxts_controller.osqp_solver import OsqpQpSolver
+
+            self._solve = OsqpQpSolver().solve
+        else:
+            self._solve = solve_closed_form
+
+    def step(self, x: Sequence[float], z_target: Sequence[float], u_m: float) -> ControlResult:
+        """One tick: state ``x``, the period's target ``z_i``, the planner's input ``u_m`` (V)."""
+        u_max = self._u_max
+        try:
+            if self._segway:
+                p, v, th, om = x
+                zp, zv, zth, zom = z_target
+                um = u_m + 0.0
+                # One sum catches nan and +-inf in all nine inputs (inf - inf is nan).
+                tot = p + v + th + om + zp + zv + zth + zom + um
+                if tot - tot != 0.0 and not self._all_finite(x, z_target, um):
+                    return self._bad_input(u_m)
+                e0 = p - zp
+                e1 = v - zv
+                e2 = th - zth
+                e3 = om - zom
+                h = self._half_c2 - 0.5 * (e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
+                if self._mode == "off":
+                    return self._passthrough(um, h)
+                f0, f1, f2, f3 = dynamics(p, v, th, om, 0.0)
+                _, g1, _, g3 = dynamics(p, v, th, om, 1.0)
+                # g has no p and theta components: p' = v and theta' = omega do not see u.
+                lfh = -(e0 * f0 + e1 * f1 + e2 * f2 + e3 * f3)
+                lgh = -(e1 * (g1 - f1) + e3 * (g3 - f3))
+            else:
+                um = u_m + 0.0
+                if not self._all_finite(x, z_target, um):
+                    return self._bad_input(u_m)
+                h, lfh, lgh = self._generic_lie(x, z_target)
+                if self._mode == "off":
+                    return self._passthrough(um, h)
+            if self._mode == "fxt":
+                if h < 0.0:
+                    vv = -h
+                    rhs = self._alpha * (vv**self._g1 + vv**self._g2)
+                else:
+                    rhs = 0.0
+            else:
+                rhs = -self._lam * h
+            b = rhs - lfh - lgh * um
+            t0 = _perf()
+            sol = self._solve(lgh, abs(h), b, -u_max - um, u_max - um, self._s_hi, self._w, self._q)
+            dt = _perf() - t0
+            u_l = sol[0]
+            u = um + u_l
+            if not (u - u == 0.0):
+                return self._fallback(um, h, dt)
+            if u > u_max:
+                u = u_max
+            elif u < -u_max:
+                u = -u_max
+            return _new(ControlResult, (u, u_l, um, h, sol[1], sol[2], dt))
+        except Exception:  # noqa: BLE001 - step() must never raise; the caller sees FALLBACK
+            return self._fallback_any(u_m)
+
+    def _all_finite(self, x: Sequence[float], z: Sequence[float], um: float) -> bool:
+        try:
+            return all(_isfinite(float(v)) for v in x) and all(_isfinite(float(v)) for v in z) and _isfinite(um)
+        except (TypeError, ValueError):
+            return False
+
+    def _generic_lie(self, x: Sequence[float], z: Sequence[float]) -> tuple[float, float, float]:
+        xa = np.asarray(x, dtype=float)
+        err = xa - np.asarray(z, dtype=float)
+        h = self._half_c2 - 0.5 * float(err @ err)
+        lfh = -float(err @ np.asarray(self.model.f(xa), dtype=float))
+        lgh = -float(err @ np.asarray(self.model.g(xa), dtype=float).reshape(-1))
+        return h, lfh, lgh
+
+    def _clip(self, um: float) -> float:
+        u_max = self._u_max
+        if not _isfinite(um):
+            return 0.0
+        return min(max(um, -u_max), u_max)
+
+    def _passthrough(self, um: float, h: float) -> ControlResult:
+        return ControlResult(self._clip(um), 0.0, um, h, 0.0, SOLVED, 0.0)
+
+    def _bad_input(self, u_m: Any) -> ControlResult:
+        try:
+            um = float(u_m)
+        except (TypeError, ValueError):
+            um = math.nan
+        return ControlResult(self._clip(um), 0.0, um, math.nan, 0.0, BAD_INPUT, 0.0)
+
+    def _fallback(self, um: float, h: float, dt: float) -> ControlResult:
+        return ControlResult(self._clip(um), 0.0, um, h, 0.0, FALLBACK, dt)
+
+    def _fallback_any(self, u_m: Any) -> ControlResult:
+        try:
+            um = float(u_m)
+        except (TypeError, ValueError):
+            um = math.nan
+        status = FALLBACK if _isfinite(um) else BAD_INPUT
+        return ControlResult(self._clip(um), 0.0, um, math.nan, 0.0, status, 0.0)

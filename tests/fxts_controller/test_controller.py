@@ -1,0 +1,190 @@
+"""The low-level controller in closed loop with the nonlinear Segway (RK4, dt = 1e-4 s, T = 0.2 s).
+
+"Assumptions hold" on a run means, checked at every step with ``h < 0``: the QP is SOLVED
+(not RELAXED) and its slack gives ``rho = delta/(2 alpha) < r``, so Definition 3 puts the state
+in the whole-space domain with the settling bound ``mu pi/(alpha sqrt(1-r^2)) <= T``. The
+theorem then says ``h`` reaches 0 within ``T``; this is what the closed loop must show.
+
+With the paper's unweighted ``h`` the assumptions hold only in a thin set: ``L_g h = -(x-z).g``
+and ``g`` has no ``p`` or ``theta`` component, so position and pitch errors are invisible to the
+input at first order, and the demanded rate (``d||x-z||/dt <= -alpha/sqrt(2) = -25.6`` per
+second for ``mu = 2``) exceeds what 25 V can do in almost every other direction. The positive
+test therefore uses pitch-rate errors (the direction the input acts on most), and the broad
+random sample over ``D_i`` checks the implication and documents what happens without it.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+from segway_sim.integrator import rk4_step
+
+from fxts_controller.controller import ControllerSettings, LowLevelController
+from fxts_controller.errors import ConfigError
+from fxts_controller.fxt_params import FxtParams
+from fxts_controller.status import BAD_INPUT, FALLBACK, RELAXED, SOLVED
+
+DT = 1e-4
+N_STEPS = 2000  # T = 0.2 s
+ORIGIN = (0.0, 0.0, 0.0, 0.0)
+PAPER_X0 = (-1.0, 0.0, 0.1, 0.3)
+
+
+def _run(x0, z, u_m, settings):
+    ctl = LowLevelController(settings)
+    alpha, r = settings.fxt.alpha, settings.fxt.r
+    x = tuple(x0)
+    held, reached, statuses, slack_max, u_abs_max = True, False, set(), 0.0, 0.0
+    for _ in range(N_STEPS):
+        res = ctl.step(x, z, u_m)
+        assert math.isfinite(res.u) and abs(res.u) <= settings.u_max
+        statuses.add(res.status)
+        slack_max = max(slack_max, res.slack)
+        u_abs_max = max(u_abs_max, abs(res.u))
+        # The theorem is about settling: check its assumptions until h first reaches 0.
+        if not reached and (res.status != SOLVED or res.slack >= 2.0 * alpha * r):
+            held = False
+        reached = reached or res.h >= 0.0
+        x = rk4_step(x, res.u, DT)
+    ratio = math.dist(x, z) / settings.fxt.c
+    return {"held": held, "reached": reached, "ratio": ratio, "statuses": statuses, "slack_max": slack_max, "x": x}
+
+
+def _random_in_d(rng, radius):
+    v = [rng.gauss(0.0, 1.0) for _ in range(4)]
+    n = math.sqrt(sum(t * t for t in v))
+    rad = radius * rng.random() ** 0.25  # uniform in the 4-ball
+    return [t / n * rad for t in v]
+
+
+@pytest.mark.parametrize("z", [ORIGIN, PAPER_X0])
+def test_reaches_c_within_t_where_assumptions_hold(z) -> None:
+    settings = ControllerSettings()
+    rng = random.Random(7)
+    c = settings.fxt.c
+    for _ in range(5):
+        e_w = rng.choice((-1.0, 1.0)) * rng.uniform(1.05 * c, 3.0 * c)
+        x0 = (z[0], z[1], z[2], z[3] + e_w)
+        out = _run(x0, z, 0.0, settings)
+        assert out["held"], (x0, out)
+        assert out["reached"], (x0, out)
+
+
+def test_random_states_in_d_implication_and_bounds() -> None:
+    """20 states uniform in D_i around the origin, u_m = 0: held => reached; bounds always."""
+    settings = ControllerSettings()
+    rng = random.Random(11)
+    runs = [_run(_random_in_d(rng, settings.fxt.d), ORIGIN, 0.0, settings) for _ in range(20)]
+    for out in runs:
+        if out["held"]:
+            assert out["reached"]
+    # Documented: from generic states in D_i the assumptions fail and the slack absorbs the
+    # demand (unbounded slack: never RELAXED), so h does not reach 0 within T.
+    assert all(out["statuses"] == {SOLVED} for out in runs)
+    assert sum(out["held"] for out in runs) == 0
+    assert max(out["ratio"] for out in runs) > 10.0
+
+
+def test_lgh_zero_equilibrium_stays_put_with_slack() -> None:
+    """x - z along p at rest: f(x) = 0 and L_g h = 0 for all u, so only the slack can answer.
+
+    The QP sets u_l = 0 and delta = alpha (V^(gamma1-1) + V^(gamma2-1)); the state never moves.
+    """
+    settings = ControllerSettings()
+    p = settings.fxt
+    x0 = (0.5, 0.0, 0.0, 0.0)
+    ctl = LowLevelController(settings)
+    res = ctl.step(x0, ORIGIN, 0.0)
+    v = -res.h
+    assert res.u_l == 0.0 and res.status == SOLVED
+    assert res.slack == pytest.approx(p.alpha * (v ** (p.gamma1 - 1) + v ** (p.gamma2 - 1)))
+    out = _run(x0, ORIGIN, 0.0, settings)
+    assert out["x"] == pytest.approx(x0, abs=1e-12)
+    assert not out["reached"] and not out["held"]
+
+
+def test_bounded_slack_relaxes_within_bounds() -> None:
+    """Assumption 3's bound delta <= 2 alpha r_bar: where the input saturates, RELAXED appears."""
+    settings = ControllerSettings(slack_bound="assumption3")
+    rng = random.Random(3)
+    statuses, slack_max = set(), 0.0
+    for _ in range(6):
+        out = _run(_random_in_d(rng, settings.fxt.d), ORIGIN, 0.0, settings)
+        statuses |= out["statuses"]
+        slack_max = max(slack_max, out["slack_max"])
+    assert slack_max <= settings.delta_max * (1 + 1e-12)
+    assert statuses <= {SOLVED, RELAXED} and RELAXED in statuses
+
+
+def test_h_zero_lgh_zero_is_relaxed() -> None:
+    """On the edge of C_i with the error along p and a moving target: h = 0, L_g h = 0, L_f h < 0."""
+    ctl = LowLevelController(ControllerSettings())
+    z = (0.0, 0.5, 0.0, 0.0)
+    res = ctl.step((0.005, 0.5, 0.0, 0.0), z, 3.0)
+    assert res.status == RELAXED and res.u == 3.0 and res.slack == 0.0
+
+
+@pytest.mark.parametrize(
+    ("x", "z", "u_m", "u"),
+    [
+        ((math.nan, 0, 0, 0), ORIGIN, 3.0, 3.0),
+        (ORIGIN, (0, math.inf, 0, 0), 30.0, 25.0),
+        (ORIGIN, ORIGIN, math.nan, 0.0),
+        (ORIGIN, ORIGIN, -math.inf, 0.0),
+        ((math.inf, -math.inf, 0, 0), ORIGIN, -40.0, -25.0),
+        ((1e308, 1e308, 0, 0), ORIGIN, 0.0, None),  # finite but overflowing: bounded anyway
+    ],
+)
+def test_bad_inputs(x, z, u_m, u) -> None:
+    for mode in ("fxt", "exponential", "off"):
+        res = LowLevelController(ControllerSettings(mode=mode)).step(x, z, u_m)
+        assert math.isfinite(res.u) and abs(res.u) <= 25.0
+        if u is not None:
+            assert res.status == BAD_INPUT and res.u == u
+
+
+def test_modes_off_and_exponential_rate() -> None:
+    off = LowLevelController(ControllerSettings(mode="off")).step((0.1, 0, 0, 0), ORIGIN, 40.0)
+    assert off.u == 25.0 and off.u_l == 0.0
+    s = ControllerSettings(mode="exponential")
+    p = s.fxt
+    assert s.exp_rate == pytest.approx(p.alpha * (p.v_max**0.5 + p.v_max**-0.5))
+    out = _run((0.0, 0.0, 0.0, 0.01), ORIGIN, 0.0, s)
+    assert math.isfinite(out["ratio"])
+
+
+def test_osqp_solver_matches_closed_form_in_loop() -> None:
+    a = LowLevelController(ControllerSettings())
+    b = LowLevelController(ControllerSettings(solver="osqp"))
+    x = (0.0, 0.05, 0.02, 0.1)
+    fallbacks = 0
+    for _ in range(200):
+        ra, rb = a.step(x, ORIGIN, 1.0), b.step(x, ORIGIN, 1.0)
+        if rb.status == FALLBACK:  # OSQP short of 1e-9 in max_iter: it says so, u = clip(u_m)
+            fallbacks += 1
+            assert rb.u == 1.0
+        else:
+            assert rb.u == pytest.approx(ra.u, abs=1e-6)
+        x = rk4_step(x, ra.u, DT)
+    assert fallbacks <= 20
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "needle"),
+    [
+        ({"mode": "cbf"}, "controller.mode"),
+        ({"u_max": 0.0}, "controller.u_max"),
+        ({"w_delta": 0.0}, "controller.w_delta"),
+        ({"c_delta": -1.0}, "controller.c_delta"),
+        ({"slack_bound": "hard"}, "controller.slack_bound"),
+        ({"exp_rate_rule": -2.0}, "controller.exp_rate_rule"),
+        ({"exp_rate_rule": "fast"}, "controller.exp_rate_rule"),
+        ({"solver": "qpoases"}, "controller.solver"),
+        ({"fxt": FxtParams(mu=0.8)}, r"fxt.mu must be > 1 \(got 0.8\)"),
+    ],
+)
+def test_settings_validation(kwargs, needle) -> None:
+    with pytest.raises(ConfigError, match=needle):
+        LowLevelController(ControllerSettings(**kwargs))
