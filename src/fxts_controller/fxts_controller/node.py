@@ -1,0 +1,238 @@
+"""fxts_controller: the fixed-time barrier QP answering every Segway state with a voltage.
+
+A thin adapter around :class:`fxts_controller.controller.LowLevelController`; the lockstep
+protocol (wait for the plan of period i on the boundary state of iT) is in docs/protocol.md.
+
+Reference handling, each with its ``ControllerStatus.qp_status``:
+
+* no reference yet (realtime start): ``u = 0`` sent, ``QP_NO_REFERENCE``;
+* the reference of the current period (lockstep) or of the current or previous one (realtime):
+  used as is, status from the QP;
+* an older reference (the planner stalled): ``QP_STALE_REFERENCE``; the barrier QP keeps
+  holding the Segway around the last target with ``u_m = 0`` (dropping a feed-forward planned
+  for another period), which keeps the inverted pendulum upright where ``u = 0`` would not;
+* a non-finite state: the core returns a safe finite command, ``QP_BAD_INPUT``;
+* a non-finite or malformed reference is rejected (counted, warned about) and never used.
+
+Every command is finite and within ``|u| <= u_max`` (the core guarantees it).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, VoltageCommand
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from fxts_controller.controller import ControllerSettings, LowLevelController
+from fxts_controller.fxt_params import FxtParams
+from fxts_controller.status import NAMES, NO_REFERENCE, STALE_REFERENCE
+from fxts_ros import diagnostics, node_main, qos, topics
+from fxts_ros.params import Param, declare, install_validator
+from fxts_ros.timebase import ns_from_stamp, period_index, seconds_to_ns
+
+_C = ControllerSettings()
+_F = FxtParams()
+MODE_CODES = {"fxt": ControllerStatus.MODE_FXT, "exponential": ControllerStatus.MODE_EXPONENTIAL,
+              "off": ControllerStatus.MODE_OFF}
+PARAMS = (
+    Param("mode", _C.mode, "fxt (the paper's fixed-time QP), exponential (baseline) or off (u = u_m).", read_only=False),
+    Param("period_s", _F.period_s, "Planning period T [s]; must match fxts_planner."),
+    Param("c", _F.c, "Radius of C_i: the target set around z_i."),
+    Param("d", _F.d, "Radius of D_i: where the fixed-time guarantee starts."),
+    Param("u_max", _C.u_max, "Input bound |u| <= u_max [V]."),
+    Param("mu", _F.mu, "Fixed-time exponent mu > 1 (gamma1,2 = 1 +- 1/mu)."),
+    Param("k", _F.k, "Fixed-time parameter 0 < k < 1."),
+    Param("r", _F.r, "Fixed-time parameter 0 < r < 1 (the paper's typewriter r)."),
+    Param("alpha_rule", _F.alpha_rule, "Gain rule: paper (max of both bounds) or matlab (mu k/((1-k)T))."),
+    Param("time_margin", _F.time_margin, "Design the settling time for time_margin * T, 0 < time_margin <= 1."),
+    Param("w_delta", _C.w_delta, "Quadratic weight of the slack delta.", read_only=False),
+    Param("c_delta", _C.c_delta, "Linear weight of the slack delta (the paper's cost weight c).", read_only=False),
+    Param("slack_bound", _C.slack_bound, "Slack bound: none, or assumption3 (delta <= 2 alpha r_bar)."),
+    Param("exp_rate_rule", str(_C.exp_rate_rule), "Exponential baseline rate: matched, or a number [1/s]."),
+    Param("solver", _C.solver, "QP solver: closed_form (exact, default) or osqp."),
+    Param("lockstep", True, "true: on boundary states wait for that period's plan; false: realtime."),
+    Param("reference_timeout_s", 5.0, "Lockstep: wall time to wait for a plan before going STALE [s]."),
+)
+_ACK_TIMEOUT = Duration(seconds=2.0)
+
+
+def settings_from(values: dict[str, object]) -> ControllerSettings:
+    """Map ROS parameter values onto validated settings (raises ValueError)."""
+    rule_text = str(values["exp_rate_rule"])
+    try:
+        rule: str | float = float(rule_text)
+    except ValueError:
+        rule = rule_text
+    fxt = FxtParams(
+        mu=float(values["mu"]), k=float(values["k"]), r=float(values["r"]),  # type: ignore[arg-type]
+        period_s=float(values["period_s"]), c=float(values["c"]), d=float(values["d"]),  # type: ignore[arg-type]
+        alpha_rule=str(values["alpha_rule"]), time_margin=float(values["time_margin"]),  # type: ignore[arg-type]
+    )
+    timeout = float(values["reference_timeout_s"])  # type: ignore[arg-type]
+    if not (math.isfinite(timeout) and timeout > 0):
+        msg = f"fxts_controller.reference_timeout_s must be > 0 s (got {timeout})"
+        raise ValueError(msg)
+    return ControllerSettings(
+        mode=str(values["mode"]), u_max=float(values["u_max"]), fxt=fxt,  # type: ignore[arg-type]
+        w_delta=float(values["w_delta"]), c_delta=float(values["c_delta"]),  # type: ignore[arg-type]
+        slack_bound=str(values["slack_bound"]), exp_rate_rule=rule, solver=str(values["solver"]),
+    ).validate()
+
+
+def _finite_reference(ref: PlannerReference) -> bool:
+    return all(math.isfinite(v) for v in ref.z_target) and math.isfinite(ref.u_m) and len(ref.z_target) == 4
+
+
+class ControllerNode(Node):
+    """Answers each SegwayState with a VoltageCommand and a ControllerStatus."""
+
+    def __init__(self) -> None:
+        super().__init__("fxts_controller")
+        values = declare(self, PARAMS)
+        self._lockstep = bool(values["lockstep"])
+        self._ref_timeout_s = float(values["reference_timeout_s"])
+        self._apply(settings_from(values))
+        install_validator(self, values, settings_from, self._apply)  # type: ignore[arg-type]
+        self._cmd_pub = self.create_publisher(VoltageCommand, topics.VOLTAGE, qos.STREAM)
+        self._status_pub = self.create_publisher(ControllerStatus, topics.CONTROLLER_STATUS, qos.STREAM)
+        self.create_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB)
+        self.create_subscription(PlannerReference, topics.REFERENCE, self._on_reference, qos.REFERENCE)
+        self.diag = diagnostics.Diagnostics(self, status=self._status)
+        self.diag.published.update({topics.VOLTAGE: 0, topics.CONTROLLER_STATUS: 0})
+        self.diag.counters.update({f"status_{name.lower()}": 0 for name in NAMES.values()})
+        self.diag.counters.update(rejected_references=0, max_solve_us=0.0)
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self)
+        self._ref: PlannerReference | None = None  # the newest valid reference
+        self._pending: SegwayState | None = None  # lockstep: boundary state waiting for its plan
+        self._pending_since = 0.0
+        self._cmd = VoltageCommand()
+        self._st = ControllerStatus()
+
+    def _apply(self, settings: ControllerSettings) -> None:
+        self.settings = settings
+        self.core = LowLevelController(settings)
+        self._period_ns = seconds_to_ns(settings.fxt.period_s)
+        self._mode_code = MODE_CODES[settings.mode]
+
+    # -- inputs ----------------------------------------------------------------------------
+    def _on_reference(self, ref: PlannerReference) -> None:
+        if not _finite_reference(ref):
+            self.diag.count("rejected_references")
+            self.get_logger().warn(f"rejected a non-finite reference (period {ref.period})", throttle_duration_sec=1.0)
+            return
+        if self._ref is not None and ref.period < self._ref.period:
+            self.diag.count("rejected_references")
+            self.get_logger().warn(
+                f"rejected reference of period {ref.period} older than the held {self._ref.period}",
+                throttle_duration_sec=1.0,
+            )
+            return
+        self._ref = ref
+        pending = self._pending
+        if pending is not None and ref.period >= self._period_of(pending):
+            self._pending = None
+            self._answer(pending)
+
+    def _period_of(self, state: SegwayState) -> int:
+        return period_index(ns_from_stamp(state.header.stamp), self._period_ns)[0]
+
+    def _on_state(self, state: SegwayState) -> None:
+        if self._lockstep:
+            i, on_boundary = period_index(ns_from_stamp(state.header.stamp), self._period_ns)
+            if on_boundary and (self._ref is None or self._ref.period < i):
+                self._pending = state
+                self._pending_since = time.monotonic()
+                return
+        self._answer(state)
+
+    # -- output ----------------------------------------------------------------------------
+    def _answer(self, state: SegwayState, *, waited_out: bool = False) -> None:
+        i = self._period_of(state)
+        ref = self._ref
+        x = (state.p, state.v, state.theta, state.omega)
+        if ref is None:
+            self._publish(state, i, 0.0, 0.0, 0.0, math.nan, 0.0, NO_REFERENCE, 0.0, math.nan)
+            return
+        stale = waited_out or ref.period < (i if self._lockstep else i - 1)
+        u_m = 0.0 if stale else ref.u_m
+        z = ref.z_target
+        res = self.core.step(x, z, u_m)
+        status = STALE_REFERENCE if stale else res.status
+        dist = math.sqrt(sum((a - b) ** 2 for a, b in zip(x, z)))
+        self._publish(state, ref.period, res.u, res.u_l, res.u_m, res.h, res.slack, status, res.solve_time_s, dist)
+
+    def _publish(
+        self, state: SegwayState, period: int, u: float, u_l: float, u_m: float, h: float,
+        slack: float, status: int, solve_s: float, dist: float,
+    ) -> None:
+        cmd = self._cmd
+        cmd.header = state.header
+        cmd.step = state.step
+        cmd.u = u
+        cmd.u_l = u_l
+        cmd.u_m = u_m if math.isfinite(u_m) else 0.0
+        self._cmd_pub.publish(cmd)
+        st = self._st
+        st.header = state.header
+        st.step = state.step
+        st.period = period
+        st.mode = self._mode_code
+        st.h = h
+        st.dist_to_target = dist
+        st.slack = slack
+        st.u_l = u_l
+        st.u_m = cmd.u_m
+        st.u = u
+        st.qp_status = status
+        st.solve_time_s = solve_s
+        self._status_pub.publish(st)
+        d = self.diag
+        d.published[topics.VOLTAGE] += 1
+        d.published[topics.CONTROLLER_STATUS] += 1
+        key = f"status_{NAMES[status].lower()}"
+        d.counters[key] = int(d.counters[key]) + 1
+        if solve_s * 1e6 > float(d.counters["max_solve_us"]):
+            d.counters["max_solve_us"] = round(solve_s * 1e6, 1)
+
+    def _status(self) -> tuple[int, str]:
+        c = self.diag.counters
+        if c["status_bad_input"] or c["status_stale_reference"] or c["rejected_references"]:
+            return diagnostics.WARN, "bad input, stale or rejected references (see counters)"
+        return diagnostics.OK, f"mode {self.settings.mode}"
+
+    # -- loop ------------------------------------------------------------------------------
+    def run(self, stop: node_main.StopFlag) -> int:
+        """Spin until asked to stop; a plan that never comes turns into STALE after the timeout."""
+        spin_once = self._executor.spin_once
+        while not stop.requested:
+            spin_once(timeout_sec=0.05)
+            pending = self._pending
+            if pending is not None and time.monotonic() - self._pending_since > self._ref_timeout_s:
+                self._pending = None
+                self.get_logger().error(
+                    f"no plan for period {self._period_of(pending)} within {self._ref_timeout_s} s: "
+                    "answering with the stale reference"
+                )
+                self._answer(pending, waited_out=True)
+        return 0
+
+    def finish(self) -> None:
+        """Final diagnostics, then wait until every subscriber acknowledged everything."""
+        self.diag.stop()
+        self.diag.publish()
+        for pub in (self._cmd_pub, self._status_pub, self.diag.publisher):
+            pub.wait_for_all_acked(timeout=_ACK_TIMEOUT)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point ``fxts_controller``."""
+    return node_main.run(ControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
