@@ -1,0 +1,142 @@
+"""The whole stack in one process: plant, low-level controller and planner, no ROS.
+
+Exactly the lockstep protocol of docs/protocol.md with the messages replaced by function calls:
+at every boundary step ``k = i n`` (``n = T / dt``) the planner solves from ``x_k``; on every
+step the controller answers ``x_k`` with the plan's ``z_target`` and ``u_m``; the plant applies
+the saturated command for one ``dt``. Used by the regression tests and the sweeps, and as the
+reference the ROS graph must reproduce.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+from fxts_controller.controller import ControllerSettings, LowLevelController
+from fxts_planner.mpc import MpcPlanner, MpcSettings
+from segway_sim.integrator import rk4_step
+from segway_sim.model import linearization
+from segway_sim.settings import PlantSettings
+
+__all__ = ["LoopResult", "LoopSettings", "PeriodRecord", "run_closed_loop"]
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """One closed-loop experiment: the three nodes' settings and its length."""
+
+    plant: PlantSettings = field(default_factory=PlantSettings)
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
+    planner: MpcSettings = field(default_factory=MpcSettings)
+    duration_s: float = 5.0
+    """Simulated time [s]; a whole number of periods is typical but not required."""
+
+    def validate(self) -> LoopSettings:
+        """Raise ValueError when the three settings disagree; return self."""
+        self.plant.validate()
+        self.controller.validate()
+        self.planner.validate()
+        t_c, t_p = self.controller.fxt.period_s, self.planner.period_s
+        if t_c != t_p:
+            msg = f"fxts_controller.period_s ({t_c}) must equal fxts_planner.period_s ({t_p})"
+            raise ValueError(msg)
+        for name in ("c", "d"):
+            a, b = getattr(self.controller.fxt, name), getattr(self.planner, name)
+            if a != b:
+                msg = f"fxts_controller.{name} ({a}) must equal fxts_planner.{name} ({b})"
+                raise ValueError(msg)
+        n = t_p / self.plant.dt
+        if abs(n - round(n)) > 1e-9 * n:
+            msg = f"period_s ({t_p}) must be a whole multiple of segway_sim.dt ({self.plant.dt})"
+            raise ValueError(msg)
+        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            msg = f"duration must be > 0 s (got {self.duration_s})"
+            raise ValueError(msg)
+        return self
+
+    @property
+    def steps_per_period(self) -> int:
+        """``n = T / dt``."""
+        return round(self.planner.period_s / self.plant.dt)
+
+
+@dataclass(frozen=True)
+class PeriodRecord:
+    """The plan made at ``t = i T`` from ``x(iT)``."""
+
+    i: int
+    status: int
+    feasible: bool
+    z_reset: FloatArray
+    z_target: FloatArray
+    u_m: float
+
+
+@dataclass
+class LoopResult:
+    """Trajectory of a closed-loop run (row k is step k; inputs are those applied over step k)."""
+
+    settings: LoopSettings
+    t: FloatArray
+    x: FloatArray
+    u: FloatArray
+    u_l: FloatArray
+    h: FloatArray
+    slack: FloatArray
+    qp_status: npt.NDArray[np.int64]
+    plans: list[PeriodRecord]
+
+
+def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None) -> LoopResult:
+    """Run the stack for ``settings.duration_s``; ``planner`` may be passed to reuse its build."""
+    s = settings.validate()
+    if planner is None:
+        a, b = linearization()
+        planner = MpcPlanner(s.planner, a, b)
+    planner.reset()
+    ctrl = LowLevelController(s.controller)
+    dt = s.plant.dt
+    n = s.steps_per_period
+    steps = round(s.duration_s / dt)
+    u_max = s.plant.u_max
+    xs = np.empty((steps + 1, 4))
+    us = np.zeros(steps)
+    uls = np.zeros(steps)
+    hs = np.zeros(steps)
+    slacks = np.zeros(steps)
+    stats = np.zeros(steps, dtype=np.int64)
+    plans: list[PeriodRecord] = []
+    x = tuple(float(v) for v in s.plant.x0)
+    xs[0] = x
+    z_target: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    u_m = 0.0
+    step = ctrl.step
+    for k in range(steps):
+        if k % n == 0:
+            plan = planner.solve(np.array(x))
+            z_target = tuple(float(v) for v in plan.z_target)
+            u_m = float(plan.u_m)
+            plans.append(
+                PeriodRecord(k // n, plan.status, plan.feasible, np.array(plan.z_reset), np.array(plan.z_target), u_m)
+            )
+        res = step(x, z_target, u_m)
+        u = min(u_max, max(-u_max, res.u))
+        us[k] = u
+        uls[k] = res.u_l
+        hs[k] = res.h
+        slacks[k] = res.slack
+        stats[k] = res.status
+        x = rk4_step(x, u, dt)  # type: ignore[arg-type]
+        xs[k + 1] = x
+    # The plan made at the final boundary (if the run ends on one) is part of the record, so
+    # that the last period's target can be checked against x(NT) and its feasibility reported.
+    if steps % n == 0:
+        plan = planner.solve(np.array(x))
+        plans.append(PeriodRecord(steps // n, plan.status, plan.feasible, np.array(plan.z_reset),
+                                  np.array(plan.z_target), float(plan.u_m)))
+    t = np.arange(steps + 1) * dt
+    return LoopResult(s, t, xs, us, uls, hs, slacks, stats, plans)
