@@ -1,0 +1,120 @@
+#!/usr/bin/env python3
+"""fxts launcher: run the graph and record it, compare runs, replay a bag, inspect a live graph.
+
+    launch.py run --scenario paper1|paper2|FILE.yaml --out DIR [--set NODE.PARAM=VALUE]...
+                  [--duration S] [--mode lockstep|realtime] [--domain-id N]
+    launch.py compare DIR1 DIR2 [--out DIR]
+    launch.py replay DIR/run.mcap [--rate X] [--domain-id N]
+    launch.py topics list [--domain-id N]
+    launch.py echo TOPIC [--domain-id N] [--count N]
+    launch.py hz TOPIC [--domain-id N]
+
+A thin command line: everything is in the fxts_bringup package.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+
+def _domain_default() -> int:
+    try:
+        return int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    except ValueError:
+        return 0
+
+
+def _add_domain(p: argparse.ArgumentParser, *, default: int | None) -> None:
+    if default is None:
+        p.add_argument("--domain-id", type=int, default=None,
+                       help="ROS domain id (default: a free one, printed at start)")
+    else:
+        p.add_argument("--domain-id", type=int, default=default,
+                       help=f"ROS domain id of the graph to join (default: $ROS_DOMAIN_ID or 0, now {default})")
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="launch.py", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run a scenario, record it to DIR/run.mcap, summarise and plot")
+    run.add_argument("--scenario", required=True, help="paper1, paper2 or a ROS 2 parameter-file YAML")
+    run.add_argument("--out", required=True, type=Path, help="output directory")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                     help="override a node parameter (VALUE parsed as YAML); repeatable")
+    run.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
+    run.add_argument("--mode", choices=["lockstep", "realtime"], default=None)
+    run.add_argument("--timeout", type=float, default=None,
+                     help="wall-clock limit of the run [s] (default 60 + 60 x duration)")
+    run.add_argument("--no-plots", action="store_true", help="skip the figures and report.md")
+    run.add_argument("--quiet", action="store_true", help="no progress lines")
+    _add_domain(run, default=None)
+
+    cmp_ = sub.add_parser("compare", help="plot runs side by side (e.g. FxT vs exponential)")
+    cmp_.add_argument("dirs", nargs="+", type=Path, help="run directories (with run.mcap and summary.json)")
+    cmp_.add_argument("--out", type=Path, default=None, help="where compare.png goes (default: the first DIR)")
+
+    rep = sub.add_parser("replay", help="republish a recorded MCAP with its timing")
+    rep.add_argument("bag", type=Path)
+    rep.add_argument("--rate", type=float, default=1.0, help="time scale (2: twice as fast; 0: no waiting)")
+    rep.add_argument("--topics", nargs="*", default=None, help="only these topics")
+    rep.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
+                     help="before starting, wait until every replayed topic has N subscribers")
+    rep.add_argument("--wait-timeout", type=float, default=30.0)
+    _add_domain(rep, default=_domain_default())
+
+    top = sub.add_parser("topics", help="list the topics of a running graph")
+    top.add_argument("action", choices=["list"])
+    top.add_argument("-v", "--verbose", action="store_true", help="publishers, subscribers and QoS")
+    top.add_argument("--wait", type=float, default=1.0, help="discovery time before listing [s]")
+    _add_domain(top, default=_domain_default())
+
+    echo = sub.add_parser("echo", help="print a topic's messages as YAML")
+    echo.add_argument("topic")
+    echo.add_argument("--count", type=int, default=0, help="stop after N messages (0: never)")
+    echo.add_argument("--timeout", type=float, default=0.0, help="give up after S seconds (0: never)")
+    _add_domain(echo, default=_domain_default())
+
+    hz = sub.add_parser("hz", help="print a topic's message rate once a second")
+    hz.add_argument("topic")
+    hz.add_argument("--window", type=float, default=1.0, help="averaging window [s]")
+    hz.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (0: never)")
+    _add_domain(hz, default=_domain_default())
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    if args.command == "run":
+        from fxts_bringup.launcher import Options, run
+
+        return run(Options(scenario=args.scenario, out=args.out, overrides=args.overrides,
+                           duration_s=args.duration, mode=args.mode, domain_id=args.domain_id,
+                           timeout_s=args.timeout, plots=not args.no_plots, quiet=args.quiet))
+    if args.command == "compare":
+        from fxts_bringup.plots import compare
+
+        missing = [d for d in args.dirs if not (d / "summary.json").is_file()]
+        if missing:
+            print(f"launch.py: no summary.json in {', '.join(map(str, missing))}", file=sys.stderr)
+            return 2
+        path = compare(args.dirs, args.out or args.dirs[0])
+        print(f"[launch] comparison: {path}")
+        return 0
+    from fxts_bringup import inspect_cli, replay
+
+    if args.command == "replay":
+        return replay.main(args.bag, rate=args.rate, domain_id=args.domain_id, topics=args.topics,
+                           wait_subscribers=args.wait_subscribers, wait_timeout_s=args.wait_timeout)
+    if args.command == "topics":
+        return inspect_cli.topics_list(domain_id=args.domain_id, verbose=args.verbose, wait_s=args.wait)
+    if args.command == "echo":
+        return inspect_cli.echo(args.topic, domain_id=args.domain_id, count=args.count, timeout_s=args.timeout)
+    return inspect_cli.hz(args.topic, domain_id=args.domain_id, window_s=args.window, duration_s=args.duration)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,100 @@
+"""``launch.py replay``: republish a recorded MCAP (raw CDR bytes, /clock included) with its timing.
+
+Messages go out in log-time order at ``(log_time - first) / rate`` after the start (``rate 0``:
+as fast as possible), each topic on a publisher with the recorded reliability and durability
+(``offered_qos_profiles``) and a KEEP_ALL history, so a reliable subscriber gets every message.
+Before exiting, replay waits until every reliable subscriber has acknowledged everything.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from mcap.reader import make_reader
+
+from fxts_bringup.rosenv import Stop, use_domain
+
+
+def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = None,
+         wait_subscribers: int = 0, wait_timeout_s: float = 30.0) -> int:
+    if not bag.is_file():
+        print(f"launch.py replay: no such file {bag}", file=sys.stderr)
+        return 2
+    if rate < 0:
+        print("launch.py replay: --rate must be >= 0", file=sys.stderr)
+        return 2
+    use_domain(domain_id)
+    import rclpy  # noqa: PLC0415 - after the domain is set
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: PLC0415
+    from rclpy.signals import SignalHandlerOptions  # noqa: PLC0415
+
+    from fxts_bringup import bagqos  # noqa: PLC0415
+    from fxts_bringup.recorder_node import import_type  # noqa: PLC0415
+
+    stop = Stop()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("fxts_replay", enable_rosout=False, start_parameter_services=False)
+    try:
+        with open(bag, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            if summary is None:
+                print(f"launch.py replay: {bag} has no summary section", file=sys.stderr)
+                return 1
+            pubs = {}
+            for cid, ch in summary.channels.items():
+                if topics and ch.topic not in topics:
+                    continue
+                schema = summary.schemas[ch.schema_id]
+                try:
+                    cls = import_type(schema.name)
+                except (ImportError, AttributeError, ValueError):
+                    print(f"launch.py replay: skipping {ch.topic}: type {schema.name} not importable",
+                          file=sys.stderr)
+                    continue
+                profile = bagqos.load_first(ch.metadata.get("offered_qos_profiles", "")) or QoSProfile(
+                    history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+                pubs[cid] = node.create_publisher(cls, ch.topic, profile)
+            print(f"[replay] {bag}: {len(pubs)} topics on ROS domain {domain_id}, rate {rate:g}", flush=True)
+            if wait_subscribers > 0:
+                deadline = time.monotonic() + wait_timeout_s
+                while any(p.get_subscription_count() < wait_subscribers for p in pubs.values()):
+                    if stop.requested or time.monotonic() > deadline:
+                        print(f"launch.py replay: not every topic had {wait_subscribers} subscriber(s) "
+                              f"within {wait_timeout_s:g} s", file=sys.stderr)
+                        return 1
+                    time.sleep(0.02)
+            sent = 0
+            first = None
+            start = time.monotonic()
+            next_report = start + 1.0
+            for _schema, channel, message in reader.iter_messages(log_time_order=True):
+                pub = pubs.get(channel.id)
+                if pub is None:
+                    continue
+                if first is None:
+                    first = message.log_time
+                if rate > 0:
+                    delay = start + (message.log_time - first) / 1e9 / rate - time.monotonic()
+                    if delay > 0.0005:
+                        time.sleep(delay)
+                pub.publish(message.data)
+                sent += 1
+                if stop.requested:
+                    break
+                now = time.monotonic()
+                if now >= next_report:
+                    print(f"[replay] {sent} messages, {(message.log_time - first) / 1e9:.2f} s of the bag",
+                          flush=True)
+                    next_report = now + 1.0
+        from rclpy.duration import Duration  # noqa: PLC0415
+
+        for pub in pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=10))
+        print(f"[replay] done: {sent} messages in {time.monotonic() - start:.2f} s", flush=True)
+        return 130 if stop.requested else 0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
