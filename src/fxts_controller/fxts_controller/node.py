@@ -31,6 +31,7 @@ from fxts_controller.controller import ControllerSettings, LowLevelController
 from fxts_controller.fxt_params import FxtParams
 from fxts_controller.status import NAMES, NO_REFERENCE, STALE_REFERENCE
 from fxts_ros import diagnostics, node_main, qos, topics
+from fxts_ros.fast_take import FastTake
 from fxts_ros.params import Param, declare, install_validator
 from fxts_ros.timebase import ns_from_stamp, period_index, seconds_to_ns
 
@@ -99,14 +100,15 @@ class ControllerNode(Node):
         install_validator(self, values, settings_from, self._apply)  # type: ignore[arg-type]
         self._cmd_pub = self.create_publisher(VoltageCommand, topics.VOLTAGE, qos.STREAM)
         self._status_pub = self.create_publisher(ControllerStatus, topics.CONTROLLER_STATUS, qos.STREAM)
-        self.create_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB)
-        self.create_subscription(PlannerReference, topics.REFERENCE, self._on_reference, qos.REFERENCE)
+        state_sub = self.create_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB)
+        ref_sub = self.create_subscription(PlannerReference, topics.REFERENCE, self._on_reference, qos.REFERENCE)
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published.update({topics.VOLTAGE: 0, topics.CONTROLLER_STATUS: 0})
         self.diag.counters.update({f"status_{name.lower()}": 0 for name in NAMES.values()})
         self.diag.counters.update(rejected_references=0, max_solve_us=0.0)
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self)
+        self._fast = FastTake(self, [ref_sub, state_sub], self._executor)
         self._ref: PlannerReference | None = None  # the newest valid reference
         self._pending: SegwayState | None = None  # lockstep: boundary state waiting for its plan
         self._pending_since = 0.0
@@ -208,9 +210,9 @@ class ControllerNode(Node):
     # -- loop ------------------------------------------------------------------------------
     def run(self, stop: node_main.StopFlag) -> int:
         """Spin until asked to stop; a plan that never comes turns into STALE after the timeout."""
-        spin_once = self._executor.spin_once
+        spin = self._fast.spin
         while not stop.requested:
-            spin_once(timeout_sec=0.05)
+            spin(0.05)
             pending = self._pending
             if pending is not None and time.monotonic() - self._pending_since > self._ref_timeout_s:
                 self._pending = None

@@ -17,6 +17,7 @@ from rclpy.node import Node
 from fxts_planner.mpc import MpcPlanner, MpcSettings
 from fxts_planner.status import OPTIMAL, SHIFTED
 from fxts_ros import diagnostics, node_main, qos, topics
+from fxts_ros.fast_take import FastTake
 from fxts_ros.params import Param, declare, install_validator
 from fxts_ros.timebase import ns_from_stamp, period_index, seconds_to_ns
 from segway_sim.model import linearization
@@ -66,12 +67,13 @@ class PlannerNode(Node):
         self._build(settings_from(values))
         install_validator(self, values, settings_from, lambda s: self._build(s))  # type: ignore[arg-type]
         self._pub = self.create_publisher(PlannerReference, topics.REFERENCE, qos.REFERENCE)
-        self.create_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB)
+        state_sub = self.create_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB)
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published[topics.REFERENCE] = 0
         self.diag.counters.update(plans=0, optimal=0, shifted=0, infeasible=0, max_solve_ms=0.0, late_periods=0)
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self)
+        self._fast = FastTake(self, [state_sub], self._executor)
         self._last_period = -1
         self._last_reason = ""
 
@@ -133,7 +135,7 @@ class PlannerNode(Node):
     def run(self, stop: node_main.StopFlag) -> int:
         """Spin until asked to stop."""
         while not stop.requested:
-            self._executor.spin_once(timeout_sec=0.05)
+            self._fast.spin(0.05)
         return 0
 
     def finish(self) -> None:

@@ -17,6 +17,7 @@ from rosgraph_msgs.msg import Clock
 from rclpy.duration import Duration
 
 from fxts_ros import diagnostics, node_main, qos, topics
+from fxts_ros.fast_take import FastTake
 from fxts_ros.params import Param, declare, install_validator
 from fxts_ros.timebase import stamp_from_ns
 from segway_sim.integrator import rk4_step
@@ -46,10 +47,11 @@ class SegwaySimNode(Node):
         install_validator(self, values, PlantSettings.from_mapping, self._apply_settings)
         self._state_pub = self.create_publisher(SegwayState, topics.STATE, qos.STREAM)
         self._clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.STREAM)
-        self.create_subscription(VoltageCommand, topics.VOLTAGE, self._on_command, qos.STREAM_SUB_LATE)
+        cmd_sub = self.create_subscription(VoltageCommand, topics.VOLTAGE, self._on_command, qos.STREAM_SUB_LATE)
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self)
+        self._fast = FastTake(self, [cmd_sub], self._executor)
 
         s = self.settings
         self._x = tuple(float(v) for v in s.x0)
@@ -147,14 +149,14 @@ class SegwaySimNode(Node):
 
     def _run_lockstep(self, stop: node_main.StopFlag) -> int:
         last = self.settings.steps
-        spin_once = self._executor.spin_once
+        spin = self._fast.spin
         self._publish_state()
         while not stop.requested and (last == 0 or self._k < last):
             self._awaiting = self._k
             self._command = None
             deadline = time.monotonic() + self.settings.command_timeout_s
             while self._command is None:
-                spin_once(timeout_sec=0.05)
+                spin(0.05)
                 if stop.requested:
                     return 0
                 if self._command is None and time.monotonic() > deadline:
@@ -171,15 +173,15 @@ class SegwaySimNode(Node):
     def _run_realtime(self, stop: node_main.StopFlag) -> int:
         last = self.settings.steps
         dt = self.settings.dt
-        spin_once = self._executor.spin_once
+        spin = self._fast.spin
         t0 = time.monotonic()
         self._publish_state()
         while not stop.requested and (last == 0 or self._k < last):
-            spin_once(timeout_sec=0.0)
+            spin(0.0)
             now = time.monotonic() - t0
             due = (self._k + 1) * dt
             if now < due:
-                spin_once(timeout_sec=due - now)
+                spin(due - now)
                 continue
             self._advance(self._latest_u)
             self._publish_state()
