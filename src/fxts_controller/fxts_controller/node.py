@@ -12,7 +12,8 @@ Reference handling, each with its ``ControllerStatus.qp_status``:
   holding the Segway around the last target with ``u_m = 0`` (dropping a feed-forward planned
   for another period), which keeps the inverted pendulum upright where ``u = 0`` would not;
 * a non-finite state: the core returns a safe finite command, ``QP_BAD_INPUT``;
-* a non-finite or malformed reference is rejected (counted, warned about) and never used.
+* a non-finite or implausible (|entry| >= 1e6) reference, or one older than the reference held,
+  is rejected (counted, warned about) and never used.
 
 Every command is finite and within ``|u| <= u_max`` (the core guarantees it).
 """
@@ -29,7 +30,7 @@ from rclpy.node import Node
 
 from fxts_controller.controller import ControllerSettings, LowLevelController
 from fxts_controller.fxt_params import FxtParams
-from fxts_controller.status import NAMES, NO_REFERENCE, STALE_REFERENCE
+from fxts_controller.status import BAD_INPUT, NAMES, NO_REFERENCE, STALE_REFERENCE
 from fxts_ros import diagnostics, node_main, qos, topics
 from fxts_ros.fast_take import FastTake
 from fxts_ros.params import Param, declare, install_validator
@@ -84,8 +85,12 @@ def settings_from(values: dict[str, object]) -> ControllerSettings:
     ).validate()
 
 
-def _finite_reference(ref: PlannerReference) -> bool:
-    return all(math.isfinite(v) for v in ref.z_target) and math.isfinite(ref.u_m) and len(ref.z_target) == 4
+_PLAUSIBLE = 1e6  # |entries| above this are treated as garbage, not as a plan
+
+
+def _valid_reference(ref: PlannerReference) -> bool:
+    values = (*ref.z_target, ref.u_m)
+    return len(ref.z_target) == 4 and all(math.isfinite(v) and abs(v) < _PLAUSIBLE for v in values)
 
 
 class ControllerNode(Node):
@@ -105,7 +110,7 @@ class ControllerNode(Node):
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published.update({topics.VOLTAGE: 0, topics.CONTROLLER_STATUS: 0})
         self.diag.counters.update({f"status_{name.lower()}": 0 for name in NAMES.values()})
-        self.diag.counters.update(rejected_references=0, max_solve_us=0.0)
+        self.diag.counters.update(rejected_references=0, output_guard=0, max_solve_us=0.0)
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self)
         self._fast = FastTake(self, [ref_sub, state_sub], self._executor)
@@ -123,9 +128,11 @@ class ControllerNode(Node):
 
     # -- inputs ----------------------------------------------------------------------------
     def _on_reference(self, ref: PlannerReference) -> None:
-        if not _finite_reference(ref):
+        if not _valid_reference(ref):
             self.diag.count("rejected_references")
-            self.get_logger().warn(f"rejected a non-finite reference (period {ref.period})", throttle_duration_sec=1.0)
+            self.get_logger().warn(
+                f"rejected a non-finite or implausible reference (period {ref.period})", throttle_duration_sec=1.0
+            )
             return
         if self._ref is not None and ref.period < self._ref.period:
             self.diag.count("rejected_references")
@@ -172,6 +179,13 @@ class ControllerNode(Node):
         self, state: SegwayState, period: int, u: float, u_l: float, u_m: float, h: float,
         slack: float, status: int, solve_s: float, dist: float,
     ) -> None:
+        u_max = self.settings.u_max
+        if not (math.isfinite(u) and -u_max <= u <= u_max):
+            # The core guarantees this never happens; the node checks anyway, so that no
+            # non-finite or out-of-bounds voltage can ever leave it.
+            self.diag.count("output_guard")
+            u = min(u_max, max(-u_max, u)) if math.isfinite(u) else 0.0
+            status = BAD_INPUT
         cmd = self._cmd
         cmd.header = state.header
         cmd.step = state.step
