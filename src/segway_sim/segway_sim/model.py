@@ -146,8 +146,8 @@ def zoh(a: FloatArray, b: FloatArray, period_s: float) -> tuple[FloatArray, Floa
     Returns ``(Abar, Bbar)`` with ``Abar = e^{A T}`` and ``Bbar = int_0^T e^{A s} ds B``, from the
     matrix exponential of the augmented matrix ``[[A, B], [0, 0]] T`` (Van Loan).
     """
-    if not period_s > 0.0:
-        msg = f"period_s must be > 0, got {period_s}"
+    if not (math.isfinite(period_s) and period_s > 0.0):
+        msg = f"period_s must be finite and > 0, got {period_s}"
         raise ValueError(msg)
     a = np.asarray(a, dtype=float)
     b2 = np.asarray(b, dtype=float).reshape(a.shape[0], -1)
