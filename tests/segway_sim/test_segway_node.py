@@ -1,0 +1,182 @@
+"""The segway_sim node as a process: lockstep determinism, saturation, rejected commands, timeouts,
+configuration errors and realtime pacing (each test on its own ROS domain)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from segway_sim.integrator import simulate
+from segway_sim.settings import PlantSettings
+
+CONTROLLER = Path(__file__).with_name("scripted_controller.py")
+PLANT = Path(sys.prefix) / "lib" / "segway_sim" / "segway_sim"  # colcon console_script
+X0 = PlantSettings.x0
+DT = 1e-4
+STEPS = 500  # duration_s = 0.05 at dt = 1e-4
+
+
+def _run(processes, out: Path, *, profile: str, last: int, params: list[str], timeout: float = 40.0):
+    """Start the scripted controller, then the plant; return (controller record, plant output)."""
+    ctl = processes.start(sys.executable, CONTROLLER, "--out", out, "--profile", profile, "--last", str(last))
+    plant = processes.start(PLANT, "--ros-args", *(a for p in params for a in ("-p", p)))
+    plant_out, _ = plant.communicate(timeout=timeout)
+    ctl_out, _ = ctl.communicate(timeout=timeout)
+    assert plant.returncode == 0, plant_out
+    assert ctl.returncode == 0, ctl_out
+    return json.loads(out.read_text()), plant_out
+
+
+def _lockstep(processes, out: Path, profile: str, *extra: str):
+    params = ["duration_s:=0.05", "expected_subscribers:=1", "command_timeout_s:=10.0", *extra]
+    return _run(processes, out, profile=profile, last=STEPS, params=params)
+
+
+def _valid_inputs(sent: list[list[object]], steps: int) -> list[float]:
+    """The protocol's oracle: the first finite command for step k sent in answer to state k."""
+    valid: dict[int, float] = {}
+    for state_k, step, u_hex in sent:
+        u = float.fromhex(u_hex)
+        if state_k == step and math.isfinite(u) and step not in valid:
+            valid[step] = u
+    assert sorted(valid) == list(range(steps))
+    return [valid[k] for k in range(steps)]
+
+
+def _assert_matches_offline(record: dict, inputs: list[float], u_max: float) -> np.ndarray:
+    """Received states are exactly simulate() with the clipped inputs; returns the clipped inputs."""
+    applied = np.clip(inputs, -u_max, u_max)
+    expected = simulate(X0, applied, DT)
+    states = record["states"]
+    assert [s[0] for s in states] == list(range(len(inputs) + 1))
+    for k, (_, *fields) in enumerate(states):
+        u_prev = applied[k - 1] if k else 0.0
+        assert fields == [float(v).hex() for v in (*expected[k], u_prev)], f"state {k} differs"
+    return applied
+
+
+def _counter(record: dict, key: str) -> int:
+    return int(record["diagnostics"][key])
+
+
+def test_lockstep_runs_are_bit_identical_and_equal_offline_simulation(processes, tmp_path: Path) -> None:
+    first, plant_out = _lockstep(processes, tmp_path / "run1.json", "sine")
+    second, _ = _lockstep(processes, tmp_path / "run2.json", "sine")
+    assert len(first["states"]) == STEPS + 1
+    assert first["states"] == second["states"]
+    assert "finished after 500 steps" in plant_out
+
+    inputs = _valid_inputs(first["sent"], STEPS)
+    assert inputs == [20.0 * math.sin(k / 37.0) + 30.0 * (k % 50 == 0) for k in range(STEPS)]
+    _assert_matches_offline(first, inputs, u_max=25.0)
+
+    saturated = sum(abs(u) > 25.0 for u in inputs)
+    assert saturated > 0
+    for record in (first, second):
+        assert _counter(record, "steps") == STEPS
+        assert _counter(record, "saturated") == saturated
+        assert _counter(record, "rejected_nonfinite") == _counter(record, "rejected_wrong_step") == 0
+        assert record["diagnostics"]["published:segway/state"] == str(STEPS + 1)
+
+
+def test_commands_beyond_u_max_are_applied_saturated_and_counted(processes, tmp_path: Path) -> None:
+    u_max = 30.0
+    record, _ = _lockstep(processes, tmp_path / "big.json", "big", f"u_max:={u_max}")
+    inputs = _valid_inputs(record["sent"], STEPS)
+    applied = _assert_matches_offline(record, inputs, u_max=u_max)
+
+    beyond = [k for k, u in enumerate(inputs) if abs(u) > u_max]
+    assert len(beyond) > 50
+    u_applied = [float.fromhex(s[5]) for s in record["states"][1:]]
+    assert max(abs(u) for u in u_applied) == u_max
+    for k in beyond:
+        assert u_applied[k] == math.copysign(u_max, inputs[k]) == applied[k]
+    assert _counter(record, "saturated") == len(beyond)
+
+
+def test_invalid_commands_are_rejected_counted_and_never_integrated(processes, tmp_path: Path) -> None:
+    record, _ = _lockstep(processes, tmp_path / "faulty.json", "faulty")
+    sent = record["sent"]
+    inputs = _valid_inputs(sent, STEPS)
+    _assert_matches_offline(record, inputs, u_max=25.0)
+
+    nonfinite = sum(not math.isfinite(float.fromhex(u)) for _, _, u in sent)
+    wrong_step = len(sent) - nonfinite - STEPS
+    assert nonfinite > 50 and wrong_step > 150  # every kind occurred many times
+    assert {s[1] - s[0] for s in sent} == {-1, 0, 1}  # stale, this step, a future step
+    assert _counter(record, "rejected_nonfinite") == nonfinite
+    assert _counter(record, "rejected_wrong_step") == wrong_step
+    assert _counter(record, "steps") == STEPS
+    assert record["diagnostics"]["finished"] == "1"
+    assert record["diagnostics"]["_message"] == "rejected commands (see counters)"
+
+
+def test_lockstep_without_controller_fails_clearly_within_the_command_timeout(processes) -> None:
+    timeout_s = 1.0
+    start = time.monotonic()
+    plant = processes.start(PLANT, "--ros-args", "-p", f"command_timeout_s:={timeout_s}")
+    out, _ = plant.communicate(timeout=20)
+    elapsed = time.monotonic() - start
+    assert plant.returncode not in (0, None), out
+    assert "no valid command for step 0 within 1.0 s" in out
+    assert "Traceback" not in out
+    # The slack covers the process start (rclpy import and init: 0.5 s, 2 s on a loaded machine),
+    # and still tells a 1 s timeout from the 10 s default.
+    assert timeout_s <= elapsed < timeout_s + 5.0, elapsed
+
+
+@pytest.mark.parametrize(
+    ("param", "value"),
+    [("dt", "-1.0"), ("dt", "1"), ("u_max", "-5.0"), ("mode", "fast"), ("duration_s", "0.00015"), ("x0", "[0.0, 0.0]")],
+)
+def test_configuration_error_exits_2_with_one_line_naming_the_parameter(processes, param: str, value: str) -> None:
+    plant = processes.start(PLANT, "--ros-args", "-p", f"{param}:={value}")
+    out, _ = plant.communicate(timeout=20)
+    lines = [line for line in out.splitlines() if line.strip()]
+    assert plant.returncode == 2, out
+    assert len(lines) == 1, out
+    assert "configuration error" in lines[0]
+    assert f"segway_sim.{param}" in lines[0]
+    assert "Traceback" not in out
+
+
+def test_realtime_mode_follows_the_wall_clock_and_reports_lag(processes, tmp_path: Path) -> None:
+    dt, duration_s = 1e-3, 1.0
+    nominal = round(duration_s / dt)
+    params = ["mode:=realtime", f"dt:={dt}", f"duration_s:={duration_s}", "expected_subscribers:=1"]
+    start = time.monotonic()
+    record, plant_out = _run(processes, tmp_path / "rt.json", profile="sine", last=0, params=params)
+    assert time.monotonic() - start >= duration_s  # one simulated second takes at least one wall second
+
+    steps = [s[0] for s in record["states"]]
+    assert len(steps) >= 0.3 * nominal, plant_out
+    assert steps == sorted(set(steps)) and steps[-1] == nominal
+    # Paced by the wall clock as the controller sees it (loose: the first receipt may be late).
+    span_s = record["t_wall"][-1] - record["t_wall"][0]
+    assert span_s >= 0.5 * duration_s, span_s
+
+    lag_s = float(record["diagnostics"]["lag_s"])
+    assert math.isfinite(lag_s) and lag_s >= 0.0
+    assert record["diagnostics"]["finished"] == "1"
+    # Zero-order hold of the latest valid command: every applied voltage is one that was sent.
+    sent = {float.fromhex(u) for _, _, u in record["sent"]} | {0.0}
+    sent_clipped = {float(np.clip(u, -25.0, 25.0)) for u in sent}
+    assert {float.fromhex(s[5]) for s in record["states"]} <= sent_clipped
+
+
+def test_plant_starts_only_when_expected_subscribers_match(processes, tmp_path: Path) -> None:
+    # No subscriber: the start timeout expires before step 0 and the plant exits non-zero.
+    plant = processes.start(PLANT, "--ros-args", "-p", "expected_subscribers:=1", "-p", "start_timeout_s:=0.5")
+    try:
+        out, _ = plant.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        pytest.fail("plant did not give up waiting for subscribers")
+    assert plant.returncode == 1, out
+    assert "only 0 of 1 expected subscribers" in out
