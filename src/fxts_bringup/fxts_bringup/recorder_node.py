@@ -4,14 +4,16 @@ Known topics are subscribed before anything else starts (reliable, KEEP_ALL, the
 their publishers offer per ``fxts_ros.qos``); any other topic is picked up by polling the graph
 a few times a second, with a QoS compatible with what its publishers offer. The receive loop
 takes raw messages from every subscription until none is left, and only then blocks in a wait
-set, so it costs nothing while the graph is idle and never lets a backlog grow. Nothing is
+set, so it costs nothing while the graph is idle and never lets a backlog grow. While traffic
+flows it polls every ``poll_s`` instead of waking once per message: a wake-up costs more than
+taking a whole batch, and on two cores the recorder must not starve the lockstep loop. Nothing is
 decoded: the CDR bytes go straight into MCAP chunks.
 
 On SIGINT/SIGTERM it keeps taking until every subscription has been idle for ``drain_idle_s``,
 then finalises the file (summary with statistics) and writes its counts to the status file.
 
 Parameters: ``out`` (MCAP path, required), ``status_file`` (JSON progress, optional),
-``graph_poll_s`` (0.25), ``drain_idle_s`` (0.5), ``chunk_size`` (bytes, 4 MiB).
+``graph_poll_s`` (0.25), ``drain_idle_s`` (0.5), ``chunk_size`` (bytes, 4 MiB), ``poll_s`` (0.001).
 """
 
 from __future__ import annotations
@@ -86,6 +88,9 @@ class Recorder(Node):
         self._graph_poll_s = float(self.declare_parameter("graph_poll_s", 0.25).value)
         self._drain_idle_s = float(self.declare_parameter("drain_idle_s", 0.5).value)
         chunk_size = int(self.declare_parameter("chunk_size", 4 << 20).value)
+        self._poll_s = float(self.declare_parameter("poll_s", 0.001).value)
+        self._depth = int(self.declare_parameter("depth", 0).value)
+        self._idle_polls = 0
         self._path = Path(out)
         self._path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self._path, "wb")  # noqa: SIM115 - closed in finish()
@@ -115,7 +120,11 @@ class Recorder(Node):
                 self._skipped[name] = f"{type_name}: {exc}"
                 self.get_logger().warning(f"not recording {name}: cannot import {type_name} ({exc})")
             return
-        profile = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=reliability, durability=durability)
+        if self._depth > 0:
+            profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._depth, reliability=reliability,
+                                 durability=durability)
+        else:
+            profile = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=reliability, durability=durability)
         sub = self.create_subscription(cls, name, lambda _msg: None, profile, raw=True)
         old = self._topics.get(name)
         if old is None:
@@ -192,7 +201,18 @@ class Recorder(Node):
 
     def drain(self) -> int:
         """Take everything waiting on every subscription once round; return how many."""
-        return sum(self._drain_one(t) for t in list(self._topics.values()))
+        n = sum(self._drain_one(t) for t in list(self._topics.values()))
+        if n:
+            self._idle_polls = 0
+        return n
+
+    def idle(self) -> None:
+        """Nothing was waiting: let a batch accumulate (cheaper than waking per message)."""
+        self._idle_polls += 1
+        if self._idle_polls > 100:  # idle for about 0.1 s: block until something arrives
+            self.wait(0.05)
+        else:
+            time.sleep(self._poll_s)
 
     def wait(self, timeout_s: float) -> None:
         """Block until a subscription has data (or ``timeout_s``)."""
@@ -244,7 +264,7 @@ class Recorder(Node):
                 self._write_status(state="recording")
                 next_status = now + 0.5
             if not got:
-                self.wait(0.05)
+                self.idle()
         # Stop requested: publishers that are shutting down may still be delivering.
         idle_since = time.monotonic()
         while time.monotonic() - idle_since < self._drain_idle_s:

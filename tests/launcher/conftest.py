@@ -1,0 +1,61 @@
+"""Fixtures of the launcher tests: a reserved ROS domain per test, children killed on failure."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from fxts_bringup.processes import ros_env
+from fxts_ros.domain import reserve_domain_id
+
+ROOT = Path(__file__).resolve().parents[2]
+PY = sys.executable
+LAUNCH = ROOT / "launch.py"
+HERE = Path(__file__).resolve().parent
+
+
+@pytest.fixture
+def domain_id() -> Iterator[int]:
+    with reserve_domain_id() as d:
+        yield d
+
+
+class Procs:
+    """Processes started by a test; every one still alive is killed at the end."""
+
+    def __init__(self) -> None:
+        self.procs: list[subprocess.Popen] = []
+
+    def start(self, argv: list[str], *, domain_id: int, **kw) -> subprocess.Popen:
+        kw.setdefault("stdout", subprocess.PIPE)
+        kw.setdefault("stderr", subprocess.PIPE)
+        p = subprocess.Popen([str(a) for a in argv], env=ros_env(domain_id), text=True,
+                             start_new_session=True, **kw)
+        self.procs.append(p)
+        return p
+
+    def kill_all(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+
+
+@pytest.fixture
+def procs() -> Iterator[Procs]:
+    p = Procs()
+    try:
+        yield p
+    finally:
+        p.kill_all()
+
+
+def recorder_argv(out: Path, status: Path) -> list[str]:
+    return [Path(sys.prefix) / "lib" / "fxts_bringup" / "fxts_recorder", "--ros-args",
+            "-p", f"out:={out}", "-p", f"status_file:={status}"]

@@ -1,0 +1,133 @@
+"""End to end: two launcher runs in parallel -> MCAP -> summary; two readers; replay; inspection."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import HERE, LAUNCH, PY, ROOT
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+
+
+def read_ros2_messages(path: str, topics: list[str] | None = None):
+    """Decoded messages with mcap_ros2 (one reader; rosbags is the other)."""
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _schema, channel, _message, msg in reader.iter_decoded_messages(topics=topics):
+            yield channel.topic, msg
+
+DURATION = "0.3"
+X0 = {"a": [-1.0, 0.0, 0.1, 0.3], "b": [-0.5, 0.0, 0.05, 0.0]}
+KEYS = ("scenario controller_mode sim_time_s wall_time_s steps periodic_safety max_dist_ratio max_abs_u "
+        "left_safe_set first_mpc_infeasible_period periods messages_recorded messages_published").split()
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> dict[str, tuple[Path, subprocess.CompletedProcess]]:
+    """Two short paper1 runs at the same time, with different initial states."""
+    base = tmp_path_factory.mktemp("runs")
+    procs = {}
+    for name, x0 in X0.items():
+        argv = [PY, LAUNCH, "run", "--scenario", "paper1", "--out", base / name, "--duration", DURATION,
+                "--set", f"segway_sim.x0={json.dumps(x0)}", "--timeout", "120"]
+        procs[name] = subprocess.Popen([str(a) for a in argv], cwd=ROOT, stdout=subprocess.PIPE,
+                                       stderr=subprocess.PIPE, text=True, start_new_session=True)
+    out = {}
+    try:
+        for name, p in procs.items():
+            stdout, stderr = p.communicate(timeout=180)
+            out[name] = (base / name, subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr))
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+    return out
+
+
+def test_runs_complete_on_distinct_domains(runs) -> None:
+    ids = set()
+    for name, (d, cp) in runs.items():
+        assert cp.returncode == 0, f"{name}: {cp.stdout}\n{cp.stderr}"
+        ids.add(int(re.search(r"ROS domain id (\d+)", cp.stdout).group(1)))
+        for f in ("run.mcap", "summary.json", "fig2.png", "fig3.png", "report.md", "params.yaml"):
+            assert (d / f).is_file(), f
+        assert "bag:" in cp.stdout and "summary:" in cp.stdout
+    assert len(ids) == 2
+
+
+def test_summary_keys_and_counts(runs) -> None:
+    for _name, (d, _cp) in runs.items():
+        s = json.loads((d / "summary.json").read_text())
+        for k in KEYS:
+            assert k in s, k
+        assert s["scenario"] == "paper1"
+        assert s["sim_time_s"] == pytest.approx(float(DURATION))
+        assert s["steps"] == round(float(DURATION) / 1e-4)
+        assert [p["i"] for p in s["periods"]] == [1]
+        for topic in ("/segway/state", "/clock", "/segway/voltage", "/fxts/controller_status", "/fxts/reference"):
+            assert s["messages_recorded"][topic] == s["messages_published"][topic], topic
+        assert s["messages_recorded"]["/segway/state"] == s["steps"] + 1
+
+
+def test_no_cross_talk(runs) -> None:
+    """Each bag holds only its own run: its initial state, one plant, one run's step count."""
+    for name, (d, _cp) in runs.items():
+        states = list(read_ros2_messages(str(d / "run.mcap"), topics=["/segway/state"]))
+        steps = [m.step for _t, m in states]
+        assert steps == list(range(len(steps))), "one monotone sequence of steps: one plant"
+        first = states[0][1]
+        assert [first.p, first.v, first.theta, first.omega] == X0[name]
+
+
+def test_two_readers_decode_everything(runs) -> None:
+    d, _cp = runs["a"]
+    bag = d / "run.mcap"
+    counts_mcap: dict[str, int] = {}
+    for topic, msg in read_ros2_messages(str(bag)):
+        assert msg is not None
+        counts_mcap[topic] = counts_mcap.get(topic, 0) + 1
+    counts_rosbags: dict[str, int] = {}
+    with AnyReader([bag]) as reader:
+        for conn, _t, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            counts_rosbags[conn.topic] = counts_rosbags.get(conn.topic, 0) + 1
+    summary = json.loads((d / "summary.json").read_text())
+    assert counts_mcap == counts_rosbags == summary["messages_recorded"]
+    assert {"/rosout", "/diagnostics", "/clock"} <= set(counts_mcap)
+
+
+def test_replay_delivers_every_message(runs, domain_id, procs) -> None:
+    d, _cp = runs["a"]
+    recorded = json.loads((d / "summary.json").read_text())["messages_recorded"]
+    topics = ["/segway/state", "/clock", "/segway/voltage", "/fxts/controller_status", "/fxts/reference"]
+    expected = {t: recorded[t] for t in topics}
+    sub = procs.start([PY, HERE / "count_sub.py", json.dumps(expected), "60"], domain_id=domain_id)
+    assert sub.stdout.readline().strip() == "ready"
+    rep = procs.start([PY, LAUNCH, "replay", d / "run.mcap", "--rate", "0", "--domain-id", str(domain_id),
+                       "--wait-subscribers", "1", "--topics", *topics], domain_id=domain_id)
+    rep_out, rep_err = rep.communicate(timeout=90)
+    assert rep.returncode == 0, rep_err
+    out, err = sub.communicate(timeout=90)
+    assert json.loads(out.strip().splitlines()[-1]) == expected, err
+
+
+def test_invalid_command_lines_exit_2(tmp_path: Path) -> None:
+    cases = [
+        ["--scenario", "paper9"],
+        ["--scenario", "paper1", "--set", "segway_sim.x0"],
+        ["--scenario", "paper1", "--set", "nobody.x=1"],
+        ["--scenario", "paper1", "--set", "segway_sim.dt=0.00015"],
+        ["--scenario", "paper1", "--set", "fxts_planner.c=0.7", "--set", "fxts_controller.c=0.7"],
+    ]
+    for extra in cases:
+        cp = subprocess.run([PY, LAUNCH, "run", "--out", tmp_path / "x", *extra], cwd=ROOT,
+                            capture_output=True, text=True, timeout=60)
+        assert cp.returncode == 2, (extra, cp.stdout, cp.stderr)
+        assert len(cp.stderr.strip().splitlines()) == 1 and cp.stderr.startswith("launch.py: "), cp.stderr

@@ -1,0 +1,75 @@
+"""The recorder against a synthetic high-rate publisher: everything published is recorded."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+
+import pytest
+from conftest import HERE, PY, recorder_argv
+from mcap.reader import make_reader
+
+from fxts_bringup import summary
+
+STEPS = 15000  # 4 messages per step: 60k messages
+
+
+def _wait_ready(status: Path, proc, timeout_s: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, proc.stderr.read()
+        try:
+            if json.loads(status.read_text())["state"] in ("ready", "recording"):
+                return
+        except (OSError, ValueError, KeyError):
+            pass
+        time.sleep(0.05)
+    raise AssertionError("recorder not ready")
+
+
+@pytest.mark.parametrize("publishers", [1, 2])
+def test_recorder_records_every_message(tmp_path: Path, domain_id: int, procs, publishers: int) -> None:
+    """Two publisher processes offer about twice the rate one can (each about 20k messages/s)."""
+    bag, status = tmp_path / "run.mcap", tmp_path / "status.json"
+    rec = procs.start(recorder_argv(bag, status), domain_id=domain_id)
+    _wait_ready(status, rec)
+    pubs = [procs.start([PY, HERE / "synthetic_pub.py", str(STEPS)], domain_id=domain_id)
+            for _ in range(publishers)]
+    published = {"published": {}, "seconds": 0.0}
+    for pub in pubs:
+        out, err = pub.communicate(timeout=120)
+        assert pub.returncode == 0, err
+        one = json.loads(out.strip().splitlines()[-1])
+        for topic, n in one["published"].items():
+            published["published"][topic] = published["published"].get(topic, 0) + n
+        published["seconds"] = max(published["seconds"], one["seconds"])
+    rec.send_signal(signal.SIGINT)
+    assert rec.wait(timeout=60) == 0, rec.stderr.read()
+
+    recorded, span_s = summary.recorded_counts(bag)
+    for topic, n in published["published"].items():
+        assert recorded.get(topic) == n, (topic, recorded, published)
+    total = sum(published["published"].values())
+    print(f"\nrecorder: {total} messages published in {published['seconds']:.2f} s "
+          f"({total / published['seconds']:.0f}/s offered), recorded over {span_s:.2f} s "
+          f"({sum(recorded.values()) / span_s:.0f}/s)")
+
+    # rosbag2 convention: profile, schema encodings and names, cdr, offered QoS metadata.
+    with open(bag, "rb") as f:
+        reader = make_reader(f)
+        header = reader.get_header()
+        s = reader.get_summary()
+    assert header.profile == "ros2"
+    assert s.statistics.message_count == sum(recorded.values())
+    for ch in s.channels.values():
+        schema = s.schemas[ch.schema_id]
+        assert ch.message_encoding == "cdr"
+        assert schema.encoding == "ros2msg"
+        assert schema.name.count("/") == 2 and "/msg/" in schema.name
+        assert "reliability: reliable" in ch.metadata["offered_qos_profiles"]
+    state_schema = next(s.schemas[c.schema_id] for c in s.channels.values() if c.topic == "/segway/state")
+    text = state_schema.data.decode()
+    assert "\n" + "=" * 80 + "\nMSG: std_msgs/Header\n" in text
+    assert "MSG: builtin_interfaces/Time\n" in text
