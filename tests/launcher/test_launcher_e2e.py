@@ -131,3 +131,38 @@ def test_invalid_command_lines_exit_2(tmp_path: Path) -> None:
                             capture_output=True, text=True, timeout=60)
         assert cp.returncode == 2, (extra, cp.stdout, cp.stderr)
         assert len(cp.stderr.strip().splitlines()) == 1 and cp.stderr.startswith("launch.py: "), cp.stderr
+
+
+def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
+    d, _cp = runs["b"]
+    dom = str(domain_id)
+    rep = procs.start([PY, LAUNCH, "replay", d / "run.mcap", "--rate", "1", "--domain-id", dom,
+                       "--topics", "/segway/state", "/clock", "/fxts/reference"], domain_id=domain_id)
+    tools = {
+        "list": procs.start([PY, LAUNCH, "topics", "list", "-v", "--wait", "3", "--domain-id", dom],
+                            domain_id=domain_id),
+        "echo": procs.start([PY, LAUNCH, "echo", "/segway/state", "--count", "2", "--timeout", "30",
+                             "--domain-id", dom], domain_id=domain_id),
+        "hz": procs.start([PY, LAUNCH, "hz", "/clock", "--duration", "4", "--domain-id", dom],
+                          domain_id=domain_id),
+    }
+    out = {}
+    for name, p in tools.items():
+        stdout, stderr = p.communicate(timeout=60)
+        assert p.returncode == 0, (name, stderr)
+        out[name] = stdout
+    assert "/segway/state [fxts_msgs/msg/SegwayState]" in out["list"]
+    assert "pub /fxts_replay: reliable, transient_local" in out["list"]
+    assert out["echo"].count("---") == 2 and "theta:" in out["echo"] and "step: " in out["echo"]
+    rates = [float(m) for m in re.findall(r"average rate: ([\d.]+) Hz", out["hz"])]
+    assert rates and max(rates) > 10.0, out["hz"]
+    rep.communicate(timeout=60)
+    assert rep.returncode == 0
+
+
+def test_a_failing_run_exits_nonzero_with_one_message(tmp_path: Path) -> None:
+    cp = subprocess.run([PY, LAUNCH, "run", "--scenario", "paper1", "--out", tmp_path / "f", "--duration", "5",
+                         "--timeout", "4", "--quiet", "--no-plots"], cwd=ROOT, capture_output=True, text=True,
+                        timeout=90)
+    assert cp.returncode == 1, (cp.stdout, cp.stderr)
+    assert cp.stderr.count("launch.py: run failed:") == 1 and "within 4 s" in cp.stderr, cp.stderr
