@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import random
+from dataclasses import replace
 
 import pytest
 from segway_sim.integrator import rk4_step
@@ -30,6 +31,11 @@ DT = 1e-4
 N_STEPS = 2000  # T = 0.2 s
 ORIGIN = (0.0, 0.0, 0.0, 0.0)
 PAPER_X0 = (-1.0, 0.0, 0.1, 0.3)
+# The theorem's setting: the paper's alpha rule (the pi branch bounds the settling time when
+# rho < r) and an expensive slack, so that rho < r can hold. The package defaults (MATLAB alpha,
+# cheap slack, weighted h; docs/reproduction.md) are tuned for the closed loop instead.
+THEOREM = ControllerSettings(fxt=FxtParams(alpha_rule="paper"), w_delta=1.0, c_delta=10.0,
+                             barrier_weights=(1.0, 1.0, 1.0, 1.0))
 
 
 def _run(x0, z, u_m, settings):
@@ -59,9 +65,10 @@ def _random_in_d(rng, radius):
     return [t / n * rad for t in v]
 
 
+@pytest.mark.parametrize("weights", [(1.0, 1.0, 1.0, 1.0), (10.0, 1.0, 10.0, 1.0)])
 @pytest.mark.parametrize("z", [ORIGIN, PAPER_X0])
-def test_reaches_c_within_t_where_assumptions_hold(z) -> None:
-    settings = ControllerSettings()
+def test_reaches_c_within_t_where_assumptions_hold(z, weights) -> None:
+    settings = replace(THEOREM, barrier_weights=weights)
     rng = random.Random(7)
     c = settings.fxt.c
     for _ in range(5):
@@ -120,7 +127,7 @@ def test_bounded_slack_relaxes_within_bounds() -> None:
 
 def test_h_zero_lgh_zero_is_relaxed() -> None:
     """On the edge of C_i with the error along p and a moving target: h = 0, L_g h = 0, L_f h < 0."""
-    ctl = LowLevelController(ControllerSettings())
+    ctl = LowLevelController(THEOREM)
     z = (0.0, 0.5, 0.0, 0.0)
     res = ctl.step((0.005, 0.5, 0.0, 0.0), z, 3.0)
     assert res.status == RELAXED and res.u == 3.0 and res.slack == 0.0
@@ -188,3 +195,32 @@ def test_osqp_solver_matches_closed_form_in_loop() -> None:
 def test_settings_validation(kwargs, needle) -> None:
     with pytest.raises(ConfigError, match=needle):
         LowLevelController(ControllerSettings(**kwargs))
+
+
+def test_weighted_hot_path_matches_barrier_module() -> None:
+    """The unrolled Segway path computes the same weighted h, L_f h and L_g h as barrier.py."""
+    import numpy as np
+    from segway_sim.model import f as seg_f
+    from segway_sim.model import g as seg_g
+
+    from fxts_controller.barrier import barrier, lie_derivatives
+
+    w = (10.0, 1.0, 10.0, 1.0)
+    settings = replace(THEOREM, barrier_weights=w, c_delta=0.0)
+    ctl = LowLevelController(settings)
+    rng = random.Random(5)
+    for _ in range(20):
+        x = [rng.uniform(-0.3, 0.3) for _ in range(4)]
+        z = [rng.uniform(-0.3, 0.3) for _ in range(4)]
+        res = ctl.step(x, z, 0.0)
+        assert res.h == pytest.approx(barrier(x, z, settings.fxt.c, w), rel=1e-12, abs=1e-15)
+        lf, lg = lie_derivatives(x, z, seg_f(np.array(x)), np.asarray(seg_g(np.array(x))).reshape(-1), w)
+        # The QP's constraint is lg u_l + |h| delta >= rhs - lf (u_m = 0): check it is met.
+        rhs = settings.fxt.alpha * ((-res.h) ** settings.fxt.gamma1 + (-res.h) ** settings.fxt.gamma2) if res.h < 0 else 0.0
+        assert lf + lg * res.u_l >= rhs - res.slack * abs(res.h) - 1e-9 * (1 + abs(rhs))
+
+
+@pytest.mark.parametrize("weights", [(0.5, 1.0, 1.0, 1.0), (1.0, 1.0, math.inf, 1.0), "1111", (1.0, 1.0)])
+def test_barrier_weights_validation(weights) -> None:
+    with pytest.raises(ConfigError, match="barrier_weights"):
+        LowLevelController(ControllerSettings(barrier_weights=weights))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 import pytest
 
 from fxts_controller.barrier import barrier, lie_derivatives
@@ -118,3 +120,23 @@ def test_barrier_and_lie_derivatives(n) -> None:
     lf, lg = lie_derivatives(x, z, f, g)
     assert lf == pytest.approx(-sum(a * b for a, b in zip(e, f, strict=True)))
     assert lg == pytest.approx(-sum(a * b for a, b in zip(e, g, strict=True)))
+
+
+def test_weighted_barrier_and_lie_derivatives() -> None:
+    """h = c^2/2 - e'We/2 and its Lie derivatives; W >= I puts {h >= 0} inside the c-ball."""
+    x = [0.1, -0.2, 0.3, 0.05]
+    z = [0.0, 0.1, 0.2, 0.0]
+    f = [1.0, 2.0, -1.0, 0.5]
+    g = [0.0, 0.5, 0.0, -2.0]
+    w = [10.0, 1.0, 10.0, 2.0]
+    e = [a - b for a, b in zip(x, z, strict=True)]
+    assert barrier(x, z, 0.005, w) == pytest.approx(0.5 * 0.005**2 - 0.5 * sum(wi * v * v for wi, v in zip(w, e, strict=True)))
+    lf, lg = lie_derivatives(x, z, f, g, w)
+    assert lf == pytest.approx(-sum(wi * a * b for wi, a, b in zip(w, e, f, strict=True)))
+    assert lg == pytest.approx(-sum(wi * a * b for wi, a, b in zip(w, e, g, strict=True)))
+    assert barrier(x, z, 0.005, [1.0] * 4) == pytest.approx(barrier(x, z, 0.005))
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        ev = rng.normal(size=4) * 0.004
+        if barrier(list(ev), [0.0] * 4, 0.005, w) >= 0.0:
+            assert np.linalg.norm(ev) <= 0.005

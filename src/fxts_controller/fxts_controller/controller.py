@@ -42,10 +42,21 @@ class ControllerSettings:
     """Input bound (V): ``|u_m + u_l| <= u_max``."""
     fxt: FxtParams = field(default_factory=FxtParams)
     """Fixed-time parameters (``mu, k, r, T, c, d``, the alpha rule)."""
-    w_delta: float = 1.0
-    """Quadratic slack weight ``w_delta > 0`` in ``0.5 w_delta delta^2``."""
-    c_delta: float = 10.0
-    """Linear slack weight ``c_delta >= 0`` (the paper's ``c``, the MATLAB reference's 10)."""
+    w_delta: float = 1e-3
+    """Quadratic slack weight ``w_delta > 0`` in ``0.5 w_delta delta^2``.
+
+    Default ``1e-3`` (cheap slack), chosen by closed-loop measurement (docs/reproduction.md):
+    the QP then meets the FxT demand with the input only where that is cheap and relaxes it
+    (``delta |h|``) where the demand exceeds what ``|u| <= u_max`` and the relative degree allow.
+    ``w_delta >= 1e-2`` saturates the input and makes the MPC infeasible at ``t = T`` in the
+    paper's scenario 1. The paper leaves the weight open; the MATLAB reference uses 10.
+    """
+    c_delta: float = 0.0
+    """Linear slack weight ``c_delta >= 0`` (the paper's ``c``; the MATLAB reference's 10).
+
+    Default 0: any ``c_delta >= 1`` with the cheap quadratic weight behaves like an expensive
+    slack (scenario 1 ratio 3.9, MPC infeasible at ``T``; docs/reproduction.md).
+    """
     slack_bound: str = "none"
     """``"none"`` (``delta_max = inf``) or ``"assumption3"`` (``delta_max = 2 alpha r_bar``)."""
     exp_rate_rule: str | float = "matched"
@@ -55,6 +66,17 @@ class ControllerSettings:
     so that at the edge of ``D_i`` both conditions demand the same decay ``V' <= -lambda V``;
     inside, the fixed-time one demands more (``V^(gamma2-1)`` grows as ``V -> 0``). The rule is
     stated before any comparison and is not tuned against either method.
+    """
+    barrier_weights: tuple[float, ...] = (10.0, 1.0, 10.0, 1.0)
+    """Diagonal of ``W`` in ``h = c^2/2 - e'We/2`` (one entry per state, each ``>= 1``).
+
+    ``W >= I`` makes ``{h >= 0}`` a subset of the paper's ball ``||x - z_i|| <= c``, so reaching
+    it is a valid strengthening of the paper's condition; ``(1, 1, 1, 1)`` is the paper's ``h``.
+    Default ``(10, 1, 10, 1)``: weight 10 on the position and pitch errors, the two states the
+    input does not reach at first order (``g`` has no ``p``, ``theta`` component) and the ones the
+    MPC's active reset cone leaves the error in (about 0.9 c along ``p``). Chosen by closed-loop
+    measurement against the paper's ``I`` and the MATLAB ``(1, 10, 10, 10)``
+    (docs/reproduction.md); it is a strengthening, so every guarantee of the paper's ``h`` holds.
     """
     solver: str = "closed_form"
     """``"closed_form"`` (:func:`~fxts_controller.fxt_qp.solve_closed_form`) or ``"osqp"``."""
@@ -87,6 +109,16 @@ class ControllerSettings:
                 raise ConfigError(msg)
         elif isinstance(rule, bool) or not isinstance(rule, (int, float)) or not 0.0 < rule < math.inf:
             msg = f"controller.exp_rate_rule must be 'matched' or a float > 0 (got {rule!r})"
+            raise ConfigError(msg)
+        w = self.barrier_weights
+        try:
+            w_ok = len(w) >= 1 and all(
+                not isinstance(v, bool) and isinstance(v, (int, float)) and 1.0 <= v < math.inf for v in w
+            )
+        except TypeError:
+            w_ok = False
+        if not w_ok:
+            msg = f"controller.barrier_weights must be a sequence of finite numbers >= 1 (W >= I) (got {w!r})"
             raise ConfigError(msg)
         if self.solver not in SOLVERS:
             msg = f"controller.solver must be one of {SOLVERS} (got {self.solver!r})"
@@ -158,6 +190,10 @@ class LowLevelController:
         self._q = float(s.c_delta)
         self._s_hi = s.delta_max
         self._segway = isinstance(self.model, SegwayModel)
+        self._wts = tuple(float(v) for v in s.barrier_weights)
+        if self._segway and len(self._wts) != 4:
+            msg = f"controller.barrier_weights needs 4 entries for the Segway (got {len(self._wts)})"
+            raise ConfigError(msg)
         if s.solver == "osqp":
             from fxts_controller.osqp_solver import OsqpQpSolver
 
@@ -181,14 +217,19 @@ class LowLevelController:
                 e1 = v - zv
                 e2 = th - zth
                 e3 = om - zom
-                h = self._half_c2 - 0.5 * (e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
+                w0, w1, w2, w3 = self._wts
+                we0 = w0 * e0
+                we1 = w1 * e1
+                we2 = w2 * e2
+                we3 = w3 * e3
+                h = self._half_c2 - 0.5 * (we0 * e0 + we1 * e1 + we2 * e2 + we3 * e3)
                 if self._mode == "off":
                     return self._passthrough(um, h)
                 f0, f1, f2, f3 = dynamics(p, v, th, om, 0.0)
                 _, g1, _, g3 = dynamics(p, v, th, om, 1.0)
                 # g has no p and theta components: p' = v and theta' = omega do not see u.
-                lfh = -(e0 * f0 + e1 * f1 + e2 * f2 + e3 * f3)
-                lgh = -(e1 * (g1 - f1) + e3 * (g3 - f3))
+                lfh = -(we0 * f0 + we1 * f1 + we2 * f2 + we3 * f3)
+                lgh = -(we1 * (g1 - f1) + we3 * (g3 - f3))
             else:
                 um = u_m + 0.0
                 if not self._all_finite(x, z_target, um):
@@ -229,9 +270,10 @@ class LowLevelController:
     def _generic_lie(self, x: Sequence[float], z: Sequence[float]) -> tuple[float, float, float]:
         xa = np.asarray(x, dtype=float)
         err = xa - np.asarray(z, dtype=float)
-        h = self._half_c2 - 0.5 * float(err @ err)
-        lfh = -float(err @ np.asarray(self.model.f(xa), dtype=float))
-        lgh = -float(err @ np.asarray(self.model.g(xa), dtype=float).reshape(-1))
+        werr = np.broadcast_to(np.asarray(self._wts), err.shape) * err if len(self._wts) == err.size else err
+        h = self._half_c2 - 0.5 * float(werr @ err)
+        lfh = -float(werr @ np.asarray(self.model.f(xa), dtype=float))
+        lgh = -float(werr @ np.asarray(self.model.g(xa), dtype=float).reshape(-1))
         return h, lfh, lgh
 
     def _clip(self, um: float) -> float:

@@ -105,8 +105,15 @@ class FxtParams:
     """Radius of the target ball ``C_i`` (state units, unweighted Euclidean norm)."""
     d: float = 0.6
     """Radius of the tracking tube ``D_i``; ``0 < c < d``."""
-    alpha_rule: str = "paper"
-    """``"paper"`` (:func:`alpha_paper`) or ``"matlab"`` (:func:`alpha_matlab`)."""
+    alpha_rule: str = "matlab"
+    """``"paper"`` (:func:`alpha_paper`) or ``"matlab"`` (:func:`alpha_matlab`, the default).
+
+    Default ``"matlab"``, ``alpha = mu k/((1-k) T)`` (4.93 /s in scenario 1): its settling bound
+    ``mu k/(alpha(1-k)) = T`` is the ``rho >= r`` branch, the one that applies whenever the slack
+    is active (``rho = delta/(2 alpha) >= r``), which it is outside ``C_i`` with a cheap slack.
+    The paper's rule adds the ``rho < r`` branch ``mu pi/(T sqrt(1-r^2))`` (36.3 /s), a demand the
+    25 V input cannot meet: measured, it saturates ``u`` and the MPC is infeasible at ``t = T``.
+    """
     time_margin: float = 1.0
     """In ``(0, 1]``: ``alpha`` is divided by it, so the settling bound is ``time_margin * T``.
 
