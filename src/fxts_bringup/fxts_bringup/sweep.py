@@ -1,0 +1,260 @@
+"""Periodic safety over many initial conditions: the closed loop from a seeded sample of X_T.
+
+For each controller mode the whole stack (:func:`fxts_bringup.closed_loop.run_closed_loop`) runs
+from the same initial conditions, drawn uniformly from a stated sub-box of ``X_T`` and kept
+only when the planner is feasible at ``t = 0`` (the paper's standing assumption); the rejected
+draws are counted and reported. The scenario's numbers come from its parameter file
+(``config/<name>.yaml`` via :mod:`fxts_bringup.scenarios`), the controller tuning from the
+controller's defaults. Results: ``sweep.json`` and ``sweep.png`` (initial conditions in the
+p-theta plane coloured by outcome, one panel per mode).
+
+Outcomes of a run (first match):
+
+* ``safe``: periodically safe for every period (``||x(iT) - z_i|| <= c``, ``x(iT) in X_T``,
+  ``x(t) in X``, ``|u| <= u_max``), the paper's claim;
+* ``left_X``: ``x(t)`` left the safe set ``X = X_T (+) D``;
+* ``mpc_infeasible``: the planner was infeasible at some ``iT``;
+* ``ratio_gt_1``: planner feasible and ``x`` in ``X`` throughout, but some ``||x(iT) - z_i|| > c``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import multiprocessing as mp
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fxts_controller.controller import ControllerSettings
+from fxts_controller.fxt_params import FxtParams
+from fxts_planner.mpc import MpcPlanner, MpcSettings
+from segway_sim.model import linearization
+from segway_sim.settings import PlantSettings
+
+from fxts_bringup.closed_loop import LoopResult, LoopSettings, run_closed_loop
+from fxts_bringup.safety import SafetyVerdict, verdict
+
+__all__ = ["OUTCOMES", "judge", "loop_settings", "main", "sample_initial_conditions"]
+
+OUTCOMES = ("safe", "ratio_gt_1", "mpc_infeasible", "left_X")
+_COLOURS = {"safe": "tab:green", "ratio_gt_1": "tab:orange", "mpc_infeasible": "tab:red", "left_X": "black"}
+
+# Fraction of each X_T half-width sampled (p, v, theta, omega): a sub-box around the origin where
+# the paper's 25-step MPC is usually feasible at t = 0 (|v| <= 0.5 m/s and |omega| <= 1 rad/s
+# keep the reference's first move within d - c); the remaining infeasible draws are rejected.
+DEFAULT_SUB_BOX = (0.2, 0.1, 0.8, 0.1 / math.pi)
+
+
+def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequence[float] | None = None,
+                  duration_s: float | None = None, controller: dict[str, Any] | None = None) -> LoopSettings:
+    """The closed-loop settings of a scenario file (``paper1``, ``paper2`` or a path).
+
+    The paper's numbers live in the scenario's YAML only; ``controller`` overrides fields of
+    :class:`ControllerSettings` or :class:`FxtParams` by name (e.g. ``{"alpha_rule": "paper"}``).
+    """
+    from fxts_bringup.scenarios import load  # yaml and the parameter tables, only when needed
+
+    sc = load(scenario)
+    sim = dict(sc.params["segway_sim"])
+    plan = dict(sc.params["fxts_planner"])
+    ctl = dict(sc.params["fxts_controller"])
+    plant = PlantSettings(x0=tuple(float(v) for v in (x0 if x0 is not None else sim["x0"])),
+                          dt=float(sim.get("dt", PlantSettings.dt)), u_max=float(sim.get("u_max", PlantSettings.u_max)))
+    mpc_fields = {f.name for f in dataclasses.fields(MpcSettings)}
+    planner = MpcSettings(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in plan.items() if k in mpc_fields})
+    fxt_fields = {f.name for f in dataclasses.fields(FxtParams)}
+    ctl_fields = {f.name for f in dataclasses.fields(ControllerSettings)} - {"fxt"}
+    over = dict(controller or {})
+    fxt_kw = {k: v for k, v in {**ctl, **over}.items() if k in fxt_fields}
+    ctl_kw = {k: v for k, v in {**ctl, **over}.items() if k in ctl_fields}
+    unknown = set(over) - fxt_fields - ctl_fields
+    if unknown:
+        msg = f"unknown controller setting(s) {sorted(unknown)}"
+        raise ValueError(msg)
+    if mode is not None:
+        ctl_kw["mode"] = mode
+    controller_s = ControllerSettings(fxt=FxtParams(**fxt_kw), **ctl_kw)
+    return LoopSettings(plant=plant, controller=controller_s, planner=planner,
+                        duration_s=float(duration_s if duration_s is not None else sc.duration_s))
+
+
+def judge(result: LoopResult) -> SafetyVerdict:
+    """The shared verdict (:func:`fxts_bringup.safety.verdict`) of a closed-loop run."""
+    s = result.settings
+    idx = np.arange(0, len(result.t), s.steps_per_period)
+    return verdict(
+        boundary_t=result.t[idx], boundary_x=result.x[idx],
+        targets={p.i: p.z_target for p in result.plans}, feasible={p.i: p.feasible for p in result.plans},
+        x_all=result.x, u_all=result.u, x_t_bounds=s.planner.x_t_bounds, c=s.planner.c, d=s.planner.d,
+        u_max=s.plant.u_max,
+    )
+
+
+def outcome(v: SafetyVerdict) -> str:
+    """One of :data:`OUTCOMES` (see the module docstring)."""
+    if v.periodic_safety and v.first_mpc_infeasible_period is None:
+        return "safe"
+    if v.left_safe_set:
+        return "left_X"
+    if v.first_mpc_infeasible_period is not None:
+        return "mpc_infeasible"
+    return "ratio_gt_1"
+
+
+def sample_initial_conditions(settings: LoopSettings, *, n: int, seed: int,
+                              sub_box: Sequence[float] = DEFAULT_SUB_BOX) -> tuple[np.ndarray, int]:
+    """``n`` states uniform in ``|x_j| <= sub_box_j * X_T_j`` with a feasible plan at ``t = 0``.
+
+    Returns the states (shape ``(n, 4)``) and the number of rejected (infeasible) draws.
+    """
+    rng = np.random.default_rng(seed)
+    half = np.asarray(sub_box) * np.asarray(settings.planner.x_t_bounds)
+    a, b = linearization()
+    planner = MpcPlanner(settings.planner, a, b)
+    out: list[np.ndarray] = []
+    rejected = 0
+    while len(out) < n:
+        x = rng.uniform(-half, half)
+        planner.reset()
+        if planner.solve(x).feasible:
+            out.append(x)
+        else:
+            rejected += 1
+        if rejected > 50 * n:
+            msg = "fewer than 2 % of the draws have a feasible plan at t = 0: shrink the sub-box"
+            raise RuntimeError(msg)
+    return np.array(out), rejected
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(base: LoopSettings) -> None:
+    a, b = linearization()
+    _WORKER["base"] = base
+    _WORKER["planner"] = MpcPlanner(base.planner, a, b)
+
+
+def _run_one(job: tuple[int, str, tuple[float, ...]]) -> dict[str, Any]:
+    i, mode, x0 = job
+    base: LoopSettings = _WORKER["base"]
+    s = dataclasses.replace(base, plant=dataclasses.replace(base.plant, x0=x0),
+                            controller=dataclasses.replace(base.controller, mode=mode))
+    v = judge(run_closed_loop(s, planner=_WORKER["planner"]))
+    c = s.planner.c
+    return {
+        "index": i, "mode": mode, "x0": list(x0), "outcome": outcome(v),
+        "periodic_safety": v.periodic_safety, "max_dist_ratio": v.max_dist_ratio,
+        "ratios": [p.dist_to_target / c for p in v.periods],
+        "first_mpc_infeasible_period": v.first_mpc_infeasible_period,
+        "left_safe_set": v.left_safe_set, "max_abs_u": v.max_abs_u,
+    }
+
+
+def _plot(runs: list[dict[str, Any]], modes: Sequence[str], path: Path, title: str, bounds: Sequence[float],
+          sub_box: Sequence[float]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(modes), figsize=(6.0 * len(modes), 5.0), sharey=True, squeeze=False)
+    for ax, mode in zip(axes[0], modes, strict=True):
+        mine = [r for r in runs if r["mode"] == mode]
+        for name in OUTCOMES:
+            pts = np.array([r["x0"] for r in mine if r["outcome"] == name]).reshape(-1, 4)
+            frac = len(pts) / max(len(mine), 1)
+            ax.scatter(pts[:, 0], pts[:, 2], s=18, c=_COLOURS[name], label=f"{name} ({frac:.0%})",
+                       edgecolors="none" if name != "safe" else "darkgreen")
+        ax.set_xlim(-sub_box[0] * bounds[0] * 1.05, sub_box[0] * bounds[0] * 1.05)
+        ax.set_ylim(-sub_box[2] * bounds[2] * 1.05, sub_box[2] * bounds[2] * 1.05)
+        ax.axhline(bounds[2], color="grey", lw=0.8)
+        ax.axhline(-bounds[2], color="grey", lw=0.8)
+        ax.set_xlabel("p(0) [m]")
+        ax.set_title(f"{mode}: {len(mine)} runs")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=9)
+    axes[0][0].set_ylabel("theta(0) [rad]")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """CLI: ``sweep [--scenario paper1] [--n 200] [--seed 0] [--modes fxt exponential] [--out DIR]``."""
+    ap = argparse.ArgumentParser(prog="sweep", description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="paper1", help="built-in scenario name or a .yaml path")
+    ap.add_argument("--n", type=int, default=200, help="initial conditions per mode (default 200)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--modes", nargs="+", default=["fxt", "exponential"], choices=["fxt", "exponential", "off"])
+    ap.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
+    ap.add_argument("--sub-box", type=float, nargs=4, default=list(DEFAULT_SUB_BOX), metavar=("P", "V", "TH", "OM"),
+                    help="fractions of the X_T half-widths to sample (default %(default)s)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", type=Path, default=Path("sweep_out"))
+    args = ap.parse_args(list(argv) if argv is not None else None)
+    if args.n < 1 or args.workers < 1:
+        ap.error("--n and --workers must be >= 1")
+    base = loop_settings(args.scenario, duration_s=args.duration)
+    x0s, rejected = sample_initial_conditions(base, n=args.n, seed=args.seed, sub_box=args.sub_box)
+    print(f"sweep: {args.scenario}, {args.n} initial conditions (seed {args.seed}, {rejected} infeasible draws "
+          f"rejected), modes {args.modes}, {args.workers} workers", file=sys.stderr, flush=True)
+    jobs = [(i, m, tuple(float(v) for v in x)) for m in args.modes for i, x in enumerate(x0s)]
+    runs: list[dict[str, Any]] = []
+    t0 = time.monotonic()
+    ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
+    with ctx.Pool(args.workers, initializer=_init_worker, initargs=(base,)) as pool:
+        for k, res in enumerate(pool.imap_unordered(_run_one, jobs, chunksize=2), start=1):
+            runs.append(res)
+            if k % 20 == 0 or k == len(jobs):
+                safe = {m: sum(r["outcome"] == "safe" for r in runs if r["mode"] == m) for m in args.modes}
+                print(f"sweep: {k}/{len(jobs)} runs, {time.monotonic() - t0:.0f} s, safe so far {safe}",
+                      file=sys.stderr, flush=True)
+    runs.sort(key=lambda r: (args.modes.index(r["mode"]), r["index"]))
+    summary: dict[str, Any] = {}
+    for m in args.modes:
+        mine = [r for r in runs if r["mode"] == m]
+        ratios = np.array([r["max_dist_ratio"] for r in mine])
+        summary[m] = {
+            "n": len(mine),
+            "fraction_safe": sum(r["outcome"] == "safe" for r in mine) / len(mine),
+            "fractions": {o: sum(r["outcome"] == o for r in mine) / len(mine) for o in OUTCOMES},
+            "fraction_mpc_feasible_throughout": sum(r["first_mpc_infeasible_period"] is None for r in mine) / len(mine),
+            "max_dist_ratio_median": float(np.median(ratios)),
+            "max_dist_ratio_p90": float(np.quantile(ratios, 0.9)),
+        }
+    args.out.mkdir(parents=True, exist_ok=True)
+    s = base
+    doc = {
+        "scenario": args.scenario, "seed": args.seed, "n": args.n, "rejected_infeasible_draws": rejected,
+        "sampling": {"distribution": "uniform, rejected unless the MPC is feasible at t = 0",
+                     "half_widths": list(np.asarray(args.sub_box) * np.asarray(s.planner.x_t_bounds))},
+        "periods": round(s.duration_s / s.planner.period_s), "c": s.planner.c, "d": s.planner.d,
+        "controller": {k: (list(v) if isinstance(v, tuple) else v)
+                       for k, v in dataclasses.asdict(s.controller).items() if k not in ("mode", "fxt")},
+        "fxt": dataclasses.asdict(s.controller.fxt),
+        "summary": summary, "runs": runs,
+    }
+    (args.out / "sweep.json").write_text(json.dumps(doc, indent=1))
+    title = (f"{args.scenario}: {args.n} initial conditions uniform in |x_j| <= "
+             f"{[round(h, 3) for h in doc['sampling']['half_widths']]} (MPC feasible at t=0), "
+             f"{doc['periods']} periods; outcome coloured")
+    _plot(runs, args.modes, args.out / "sweep.png", title, s.planner.x_t_bounds, args.sub_box)
+    for m in args.modes:
+        print(f"sweep: {m}: periodically safe {summary[m]['fraction_safe']:.1%}, MPC feasible throughout "
+              f"{summary[m]['fraction_mpc_feasible_throughout']:.1%}, median max ratio "
+              f"{summary[m]['max_dist_ratio_median']:.2f}", flush=True)
+    print(f"sweep: wrote {args.out / 'sweep.json'} and {args.out / 'sweep.png'}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
