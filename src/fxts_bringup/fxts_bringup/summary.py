@@ -92,6 +92,18 @@ def _topic_name(name: str) -> str:
     return name if name.startswith("/") else "/" + name
 
 
+def _decode_mcap_ros2(cache: dict[str, Any], conn: Any, raw: bytes) -> Any:
+    """Decode with mcap_ros2 instead (rosbags refuses e.g. a trailing empty float64[] that
+    Fast CDR pads differently)."""
+    from mcap_ros2._dynamic import generate_dynamic  # noqa: PLC0415
+
+    decoder = cache.get(conn.msgtype)
+    if decoder is None:
+        schema = conn.msgdef.data if hasattr(conn.msgdef, "data") else str(conn.msgdef)
+        decoder = cache[conn.msgtype] = generate_dynamic(conn.msgtype, schema)[conn.msgtype]
+    return decoder(raw)
+
+
 def load_run(path: str | Path) -> Run:
     """Decode the topics the summary and plots need."""
     path = Path(path)
@@ -111,8 +123,12 @@ def load_run(path: str | Path) -> Run:
                 run.mode_names = constants(schema, "MODE")
             elif c.topic == REFERENCE:
                 run.plan_names = constants(schema, "STATUS")
+        fallback: dict[str, Any] = {}
         for conn, _t, raw in reader.messages(connections=conns):
-            m = reader.deserialize(raw, conn.msgtype)
+            try:
+                m = reader.deserialize(raw, conn.msgtype)
+            except Exception:  # noqa: BLE001 - rosbags disagrees with Fast CDR on some paddings
+                m = _decode_mcap_ros2(fallback, conn, raw)
             topic = conn.topic
             if topic == STATE:
                 states.append((int(m.step), _stamp_ns(m.header), m.p, m.v, m.theta, m.omega,

@@ -1,0 +1,79 @@
+"""summary.py on a synthetic MCAP written in the recorder's convention (no ROS graph)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from fxts_msgs.msg import PlannerReference, SegwayState, VoltageCommand
+from mcap.writer import Writer
+from rclpy.serialization import serialize_message
+
+from fxts_bringup import msgdefs, summary
+from fxts_bringup.scenarios import Numbers
+from fxts_ros.timebase import stamp_from_ns
+
+NUM = Numbers(name="synthetic", controller_mode="fxt", period_s=0.2, dt_s=0.1, c=0.01, d=0.5,
+              x_t_bounds=(10.0, 5.0, 0.3, 31.4), u_max=25.0, um_max=15.0, duration_s=0.6)
+
+
+def _write(path: Path, *, u_peak: float, theta_at_04: float) -> None:
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="test")
+        chans = {}
+        for topic, type_name in (("/segway/state", "fxts_msgs/msg/SegwayState"),
+                                 ("/segway/voltage", "fxts_msgs/msg/VoltageCommand"),
+                                 ("/fxts/reference", "fxts_msgs/msg/PlannerReference"),
+                                 ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")):
+            sid = w.register_schema(type_name, "ros2msg", msgdefs.schema_text(type_name).encode())
+            chans[topic] = w.register_channel(topic, "cdr", sid, {"offered_qos_profiles": ""})
+        t = 0
+
+        def add(topic, msg):
+            nonlocal t
+            t += 1
+            w.add_message(chans[topic], log_time=t, publish_time=t, data=serialize_message(msg))
+
+        for period in range(3):  # plans at 0, 0.2, 0.4 with targets at (period+1) * 0.001 in p
+            ref = PlannerReference(period=period, feasible=period != 2, status=0 if period != 2 else 2)
+            ref.z_target = [0.001 * (period + 1), 0.0, 0.0, 0.0]
+            ref.header.stamp = stamp_from_ns(period * 200_000_000)
+            add("/fxts/reference", ref)
+        for k in range(7):  # dt = 0.1 s: boundaries at k = 2, 4, 6
+            s = SegwayState(step=k, p=0.001 * (k // 2) + (0.005 if k == 4 else 0.0))
+            s.theta = theta_at_04 if k == 4 else 0.0
+            s.header.stamp = stamp_from_ns(k * 100_000_000)
+            add("/segway/state", s)
+            add("/segway/voltage", VoltageCommand(step=k, u=u_peak if k == 3 else 1.0))
+        values = [KeyValue(key="published:segway/state", value="7"), KeyValue(key="published:/diagnostics", value="1")]
+        add("/diagnostics", DiagnosticArray(status=[DiagnosticStatus(name="/segway_sim", values=values)]))
+        w.finish()
+
+
+def test_periods_targets_and_verdict(tmp_path: Path) -> None:
+    bag = tmp_path / "run.mcap"
+    _write(bag, u_peak=3.0, theta_at_04=0.0)
+    s = summary.summarize(bag, NUM, wall_time_s=2.0)
+    assert [p["i"] for p in s["periods"]] == [1, 2, 3]
+    # x(0.4) = p 0.002 + 0.005 against z_2 = 0.002: dist 0.005 <= c
+    assert [p["dist_to_target"] for p in s["periods"]] == pytest.approx([0.0, 0.005, 0.0], abs=1e-12)
+    assert [p["mpc_feasible"] for p in s["periods"]] == [True, False, None]
+    assert s["first_mpc_infeasible_period"] == 2
+    assert s["periodic_safety"] is True
+    assert s["max_dist_ratio"] == pytest.approx(0.5)
+    assert s["messages_recorded"]["/segway/state"] == 7
+    assert s["messages_published"] == {"/diagnostics": 1, "/segway/state": 7}
+    assert s["messages_missing"] == {}
+    assert s["steps"] == 6 and s["sim_time_s"] == pytest.approx(0.6)
+
+
+def test_input_bound_and_safe_set_violations(tmp_path: Path) -> None:
+    bag = tmp_path / "run.mcap"
+    _write(bag, u_peak=25.5, theta_at_04=0.9)  # theta 0.6 beyond X_T's 0.3 > d = 0.5
+    s = summary.summarize(bag, NUM)
+    assert s["max_abs_u"] == 25.5 and s["input_bound_met"] is False
+    assert s["left_safe_set"] is True and s["left_target_set_periods"] == [3]
+    assert s["periods"][1]["x_in_XT"] is False
+    assert s["periodic_safety"] is False
