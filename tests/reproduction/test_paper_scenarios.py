@@ -1,0 +1,67 @@
+"""Regression of the paper's two experiments on the nonlinear Segway (single process, dt = 1e-4 s).
+
+The numbers asserted are the ones measured with the controller defaults (docs/reproduction.md);
+they document what is and is not reproduced. Scenario numbers come from config/paper{1,2}.yaml.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fxts_bringup.closed_loop import run_closed_loop
+from fxts_bringup.sweep import judge, loop_settings
+
+# The paper's own tuning, as the controller shipped before issue 7 (the negative baseline).
+PAPER_TUNING = {"alpha_rule": "paper", "c_delta": 10.0, "w_delta": 1.0, "barrier_weights": (1.0, 1.0, 1.0, 1.0)}
+
+
+@pytest.fixture(scope="module")
+def scenario1():
+    r = run_closed_loop(loop_settings("paper1", duration_s=5.0))
+    return r, judge(r)
+
+
+def test_scenario1_bounds_feasibility_and_excursion(scenario1) -> None:
+    """Met: |u| <= 25, x(t) in X, the MPC feasible at all 26 plans, X_T left inside a period and
+    every x(iT) back in X_T (Fig. 3 middle)."""
+    r, v = scenario1
+    assert v.max_abs_u <= 25.0
+    assert not v.left_safe_set
+    assert v.first_mpc_infeasible_period is None and len(r.plans) == 26
+    assert v.left_target_set
+    assert all(p.x_in_XT for p in v.periods)
+
+
+def test_scenario1_ratio_measured(scenario1) -> None:
+    """Not met: ||x(iT) - z_i|| <= c. Measured max ratio 1.443 (period 14); median 1.15."""
+    _, v = scenario1
+    ratios = np.array([p.dist_to_target for p in v.periods]) / 0.005
+    assert len(ratios) == 25
+    assert 1.0 < v.max_dist_ratio < 1.5
+    assert 1.05 < float(np.median(ratios)) < 1.25
+    assert not v.periodic_safety
+
+
+def test_scenario1_paper_tuning_is_worse() -> None:
+    """The paper's alpha rule (36.3 /s) with an expensive slack: ratio ~9, MPC infeasible at T."""
+    v = judge(run_closed_loop(loop_settings("paper1", duration_s=1.0, controller=PAPER_TUNING)))
+    assert v.first_mpc_infeasible_period == 1
+    assert v.max_dist_ratio > 5.0
+
+
+def _scenario2(mode: str):
+    r = run_closed_loop(loop_settings("paper2", mode=mode, duration_s=0.25))
+    return r, judge(r)
+
+
+def test_scenario2_fixed_time_beats_exponential() -> None:
+    """Met: FxT in X_T at 1T with the MPC feasible at 1T; the exponential baseline (matched rate
+    lambda = 8.36 /s) is outside X_T at 1T (theta = 0.5012 > 0.5; FxT 0.4993: a 2 mrad margin) and the MPC is infeasible at 1T."""
+    r_f, v_f = _scenario2("fxt")
+    r_e, v_e = _scenario2("exponential")
+    assert r_e.settings.controller.exp_rate == pytest.approx(8.36, abs=0.01)
+    assert v_f.periods[0].x_in_XT and v_f.first_mpc_infeasible_period is None
+    assert not v_e.periods[0].x_in_XT and v_e.first_mpc_infeasible_period == 1
+    assert v_f.max_abs_u <= 25.0 and v_e.max_abs_u <= 25.0
+    # Both miss c at 1T (FxT 1.25 c, exponential 1.69 c); FxT is the closer.
+    assert 1.0 < v_f.max_dist_ratio < 1.3 < 1.6 < v_e.max_dist_ratio < 1.8
