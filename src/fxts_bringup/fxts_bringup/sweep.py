@@ -180,7 +180,7 @@ def _plot(runs: list[dict[str, Any]], modes: Sequence[str], path: Path, title: s
         ax.set_xlabel("p(0) [m]")
         ax.set_title(f"{mode}: {len(mine)} runs")
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=9)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=4, fontsize=9, frameon=False)
     axes[0][0].set_ylabel("theta(0) [rad]")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
@@ -236,7 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     doc = {
         "scenario": args.scenario, "seed": args.seed, "n": args.n, "rejected_infeasible_draws": rejected,
         "sampling": {"distribution": "uniform, rejected unless the MPC is feasible at t = 0",
-                     "half_widths": list(np.asarray(args.sub_box) * np.asarray(s.planner.x_t_bounds))},
+                     "half_widths": [float(h) for h in np.asarray(args.sub_box) * np.asarray(s.planner.x_t_bounds)]},
         "periods": round(s.duration_s / s.planner.period_s), "c": s.planner.c, "d": s.planner.d,
         "controller": {k: (list(v) if isinstance(v, tuple) else v)
                        for k, v in dataclasses.asdict(s.controller).items() if k not in ("mode", "fxt")},
