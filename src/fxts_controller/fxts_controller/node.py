@@ -54,6 +54,8 @@ PARAMS = (
     Param("w_delta", _C.w_delta, "Quadratic weight of the slack delta.", read_only=False),
     Param("c_delta", _C.c_delta, "Linear weight of the slack delta (the paper's cost weight c).", read_only=False),
     Param("slack_bound", _C.slack_bound, "Slack bound: none, or assumption3 (delta <= 2 alpha r_bar)."),
+    Param("barrier_weights", list(_C.barrier_weights),
+          "Diagonal W of the barrier h = c^2/2 - e'We/2, every entry >= 1 so {h >= 0} lies in the paper's ball."),
     Param("exp_rate_rule", str(_C.exp_rate_rule), "Exponential baseline rate: matched, or a number [1/s]."),
     Param("solver", _C.solver, "QP solver: closed_form (exact, default) or osqp."),
     Param("lockstep", True, "true: on boundary states wait for that period's plan; false: realtime."),
@@ -82,6 +84,7 @@ def settings_from(values: dict[str, object]) -> ControllerSettings:
         mode=str(values["mode"]), u_max=float(values["u_max"]), fxt=fxt,  # type: ignore[arg-type]
         w_delta=float(values["w_delta"]), c_delta=float(values["c_delta"]),  # type: ignore[arg-type]
         slack_bound=str(values["slack_bound"]), exp_rate_rule=rule, solver=str(values["solver"]),
+        barrier_weights=tuple(float(w) for w in values["barrier_weights"]),  # type: ignore[attr-defined]
     ).validate()
 
 

@@ -45,8 +45,10 @@ REFERENCE = QoSProfile(
 
 DIAGNOSTICS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=100,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
-"""/diagnostics at about 1 Hz, plus one final message per node at shutdown."""
+"""/diagnostics at about 1 Hz, plus one final message per node at shutdown.
+
+TRANSIENT_LOCAL: a node's first status goes out before discovery has matched the recorder."""
