@@ -13,7 +13,13 @@ Reference handling, each with its ``ControllerStatus.qp_status``:
   for another period), which keeps the inverted pendulum upright where ``u = 0`` would not;
 * a non-finite state: the core returns a safe finite command, ``QP_BAD_INPUT``;
 * a non-finite or implausible (|entry| >= 1e6) reference, or one older than the reference held,
-  is rejected (counted, warned about) and never used.
+  is rejected (counted, warned about) and never used;
+* a state out of sequence is ignored (counted as ``ignored_states``, warned about) and never
+  answered: in lockstep the next state must be step ``last + 1`` with a later stamp (and none is
+  taken while a boundary state waits for its plan), so a duplicate, an old step, a jump ahead or
+  a stamp going backwards from another publisher never makes the controller answer a step the
+  plant did not publish; in realtime the step must grow and the stamp advance by at most T.
+  A second publisher on the state topic is named in the diagnostics status.
 
 Every command is finite and within ``|u| <= u_max`` (the core guarantees it).
 """
@@ -113,13 +119,15 @@ class ControllerNode(Node):
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published.update({topics.VOLTAGE: 0, topics.CONTROLLER_STATUS: 0})
         self.diag.counters.update({f"status_{name.lower()}": 0 for name in NAMES.values()})
-        self.diag.counters.update(rejected_references=0, output_guard=0, max_solve_us=0.0)
+        self.diag.counters.update(rejected_references=0, ignored_states=0, output_guard=0, max_solve_us=0.0)
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self)
         self._fast = FastTake(self, [ref_sub, state_sub], self._executor)
         self._ref: PlannerReference | None = None  # the newest valid reference
         self._pending: SegwayState | None = None  # lockstep: boundary state waiting for its plan
         self._pending_since = 0.0
+        self._last_step = -1  # the newest state taken in sequence (-1: none yet)
+        self._last_t_ns = -1
         self._cmd = VoltageCommand()
         self._st = ControllerStatus()
 
@@ -153,9 +161,26 @@ class ControllerNode(Node):
     def _period_of(self, state: SegwayState) -> int:
         return period_index(ns_from_stamp(state.header.stamp), self._period_ns)[0]
 
-    def _on_state(self, state: SegwayState) -> None:
+    def _in_sequence(self, step: int, t_ns: int) -> bool:
+        if self._last_step < 0:
+            return True
         if self._lockstep:
-            i, on_boundary = period_index(ns_from_stamp(state.header.stamp), self._period_ns)
+            return self._pending is None and step == self._last_step + 1 and t_ns > self._last_t_ns
+        return step > self._last_step and self._last_t_ns < t_ns <= self._last_t_ns + self._period_ns
+
+    def _on_state(self, state: SegwayState) -> None:
+        t_ns = ns_from_stamp(state.header.stamp)
+        if not self._in_sequence(state.step, t_ns):
+            self.diag.count("ignored_states")
+            self.get_logger().warn(
+                f"ignored a state out of sequence (step {state.step}, stamp {t_ns} ns, after step "
+                f"{self._last_step}); is another node publishing on {topics.STATE}?",
+                throttle_duration_sec=1.0,
+            )
+            return
+        self._last_step, self._last_t_ns = state.step, t_ns
+        if self._lockstep:
+            i, on_boundary = period_index(t_ns, self._period_ns)
             if on_boundary and (self._ref is None or self._ref.period < i):
                 self._pending = state
                 self._pending_since = time.monotonic()
@@ -220,8 +245,13 @@ class ControllerNode(Node):
 
     def _status(self) -> tuple[int, str]:
         c = self.diag.counters
-        if c["status_bad_input"] or c["status_stale_reference"] or c["rejected_references"]:
-            return diagnostics.WARN, "bad input, stale or rejected references (see counters)"
+        problems = [f"{k} {c[k]}" for k in ("status_bad_input", "status_stale_reference", "rejected_references",
+                                            "ignored_states", "output_guard") if c[k]]
+        publishers = self.count_publishers(topics.STATE)
+        if publishers > 1:
+            problems.append(f"{publishers} publishers on {topics.STATE} (only segway_sim expected)")
+        if problems:
+            return diagnostics.WARN, "; ".join(problems)
         return diagnostics.OK, f"mode {self.settings.mode}"
 
     # -- loop ------------------------------------------------------------------------------
