@@ -30,6 +30,7 @@ class Diagnostics:
         self.published: dict[str, int] = {}
         self.publisher = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         self._name = f"{node.get_namespace().rstrip('/')}/{node.get_name()}"
+        self._final = False
         self._timer = node.create_timer(period_s, self.publish)
 
     def count(self, key: str, n: int = 1) -> None:
@@ -42,6 +43,10 @@ class Diagnostics:
         self.published[topics.DIAGNOSTICS] = self.published.get(topics.DIAGNOSTICS, 0) + 1
         values = [KeyValue(key=k, value=str(v)) for k, v in self.counters.items()]
         values += [KeyValue(key=f"published:{t}", value=str(n)) for t, n in self.published.items()]
+        if self._final:
+            # Marks the node's last message: its published counts are complete (a node that was
+            # killed never sends one, and the summary then knows its counts are not final).
+            values.append(KeyValue(key="final", value="1"))
         status = DiagnosticStatus(
             level=level, name=self._name, message=message, hardware_id="fxts", values=values
         )
@@ -50,5 +55,6 @@ class Diagnostics:
         self.publisher.publish(arr)
 
     def stop(self) -> None:
-        """Stop the periodic timer (before the final publish)."""
+        """Stop the periodic timer (before the final publish, which is then marked ``final``)."""
         self._timer.cancel()
+        self._final = True
