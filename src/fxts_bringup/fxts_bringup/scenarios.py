@@ -316,3 +316,43 @@ def _check_numbers(s: Scenario) -> None:
     if mode not in ("fxt", "exponential", "off"):
         msg = f"fxts_controller.mode must be fxt, exponential or off, got {mode!r}"
         raise ScenarioError(msg)
+    outside = [j for j in range(4) if not abs(x0[j]) <= bounds[j]]
+    if outside:
+        names = ("p", "v", "theta", "omega")
+        which = ", ".join(f"|{names[j]}| = {abs(x0[j]):g} > {bounds[j]:g}" for j in outside)
+        msg = (f"segway_sim.x0 = {list(x0)} must lie in X_T (fxts_planner.x_t_bounds = {list(bounds)}): "
+               f"{which}")
+        raise ScenarioError(msg)
+    _check_with_nodes(s)
+
+
+def _validators() -> dict[str, Any]:
+    """Each node's own settings check (the one its set-parameters callback runs), when importable."""
+    out: dict[str, Any] = {}
+    try:
+        from segway_sim.settings import PlantSettings  # noqa: PLC0415
+
+        out["segway_sim"] = PlantSettings.from_mapping
+    except ImportError:
+        pass
+    for node in ("fxts_planner", "fxts_controller"):
+        try:
+            out[node] = importlib.import_module(f"{node}.node").settings_from
+        except Exception:  # noqa: BLE001 - not importable: the node judges at start
+            pass
+    return out
+
+
+def _check_with_nodes(s: Scenario) -> None:
+    """Run every node's own validation on the values it will get, so a bad value (mu <= 1,
+    k outside (0, 1), a negative timeout...) is refused before any process starts."""
+    for node, validate in _validators().items():
+        values = {**s.defaults[node], **s.params[node]}
+        try:
+            validate(values)
+        except (ValueError, TypeError, KeyError) as exc:
+            text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            if node == "fxts_controller" and text.startswith("fxt."):
+                text = f"{node}.{text[4:]}"  # FxtParams' own names are the controller's parameters
+            msg = text if text.startswith(f"{node}.") else f"{node}: {text}"
+            raise ScenarioError(msg) from None
