@@ -39,7 +39,7 @@ def violations(s: MpcSettings, abar: np.ndarray, bbar: np.ndarray, x: np.ndarray
         "rate": max(float(np.linalg.norm(z[k + 1] - z[k])) - (s.d - s.c) for k in range(n_steps)),
         "box": max(float(np.max(np.abs(z[k]) - box)) for k in range(n_steps + 1)),
         "input": float(np.max(np.abs(v))) - s.um_max,
-        "reset": float(np.linalg.norm(z[0] - x)) - s.c,
+        "reset": float(np.linalg.norm(z[0] - x)) - (s.c if s.reset_radius is None else s.reset_radius),
     }
     if s.terminal == "origin":
         out["terminal"] = float(np.max(np.abs(z[n_steps])))
@@ -60,7 +60,10 @@ def reference_cost(s: MpcSettings, x: np.ndarray) -> float | None:
     q, qf = np.diag(s.q_diag), np.diag(s.qf_diag)
     box = np.asarray(s.x_t_bounds) - s.c
     cost = sum(cp.quad_form(z[k], q) + s.r * cp.square(v[k]) for k in range(n_steps)) + cp.quad_form(z[n_steps], qf)
-    cons = [cp.norm(z[0] - x) <= s.c]
+    # The two labelled deviations (off by default), written out again: a cost on the reset's
+    # distance from the state and a tighter reset cone.
+    cost = cost + s.reset_weight * cp.sum_squares(z[0] - x)
+    cons = [cp.norm(z[0] - x) <= (s.c if s.reset_radius is None else s.reset_radius)]
     for k in range(n_steps):
         cons += [
             z[k + 1] == abar @ z[k] + bbar * v[k],
@@ -101,6 +104,11 @@ def random_starts(count: int, seed: int) -> list[np.ndarray]:
         ("r", -1e-3),
         ("terminal", "ball"),
         ("backend", "osqp"),
+        ("reset_weight", -1.0),
+        ("reset_weight", math.inf),
+        ("reset_radius", 0.006),
+        ("reset_radius", -1e-3),
+        ("reset_radius", math.nan),
     ],
 )
 def test_settings_reject_with_parameter_name(field: str, value: object) -> None:
@@ -292,3 +300,82 @@ def test_plan_is_frozen() -> None:
     assert isinstance(plan, Plan)
     with pytest.raises(dataclasses.FrozenInstanceError):
         plan.status = 3  # type: ignore[misc]
+
+
+# --- labelled deviations: reset_weight, reset_radius (off by default) ---------------------------
+
+
+def test_deviations_are_off_by_default() -> None:
+    s = MpcSettings()
+    assert s.reset_weight == 0.0
+    assert s.reset_radius is None
+    assert s.reset_tol == s.c
+
+
+@pytest.mark.parametrize("backend", ["clarabel", "cvxpy"])
+@pytest.mark.parametrize(("weight", "radius"), [(100.0, None), (3e4, None), (3e4, 0.00375), (0.0, 0.0025)])
+def test_reset_deviations_match_independent_formulation(backend: str, weight: float, radius: float | None) -> None:
+    """The optimum with w ||z_0 - x||^2 in the cost (and/or a tighter reset cone) equals an
+    independent cvxpy model's, meets every constraint, and the reported cost includes the term."""
+    s = MpcSettings(backend=backend, reset_weight=weight, reset_radius=radius)
+    planner = MpcPlanner(s, A, B)
+    checked = 0
+    # Several states in a row on one planner: the Clarabel backend updates b and q in place.
+    for x in [PAPER1_X0, *random_starts(12, seed=5)]:
+        ref = reference_cost(s, x)
+        plan = planner.solve(x)
+        assert (ref is not None) == (plan.status == OPTIMAL), x
+        if ref is None:
+            continue
+        assert_valid(s, planner.abar, planner.bbar, x, plan.z, plan.v)
+        assert plan.cost == pytest.approx(ref, rel=1e-5)
+        term = weight * float(np.sum((plan.z_reset - x) ** 2))
+        assert plan.cost == pytest.approx(MpcPlanner(MpcSettings(), A, B).cost(plan.z, plan.v) + term, rel=1e-12)
+        checked += 1
+        if checked == 5:
+            break
+    assert checked == 5
+
+
+def test_reset_weight_backends_agree() -> None:
+    pl = {be: MpcPlanner(MpcSettings(backend=be, reset_weight=3e4), A, B) for be in ("clarabel", "cvxpy")}
+    for x in [PAPER1_X0, *random_starts(8, seed=6)]:
+        a, b = pl["clarabel"].solve(x), pl["cvxpy"].solve(x)
+        assert a.status == b.status, x
+        if a.status == OPTIMAL:
+            assert a.cost == pytest.approx(b.cost, rel=1e-5)
+            np.testing.assert_allclose(a.z_reset, b.z_reset, atol=1e-5)
+            np.testing.assert_allclose(a.z_target, b.z_target, atol=1e-5)
+
+
+def test_clarabel_q_update_equals_a_fresh_build() -> None:
+    """Re-solving on one Clarabel planner (b and q rewritten in place) gives what a planner built
+    for that state alone gives: the in-place q update needs no rebuild."""
+    s = MpcSettings(reset_weight=3e4)
+    reused = MpcPlanner(s, A, B)
+    for x in [PAPER1_X0, *random_starts(4, seed=7), PAPER1_X0]:
+        a = reused.solve(x)
+        b = MpcPlanner(s, A, B).solve(x)
+        assert a.status == b.status
+        if a.status == OPTIMAL:
+            np.testing.assert_allclose(a.z, b.z, atol=1e-9)
+            assert a.cost == pytest.approx(b.cost, rel=1e-9)
+
+
+def test_reset_weight_moves_the_reset_off_the_cone_edge() -> None:
+    """The paper's problem parks the reset on the cone's edge (||z_0 - x|| = c); a large enough
+    reset weight pulls it inside, towards x."""
+    x = np.array([-0.5, 0.1, 0.05, 0.0])
+    paper = MpcPlanner(MpcSettings(), A, B).solve(x)
+    dev = MpcPlanner(MpcSettings(reset_weight=1e6), A, B).solve(x)
+    assert paper.status == OPTIMAL and dev.status == OPTIMAL
+    assert np.linalg.norm(paper.z_reset - x) == pytest.approx(0.005, rel=1e-4)
+    assert np.linalg.norm(dev.z_reset - x) < 0.5 * 0.005
+
+
+def test_cost_needs_the_state_with_a_reset_weight() -> None:
+    planner = MpcPlanner(MpcSettings(reset_weight=1.0), A, B)
+    plan = planner.solve(PAPER1_X0)
+    with pytest.raises(ValueError, match="measured state"):
+        planner.cost(plan.z, plan.v)
+    assert planner.cost(plan.z, plan.v, PAPER1_X0) == pytest.approx(plan.cost, rel=1e-12)

@@ -11,17 +11,25 @@ with one input, discretised by exact zero-order hold over the period ``T``::
          ||z_0 - x||_2 <= c                                           (second-order cone)
          z_N = 0                                        if terminal == "origin"
 
+Two options DEVIATE from the paper and are off by default (docs/reproduction.md section 3):
+``reset_weight = w > 0`` adds ``w ||z_0 - x||^2`` to the cost (the planner then pays for moving
+the reset away from the measured state instead of parking it on the cone's edge), and
+``reset_radius = c' < c`` tightens the reset cone to ``||z_0 - x|| <= c'`` (the box shrink and
+the rate bound keep ``c``).
+
 The box is imposed on every ``z_k`` including ``z_N``: the paper writes ``z_k in X_T (-) C`` for
 the whole horizon, and with ``terminal="none"`` the last point would otherwise be unconstrained;
 with ``terminal="origin"`` the row is redundant (``0`` is inside the box) and costs nothing.
 
 The problem is built once per :class:`MpcPlanner`; a solve only changes the measured state,
-which enters only the right-hand side of the reset cone. Two backends solve it with Clarabel:
+which enters the right-hand side of the reset cone (and, with ``reset_weight > 0``, the linear
+cost term ``-2 w x' z_0``). Two backends solve it with Clarabel:
 
 * ``"clarabel"``: the conic form ``A x + s = b, s in K`` assembled here with scipy.sparse,
   solved by Clarabel's own Python API; a solve rewrites the four entries of ``b`` that hold the
   state in place (``solver.update(b=(index, value))``, allowed because presolve and
-  structural-zero dropping are off) and re-runs the interior-point method.
+  structural-zero dropping are off), with ``reset_weight > 0`` also the four entries of ``q``
+  (``solver.update(q=(index, value))``, no rebuild), and re-runs the interior-point method.
 * ``"cvxpy"``: the same problem as a DPP cvxpy problem with the state as a ``Parameter``
   (compiled once, re-solves skip canonicalisation), solved by cvxpy's Clarabel interface.
 
@@ -119,6 +127,14 @@ class MpcSettings:
     """``"clarabel"``: Clarabel's own API, ``b`` updated in place (the faster, see bench/);
     ``"cvxpy"``: a DPP cvxpy problem solved with Clarabel."""
 
+    reset_weight: float = 0.0
+    """DEVIATION from the paper when > 0: adds ``reset_weight * ||z_0 - x||^2`` to the cost; >= 0.
+    0 (default) is the paper's problem."""
+
+    reset_radius: float | None = None
+    """DEVIATION from the paper when < c: the reset cone ``||z_0 - x|| <= reset_radius``;
+    0 <= reset_radius <= c. None (default) is the paper's ``c``."""
+
     def __post_init__(self) -> None:
         """Coerce sequences to tuples of floats and validate."""
         for name in ("x_t_bounds", "q_diag", "qf_diag"):
@@ -164,6 +180,20 @@ class MpcSettings:
         if self.backend not in _BACKENDS:
             msg = f"backend must be one of {_BACKENDS}, got {self.backend!r}"
             raise ConfigError(msg)
+        w = self.reset_weight
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w < 0.0:
+            msg = f"reset_weight must be a finite number >= 0, got {w!r}"
+            raise ConfigError(msg)
+        rr = self.reset_radius
+        if rr is not None and (isinstance(rr, bool) or not isinstance(rr, (int, float)) or not math.isfinite(rr)
+                               or not 0.0 <= rr <= self.c):
+            msg = f"reset_radius must be None or a number in [0, c={self.c}], got {rr!r}"
+            raise ConfigError(msg)
+
+    @property
+    def reset_tol(self) -> float:
+        """Radius of the reset cone: ``reset_radius`` if set, else ``c`` (the paper)."""
+        return self.c if self.reset_radius is None else float(self.reset_radius)
 
     @property
     def box(self) -> FloatArray:
@@ -243,7 +273,7 @@ def plan_violation(
         float(np.max(np.linalg.norm(np.diff(z, axis=0), axis=1))) - (s.d - s.c),
         float(np.max(np.abs(z) - s.box)),
         float(np.max(np.abs(v))) - s.um_max,
-        float(np.linalg.norm(z[0] - x)) - s.c,
+        float(np.linalg.norm(z[0] - x)) - s.reset_tol,
     ]
     if s.terminal == "origin":
         worst.append(float(np.max(np.abs(z[-1]))))
@@ -311,7 +341,7 @@ class _ClarabelBackend:
         # Reset cone: s = (c, x - z_0), i.e. A rows (0, I at z_0), b = (c, x).
         self._x_index = np.arange(n) + len(rhs) + 1
         put(len(rhs) + 1, 0, eye)
-        rhs += [s.c] + [0.0] * n
+        rhs += [s.reset_tol] + [0.0] * n
         # Rate cones: s = (d - c, z_{k+1} - z_k), i.e. A rows (0, I at z_k - I at z_{k+1}).
         for k in range(horizon):
             r0 = len(rhs)
@@ -319,9 +349,15 @@ class _ClarabelBackend:
             put(r0 + 1, k + 1, -eye)
             rhs += [s.d - s.c] + [0.0] * n
         a_mat = sp.csc_matrix((vals, (rows, cols)), shape=(len(rhs), nvar))
-        # Clarabel minimises 1/2 x' P x: P = 2 blkdiag(Q.., (Qf), R..) gives the paper's cost.
+        # Clarabel minimises 1/2 x' P x + q' x: P = 2 blkdiag(Q.., (Qf), R..) gives the paper's
+        # cost. reset_weight w adds w ||z_0 - x||^2 = w z_0'z_0 - 2 w x'z_0 + const: 2 w I on the
+        # z_0 block of P (fixed) and q_{z_0} = -2 w x (rewritten per solve).
         weights = [np.tile(s.q_diag, horizon)] + ([np.asarray(s.qf_diag)] if n_free > horizon else [])
-        p_mat = sp.diags(2.0 * np.concatenate([*weights, np.full(horizon, s.r)]), format="csc")
+        p_diag = 2.0 * np.concatenate([*weights, np.full(horizon, s.r)])
+        p_diag[:n] += 2.0 * s.reset_weight
+        p_mat = sp.diags(p_diag, format="csc")
+        self._reset_weight = float(s.reset_weight)
+        self._q_index = np.arange(n)
         cones = [
             clarabel.ZeroConeT(n_zero),
             clarabel.NonnegativeConeT(n_nonneg),
@@ -340,7 +376,10 @@ class _ClarabelBackend:
             raise RuntimeError(msg)
 
     def solve(self, x: FloatArray) -> tuple[bool, str, FloatArray, FloatArray]:
-        self._solver.update(b=(self._x_index, x))
+        if self._reset_weight > 0.0:
+            self._solver.update(b=(self._x_index, x), q=(self._q_index, -2.0 * self._reset_weight * x))
+        else:
+            self._solver.update(b=(self._x_index, x))
         sol = self._solver.solve()
         ok = sol.status == clarabel.SolverStatus.Solved
         sx = np.asarray(sol.x)
@@ -363,12 +402,14 @@ class _CvxpyBackend:
             + s.r * cp.sum_squares(v)
             + cp.sum_squares(cp.multiply(sqf, z[-1]))
         )
+        if s.reset_weight > 0.0:  # DEVIATION (off by default): the reset's distance is paid for
+            cost = cost + s.reset_weight * cp.sum_squares(z[0] - self._x)
         cons = [
             z[1:] == z[:-1] @ abar.T + cp.reshape(v, (horizon, 1), order="C") @ bbar.reshape(1, n),
             cp.norm(z[1:] - z[:-1], 2, axis=1) <= s.d - s.c,
             cp.abs(z) <= np.tile(s.box, (horizon + 1, 1)),
             cp.abs(v) <= s.um_max,
-            cp.norm(z[0] - self._x, 2) <= s.c,
+            cp.norm(z[0] - self._x, 2) <= s.reset_tol,
         ]
         if s.terminal == "origin":
             cons.append(z[-1] == 0)
@@ -429,13 +470,19 @@ class MpcPlanner:
         """Forget the previous plan (no shifted fallback until the next optimal solve)."""
         self._previous = None
 
-    def cost(self, z: FloatArray, v: FloatArray) -> float:
-        """The objective of ``(z, v)``."""
+    def cost(self, z: FloatArray, v: FloatArray, x: npt.ArrayLike | None = None) -> float:
+        """The objective of ``(z, v)`` for the measured state ``x`` (needed iff ``reset_weight > 0``)."""
         s = self.settings
         zq = np.asarray(z)
-        return float(
+        out = float(
             np.sum(zq[:-1] ** 2 * np.asarray(s.q_diag)) + s.r * np.sum(np.asarray(v) ** 2) + zq[-1] ** 2 @ np.asarray(s.qf_diag)
         )
+        if s.reset_weight > 0.0:
+            if x is None:
+                msg = "cost needs the measured state x when reset_weight > 0"
+                raise ValueError(msg)
+            out += s.reset_weight * float(np.sum((zq[0] - np.asarray(x, dtype=float)) ** 2))
+        return out
 
     def solve(self, x_measured: npt.ArrayLike) -> Plan:
         """Plan for the measured state; never raises on infeasibility.
@@ -492,7 +539,7 @@ class MpcPlanner:
                 reason="",
                 z=z,
                 v=v,
-                cost=self.cost(z, v),
+                cost=self.cost(z, v, x),
                 solve_time_s=time.perf_counter() - t0,
             )
             self._previous = plan

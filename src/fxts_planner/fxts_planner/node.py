@@ -35,6 +35,8 @@ PARAMS = (
     Param("qf_diag", list(_D.qf_diag), "Diagonal of the terminal weight Q_f."),
     Param("terminal", _D.terminal, "Terminal set X_F: origin ({0}, the paper) or none."),
     Param("backend", _D.backend, "SOCP backend: clarabel (direct API, default) or cvxpy (DPP)."),
+    Param("reset_weight", _D.reset_weight,
+          "DEVIATION from the paper when > 0: adds reset_weight * ||z_0 - x||^2 to the cost (>= 0; 0 = the paper)."),
     Param("lockstep", True, "true: plan exactly on boundary states; false (realtime): on the first state at or after each boundary."),
 )
 _ACK_TIMEOUT = Duration(seconds=2.0)
@@ -54,6 +56,7 @@ def settings_from(values: dict[str, object]) -> MpcSettings:
         qf_diag=tuple(values["qf_diag"]),  # type: ignore[arg-type]
         terminal=str(values["terminal"]),  # type: ignore[arg-type]
         backend=str(values["backend"]),  # type: ignore[arg-type]
+        reset_weight=float(values["reset_weight"]),  # type: ignore[arg-type]
     )
 
 
