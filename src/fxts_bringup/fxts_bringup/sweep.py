@@ -53,11 +53,13 @@ DEFAULT_SUB_BOX = (0.2, 0.1, 0.8, 0.1 / math.pi)
 
 
 def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequence[float] | None = None,
-                  duration_s: float | None = None, controller: dict[str, Any] | None = None) -> LoopSettings:
+                  duration_s: float | None = None, controller: dict[str, Any] | None = None,
+                  planner: dict[str, Any] | None = None) -> LoopSettings:
     """The closed-loop settings of a scenario file (``paper1``, ``paper2`` or a path).
 
     The paper's numbers live in the scenario's YAML only; ``controller`` overrides fields of
-    :class:`ControllerSettings` or :class:`FxtParams` by name (e.g. ``{"alpha_rule": "paper"}``).
+    :class:`ControllerSettings` or :class:`FxtParams` by name (e.g. ``{"alpha_rule": "paper"}``),
+    ``planner`` fields of :class:`MpcSettings` (e.g. ``{"reset_weight": 100.0}``).
     """
     from fxts_bringup.scenarios import load  # yaml and the parameter tables, only when needed
 
@@ -68,7 +70,12 @@ def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequ
     plant = PlantSettings(x0=tuple(float(v) for v in (x0 if x0 is not None else sim["x0"])),
                           dt=float(sim.get("dt", PlantSettings.dt)), u_max=float(sim.get("u_max", PlantSettings.u_max)))
     mpc_fields = {f.name for f in dataclasses.fields(MpcSettings)}
-    planner = MpcSettings(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in plan.items() if k in mpc_fields})
+    unknown_plan = set(planner or {}) - mpc_fields
+    if unknown_plan:
+        msg = f"unknown planner setting(s) {sorted(unknown_plan)}"
+        raise ValueError(msg)
+    plan_kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in plan.items() if k in mpc_fields}
+    planner_s = MpcSettings(**{**plan_kw, **(planner or {})})
     fxt_fields = {f.name for f in dataclasses.fields(FxtParams)}
     ctl_fields = {f.name for f in dataclasses.fields(ControllerSettings)} - {"fxt"}
     over = dict(controller or {})
@@ -81,7 +88,7 @@ def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequ
     if mode is not None:
         ctl_kw["mode"] = mode
     controller_s = ControllerSettings(fxt=FxtParams(**fxt_kw), **ctl_kw)
-    return LoopSettings(plant=plant, controller=controller_s, planner=planner,
+    return LoopSettings(plant=plant, controller=controller_s, planner=planner_s,
                         duration_s=float(duration_s if duration_s is not None else sc.duration_s))
 
 
