@@ -61,6 +61,7 @@ class SegwaySimNode(Node):
         self._command: float | None = None  # lockstep: valid command for step _awaiting
         self._latest_u = 0.0  # realtime: latest valid command, held
         self._lag_s = 0.0
+        self._t_first = time.monotonic()  # wall time of state 0, for the achieved rate
         self._msg = SegwayState()
         self._msg.header.frame_id = "base_link"
         self._msg.lockstep = s.mode == "lockstep"
@@ -150,6 +151,7 @@ class SegwaySimNode(Node):
     def _run_lockstep(self, stop: node_main.StopFlag) -> int:
         last = self.settings.steps
         spin = self._fast.spin
+        self._t_first = time.monotonic()
         self._publish_state()
         while not stop.requested and (last == 0 or self._k < last):
             self._awaiting = self._k
@@ -174,7 +176,7 @@ class SegwaySimNode(Node):
         last = self.settings.steps
         dt = self.settings.dt
         spin = self._fast.spin
-        t0 = time.monotonic()
+        t0 = self._t_first = time.monotonic()
         self._publish_state()
         while not stop.requested and (last == 0 or self._k < last):
             spin(0.0)
@@ -191,8 +193,13 @@ class SegwaySimNode(Node):
         return 0
 
     def _finished(self) -> None:
-        self.diag.counters["finished"] = 1
-        self.get_logger().info(f"finished after {self._k} steps ({self._k * self.settings.dt:.4f} s simulated)")
+        wall_s = time.monotonic() - self._t_first
+        rate = self._k / wall_s if wall_s > 0 else 0.0
+        self.diag.counters.update(finished=1, wall_s=round(wall_s, 6), steps_per_wall_s=round(rate, 1))
+        self.get_logger().info(
+            f"finished after {self._k} steps ({self._k * self.settings.dt:.4f} s simulated) in {wall_s:.3f} s "
+            f"of wall time: {rate:.0f} steps/s, real-time factor {rate * self.settings.dt:.4f}"
+        )
 
     def _fail(self, message: str) -> None:
         self._last_error = message
