@@ -8,6 +8,7 @@
     launch.py topics list [--domain-id N]
     launch.py echo TOPIC [--domain-id N] [--count N]
     launch.py hz TOPIC [--domain-id N]
+    launch.py sweep [--scenario paper1] [--n 200] [--modes fxt exponential] [--out DIR] ...
 
 A thin command line: everything is in the fxts_bringup package.
 """
@@ -83,11 +84,21 @@ def parser() -> argparse.ArgumentParser:
     hz.add_argument("--window", type=float, default=1.0, help="averaging window [s]")
     hz.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (0: never)")
     _add_domain(hz, default=_domain_default())
+    # Everything after "sweep" is fxts_bringup.sweep's own command line (launch.py sweep --help).
+    sub.add_parser("sweep", add_help=False,
+                   help="periodic safety over a seeded sample of X_T, single process (sweep.json, sweep.png)")
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    ap = parser()
+    args, rest = ap.parse_known_args(argv)
+    if args.command == "sweep":
+        from fxts_bringup.sweep import main as sweep_main
+
+        return sweep_main(rest, prog="launch.py sweep")
+    if rest:
+        ap.error(f"unrecognized arguments: {' '.join(rest)}")
     if args.command == "run":
         from fxts_bringup.launcher import Options, run
 

@@ -195,9 +195,13 @@ def _plot(runs: list[dict[str, Any]], modes: Sequence[str], path: Path, title: s
     plt.close(fig)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """CLI: ``sweep [--scenario paper1] [--n 200] [--seed 0] [--modes fxt exponential] [--out DIR]``."""
-    ap = argparse.ArgumentParser(prog="sweep", description=__doc__.splitlines()[0])
+def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
+    """CLI: ``sweep [--scenario paper1] [--n 200] [--seed 0] [--modes fxt exponential] [--out DIR]``.
+
+    Also ``launch.py sweep ...``. Progress lines go to stderr (``[sweep] k/M runs ...`` about every
+    5 % of the runs and at least every 10 s of wall time), the result lines to stdout.
+    """
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="paper1", help="built-in scenario name or a .yaml path")
     ap.add_argument("--n", type=int, default=200, help="initial conditions per mode (default 200)")
     ap.add_argument("--seed", type=int, default=0)
@@ -210,21 +214,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(list(argv) if argv is not None else None)
     if args.n < 1 or args.workers < 1:
         ap.error("--n and --workers must be >= 1")
-    base = loop_settings(args.scenario, duration_s=args.duration)
+    try:
+        base = loop_settings(args.scenario, duration_s=args.duration)
+    except (OSError, ValueError) as exc:  # unknown scenario, bad file, invalid settings
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+    print(f"[sweep] {args.scenario}: drawing {args.n} initial conditions (seed {args.seed}) with a feasible plan "
+          "at t = 0", file=sys.stderr, flush=True)
     x0s, rejected = sample_initial_conditions(base, n=args.n, seed=args.seed, sub_box=args.sub_box)
-    print(f"sweep: {args.scenario}, {args.n} initial conditions (seed {args.seed}, {rejected} infeasible draws "
-          f"rejected), modes {args.modes}, {args.workers} workers", file=sys.stderr, flush=True)
     jobs = [(i, m, tuple(float(v) for v in x)) for m in args.modes for i, x in enumerate(x0s)]
+    print(f"[sweep] {args.scenario}: {args.n} initial conditions ({rejected} infeasible draws rejected), "
+          f"modes {args.modes}, {len(jobs)} runs of {base.duration_s:g} s on {args.workers} workers",
+          file=sys.stderr, flush=True)
     runs: list[dict[str, Any]] = []
-    t0 = time.monotonic()
+    t0 = last = time.monotonic()
+    every = max(1, len(jobs) // 20)
     ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
     with ctx.Pool(args.workers, initializer=_init_worker, initargs=(base,)) as pool:
         for k, res in enumerate(pool.imap_unordered(_run_one, jobs, chunksize=2), start=1):
             runs.append(res)
-            if k % 20 == 0 or k == len(jobs):
+            now = time.monotonic()
+            if k % every == 0 or k == len(jobs) or now - last >= 10.0:
+                last = now
+                elapsed = now - t0
+                eta = elapsed / k * (len(jobs) - k)
                 safe = {m: sum(r["outcome"] == "safe" for r in runs if r["mode"] == m) for m in args.modes}
-                print(f"sweep: {k}/{len(jobs)} runs, {time.monotonic() - t0:.0f} s, safe so far {safe}",
-                      file=sys.stderr, flush=True)
+                print(f"[sweep] {k}/{len(jobs)} runs, {elapsed:.0f} s elapsed, ~{eta:.0f} s left, "
+                      f"periodically safe so far {safe}", file=sys.stderr, flush=True)
     runs.sort(key=lambda r: (args.modes.index(r["mode"]), r["index"]))
     summary: dict[str, Any] = {}
     for m in args.modes:
@@ -256,10 +272,10 @@ def main(argv: Sequence[str] | None = None) -> int:
              f"{doc['periods']} periods; outcome coloured")
     _plot(runs, args.modes, args.out / "sweep.png", title, s.planner.x_t_bounds, args.sub_box)
     for m in args.modes:
-        print(f"sweep: {m}: periodically safe {summary[m]['fraction_safe']:.1%}, MPC feasible throughout "
+        print(f"[sweep] {m}: periodically safe {summary[m]['fraction_safe']:.1%}, MPC feasible throughout "
               f"{summary[m]['fraction_mpc_feasible_throughout']:.1%}, median max ratio "
               f"{summary[m]['max_dist_ratio_median']:.2f}", flush=True)
-    print(f"sweep: wrote {args.out / 'sweep.json'} and {args.out / 'sweep.png'}", flush=True)
+    print(f"[sweep] wrote {args.out / 'sweep.json'} and {args.out / 'sweep.png'}", flush=True)
     return 0
 
 
