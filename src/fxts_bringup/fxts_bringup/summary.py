@@ -31,6 +31,7 @@ REFERENCE = "/fxts/reference"
 STATUS = "/fxts/controller_status"
 DIAGNOSTICS = "/diagnostics"
 U_TOL = 1e-9  # relative tolerance of |u| <= u_max (the saturation is exact up to rounding)
+PLANT_FRAME = "base_link"  # segway_sim's header.frame_id, which the controller copies into its answers
 
 
 def _stamp_ns(header: Any) -> int:
@@ -70,6 +71,16 @@ class Run:
     mode_names: dict[int, str] = field(default_factory=dict)
     plan_names: dict[int, str] = field(default_factory=dict)
     log_span_s: float = 0.0
+    diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
+    """The last key/values of each node's /diagnostics (by status name)."""
+    final_nodes: list[str] = field(default_factory=list)
+    """Nodes whose final diagnostics were recorded (a killed node has none)."""
+    foreign_states: int = 0
+    """States not from the plant (another frame_id, non-finite, a repeated step): not in the trajectory."""
+    foreign_commands: int = 0
+    """VoltageCommands not answering a plant state (another frame_id): not in the input series."""
+    bad_commands: int = 0
+    """The controller's VoltageCommands (frame of the plant) that are non-finite: must be 0."""
 
 
 def recorded_counts(path: Path) -> tuple[dict[str, int], float]:
@@ -113,6 +124,7 @@ def load_run(path: str | Path) -> Run:
     cmds: list[tuple[int, float, float, float]] = []
     stats: list[tuple[int, float, int, int, float]] = []
     last_diag: dict[str, dict[str, int]] = {}
+    seen_steps: set[int] = set()
     with AnyReader([path]) as reader:
         wanted = {STATE, VOLTAGE, REFERENCE, STATUS, DIAGNOSTICS}
         conns = [c for c in reader.connections if c.topic in wanted]
@@ -131,9 +143,20 @@ def load_run(path: str | Path) -> Run:
                 m = _decode_mcap_ros2(fallback, conn, raw)
             topic = conn.topic
             if topic == STATE:
-                states.append((int(m.step), _stamp_ns(m.header), m.p, m.v, m.theta, m.omega,
-                               getattr(m, "u_applied", math.nan)))
+                values = (m.p, m.v, m.theta, m.omega)
+                step = int(m.step)
+                if (m.header.frame_id != PLANT_FRAME or step in seen_steps
+                        or not all(math.isfinite(v) for v in values)):
+                    run.foreign_states += 1  # bad input from outside the graph, not the plant's
+                    continue
+                seen_steps.add(step)
+                states.append((step, _stamp_ns(m.header), *values, getattr(m, "u_applied", math.nan)))
             elif topic == VOLTAGE:
+                if m.header.frame_id != PLANT_FRAME:
+                    run.foreign_commands += 1
+                    continue
+                if not math.isfinite(m.u):
+                    run.bad_commands += 1
                 cmds.append((int(m.step), m.u, m.u_l, m.u_m))
             elif topic == STATUS:
                 stats.append((_stamp_ns(m.header), m.h, int(m.qp_status), int(getattr(m, "mode", 0)),
@@ -152,6 +175,9 @@ def load_run(path: str | Path) -> Run:
                 }
             else:  # /diagnostics: each node's last message holds its final publish counts
                 for st in m.status:
+                    run.diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
+                    if any(kv.key == "final" for kv in st.values):
+                        run.final_nodes.append(st.name)
                     counts = {kv.key.split(":", 1)[1]: kv.value for kv in st.values
                               if kv.key.startswith("published:")}
                     if counts:
@@ -200,10 +226,40 @@ def _counts(values: np.ndarray, names: dict[int, str]) -> dict[str, int]:
     return out
 
 
+def _counter(run: Run, node: str, key: str) -> int | None:
+    for name, values in run.diagnostics.items():
+        if name.rstrip("/").rsplit("/", 1)[-1] == node and key in values:
+            try:
+                return int(float(values[key]))
+            except ValueError:
+                return None
+    return None
+
+
+def bad_input(run: Run) -> dict[str, Any]:
+    """What the graph rejected or ignored (from the recording and the nodes' last diagnostics)."""
+    qp_bad = next((v for v, n in run.qp_names.items() if n == "bad_input"), None)
+    return {
+        "controller_bad_input": int(np.count_nonzero(run.qp_status == qp_bad)) if qp_bad is not None else 0,
+        "controller_rejected_references": _counter(run, "fxts_controller", "rejected_references"),
+        "controller_ignored_states": _counter(run, "fxts_controller", "ignored_states"),
+        "controller_output_guard": _counter(run, "fxts_controller", "output_guard"),
+        "plant_rejected_nonfinite": _counter(run, "segway_sim", "rejected_nonfinite"),
+        "plant_rejected_wrong_step": _counter(run, "segway_sim", "rejected_wrong_step"),
+        "foreign_states_recorded": run.foreign_states,
+        "foreign_commands_recorded": run.foreign_commands,
+        "bad_commands_published": run.bad_commands,
+    }
+
+
 def summarize(
-    path: str | Path, numbers: Numbers, *, wall_time_s: float | None = None, run: Run | None = None
+    path: str | Path, numbers: Numbers, *, wall_time_s: float | None = None, run: Run | None = None,
+    aborted: str | None = None,
 ) -> dict[str, Any]:
-    """The summary of the run recorded at ``path`` (see the module docstring and INTERFACES.md)."""
+    """The summary of the run recorded at ``path`` (see the module docstring and INTERFACES.md).
+
+    ``aborted`` is the reason the run was stopped early (None: it completed).
+    """
     run = run if run is not None else load_run(path)
     period_ns = round(numbers.period_s * NS_PER_S)
     bounds = np.array(numbers.x_t_bounds, dtype=float)
@@ -242,7 +298,9 @@ def summarize(
     dt_ns = round(numbers.dt_s * NS_PER_S)
     sim_time_s = last_t_ns / NS_PER_S
     published = dict(sorted(run.published.items()))
-    missing = {t: n - run.recorded.get(t, 0) for t, n in published.items() if n != run.recorded.get(t, 0)}
+    missing = {t: n - run.recorded.get(t, 0) for t, n in published.items() if n > run.recorded.get(t, 0)}
+    # More recorded than the graph's nodes reported: publishers outside the graph, or a killed node.
+    extra = {t: run.recorded.get(t, 0) - n for t, n in published.items() if n < run.recorded.get(t, 0)}
     mode_counts = _counts(run.ctl_mode, run.mode_names) if run.ctl_mode.size else {}
     plan_status = np.array([r["status"] for r in run.references.values()], dtype=np.int64)
     plan_solve = np.array([r["solve_time_s"] for r in run.references.values()], dtype=float)
@@ -263,6 +321,10 @@ def summarize(
         "messages_recorded": dict(sorted(run.recorded.items())),
         "messages_published": published,
         "messages_missing": missing,
+        "messages_extra": extra,
+        "aborted": aborted,
+        "nodes_final_diagnostics": sorted(set(run.final_nodes)),
+        "bad_input": bad_input(run),
         "periods_completed": len(periods),
         "left_target_set_periods": left_xt_periods,
         "max_dist_outside_XT": float(outside_xt.max()) if outside_xt.size else None,
