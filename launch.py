@@ -8,6 +8,7 @@
     launch.py topics list [--domain-id N]
     launch.py echo TOPIC [--domain-id N] [--count N]
     launch.py hz TOPIC [--domain-id N]
+    launch.py repair DIR/run.mcap [--out FILE]
     launch.py sweep [--scenario paper1] [--n 200] [--modes fxt exponential] [--out DIR] ...
 
 A thin command line: everything is in the fxts_bringup package.
@@ -84,6 +85,11 @@ def parser() -> argparse.ArgumentParser:
     hz.add_argument("--window", type=float, default=1.0, help="averaging window [s]")
     hz.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (0: never)")
     _add_domain(hz, default=_domain_default())
+
+    fix = sub.add_parser("repair", help="rebuild a valid MCAP from a truncated one (recorder or launcher killed)")
+    fix.add_argument("bag", type=Path)
+    fix.add_argument("--out", type=Path, default=None,
+                     help="write the repaired MCAP here (default: in place, original kept as BAG.damaged)")
     # Everything after "sweep" is fxts_bringup.sweep's own command line (launch.py sweep --help).
     sub.add_parser("sweep", add_help=False,
                    help="periodic safety over a seeded sample of X_T, single process (sweep.json, sweep.png)")
@@ -115,6 +121,10 @@ def main(argv: list[str] | None = None) -> int:
         path = compare(args.dirs, args.out or args.dirs[0])
         print(f"[launch] comparison: {path}")
         return 0
+    if args.command == "repair":
+        from fxts_bringup.repair import main as repair_main
+
+        return repair_main(args.bag, out=args.out)
     from fxts_bringup import inspect_cli, replay
 
     if args.command == "replay":

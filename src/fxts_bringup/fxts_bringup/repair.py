@@ -1,0 +1,179 @@
+"""``launch.py repair``: rebuild a valid, indexed MCAP from a truncated or unfinalised one.
+
+A recorder that is killed (SIGKILL, power loss) leaves ``run.mcap`` without its summary section,
+and possibly cut in the middle of a record. Everything up to the last complete chunk is still
+there: this reads the file sequentially with the mcap library's own :class:`StreamReader` (chunk
+by chunk, so a damaged chunk is skipped, not fatal), stops at the first incomplete record, and
+writes what it read with the mcap :class:`Writer`: same profile, schemas, channels (with their
+metadata) and messages (log and publish times, sequence numbers, bytes unchanged), plus a fresh
+summary with statistics and indexes.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mcap.exceptions import McapError
+from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import CompressionType, Writer
+
+__all__ = ["RepairError", "RepairResult", "is_finalised", "repair"]
+
+
+class RepairError(RuntimeError):
+    """Nothing could be recovered (not an MCAP file, or cut inside its header)."""
+
+
+@dataclass
+class RepairResult:
+    """What :func:`repair` found and wrote."""
+
+    messages: int = 0
+    channels: int = 0
+    chunks: int = 0
+    damaged_chunks: int = 0
+    complete: bool = False
+    """The input had its footer: nothing was lost."""
+    stopped_at: str = ""
+    """Why reading stopped early (the truncation), empty when the input was complete."""
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+def is_finalised(path: str | os.PathLike[str]) -> bool:
+    """True when ``path`` is an MCAP with a summary section (readable by seeking readers)."""
+    from mcap.reader import make_reader  # noqa: PLC0415
+
+    try:
+        with open(path, "rb") as f:
+            summary = make_reader(f).get_summary()
+    except (McapError, OSError, ValueError, EOFError, KeyError):
+        return False
+    return summary is not None and summary.statistics is not None
+
+
+def repair(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> RepairResult:
+    """Copy every complete record of ``src`` into a new, finalised MCAP at ``dst``."""
+    src, dst = Path(src), Path(dst)
+    result = RepairResult()
+    schemas: dict[int, int] = {}  # input schema id -> output schema id
+    channels: dict[int, int] = {}
+    pending: dict[int, Channel] = {}  # channels whose schema has not been seen yet
+    writer: Writer | None = None
+    with open(src, "rb") as fin, open(dst, "wb") as fout:
+        reader = StreamReader(fin, emit_chunks=True, record_size_limit=1 << 31)
+        records = reader.records
+        try:
+            first = next(records)
+        except Exception as exc:  # noqa: BLE001 - the mcap reader raises several types on bad input
+            msg = f"{src} is not a readable MCAP file ({type(exc).__name__}: {exc})"
+            raise RepairError(msg) from None
+        if not isinstance(first, Header):
+            msg = f"{src} does not start with an MCAP header"
+            raise RepairError(msg)
+        writer = Writer(fout, compression=CompressionType.ZSTD)
+        writer.start(profile=first.profile, library=first.library or "fxts repair")
+
+        def take(record: object) -> None:
+            if isinstance(record, Schema):
+                if record.id not in schemas:
+                    schemas[record.id] = writer.register_schema(record.name, record.encoding, record.data)
+            elif isinstance(record, Channel):
+                if record.id not in channels:
+                    if record.schema_id and record.schema_id not in schemas:
+                        pending[record.id] = record
+                        return
+                    channels[record.id] = writer.register_channel(
+                        topic=record.topic, message_encoding=record.message_encoding,
+                        schema_id=schemas.get(record.schema_id, 0), metadata=dict(record.metadata))
+                    result.channels += 1
+            elif isinstance(record, Message):
+                cid = channels.get(record.channel_id)
+                if cid is None and record.channel_id in pending:
+                    take(pending.pop(record.channel_id))
+                    cid = channels.get(record.channel_id)
+                if cid is None:
+                    return  # a message without its channel cannot be decoded by anyone
+                writer.add_message(cid, log_time=record.log_time, data=record.data,
+                                   publish_time=record.publish_time, sequence=record.sequence)
+                result.messages += 1
+                result.counts[record.channel_id] = result.counts.get(record.channel_id, 0) + 1
+            elif isinstance(record, Metadata):
+                writer.add_metadata(record.name, dict(record.metadata))
+
+        topic_of: dict[int, str] = {}
+        try:
+            for record in records:
+                if isinstance(record, Chunk):
+                    try:
+                        inner = breakup_chunk(record, validate_crc=True)
+                    except Exception:  # noqa: BLE001 - a damaged chunk: skip it, keep the rest
+                        result.damaged_chunks += 1
+                        continue
+                    result.chunks += 1
+                    for r in inner:
+                        if isinstance(r, Channel):
+                            topic_of[r.id] = r.topic
+                        take(r)
+                elif isinstance(record, Footer):
+                    result.complete = True
+                else:
+                    if isinstance(record, Channel):
+                        topic_of[record.id] = record.topic
+                    take(record)
+        except Exception as exc:  # noqa: BLE001 - truncation shows as EndOfFile, struct or magic errors
+            result.stopped_at = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        writer.finish()
+    result.counts = {topic_of.get(cid, str(cid)): n for cid, n in result.counts.items()}
+    return result
+
+
+def main(bag: Path, *, out: Path | None = None) -> int:
+    """``launch.py repair BAG [--out OUT]``: repair (in place unless ``out``), then summarise.
+
+    In place, the damaged original is kept as ``BAG.damaged``. When the bag's directory has the
+    run's ``params.yaml`` and no ``summary.json`` (the launcher died before writing it), a summary
+    is written with ``aborted`` saying so.
+    """
+    import json  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    if not bag.is_file():
+        print(f"launch.py repair: {bag} does not exist", file=sys.stderr)
+        return 2
+    if out is None and is_finalised(bag):
+        print(f"[repair] {bag} is already a finalised MCAP (summary section present); nothing to do")
+        target = bag
+    else:
+        src = bag
+        target = out if out is not None else bag
+        if out is None:
+            src = bag.with_name(bag.name + ".damaged")
+            os.replace(bag, src)
+        try:
+            result = repair(src, target)
+        except RepairError as exc:
+            if out is None:
+                os.replace(src, bag)
+            print(f"launch.py repair: {str(exc).replace(str(src), str(bag))}", file=sys.stderr)
+            return 1
+        lost = "nothing lost" if result.complete else f"stopped at the truncation ({result.stopped_at})"
+        print(f"[repair] {target}: {result.messages} messages on {result.channels} channels from "
+              f"{result.chunks} complete chunks ({result.damaged_chunks} damaged); {lost}")
+        for topic, n in sorted(result.counts.items()):
+            print(f"[repair]   {topic}: {n}")
+        if out is None:
+            print(f"[repair] original kept as {src}")
+    run_dir = target.parent
+    params, summary_path = run_dir / "params.yaml", run_dir / "summary.json"
+    if params.is_file() and not summary_path.exists():
+        from fxts_bringup import scenarios, summary  # noqa: PLC0415
+
+        numbers = scenarios.load(str(params)).numbers()
+        result_json = summary.summarize(target, numbers, aborted="the run did not finish; summary "
+                                        "written from the recording by launch.py repair")
+        summary_path.write_text(json.dumps(result_json, indent=2) + "\n")
+        print(f"[repair] summary: {summary_path}")
+    return 0
