@@ -5,11 +5,17 @@ Order (docs/protocol.md): recorder first (its subscriptions exist before any pub
 three state subscribers. The run ends when the plant stops by itself after ``duration_s`` of
 simulated time; then the controller and planner get SIGINT (each publishes its final
 /diagnostics and waits for acknowledgements), then the recorder (it drains and finalises).
+
+Faults (docs/reliability.md): a child that dies, a plant timeout or SIGINT/SIGTERM to the
+launcher stop the run the same ordered way; the recording so far is finalised (or, when the
+recorder itself died, rebuilt by :mod:`fxts_bringup.repair`) and summarised with ``aborted`` set
+to the reason, and the launcher exits non-zero.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import signal
 import sys
 import time
@@ -27,6 +33,9 @@ NODE_EXES = {"segway_sim": ("segway_sim", "segway_sim"),
 RECORDER_READY_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 15.0
 RECORDER_STOP_TIMEOUT_S = 120.0
+RECORDER_CHUNK_BYTES = 256 << 10
+"""MCAP chunk size: a recorder killed mid-run loses at most its unwritten chunk (see repair)."""
+INTERRUPTED = "interrupted"
 
 
 class RunFailed(RuntimeError):
@@ -112,7 +121,7 @@ def run(opts: Options) -> int:
             recorder = group.start(
                 "fxts_recorder",
                 [str(exes["fxts_recorder"]), "--ros-args", "-p", f"out:={bag}",
-                 "-p", f"status_file:={status_path}"],
+                 "-p", f"status_file:={status_path}", "-p", f"chunk_size:={RECORDER_CHUNK_BYTES}"],
                 env=env, log_dir=logs)
             deadline = time.monotonic() + RECORDER_READY_TIMEOUT_S
             while (_read_status(status_path) or {}).get("state") not in ("ready", "recording"):
@@ -132,6 +141,8 @@ def run(opts: Options) -> int:
             try:
                 failure = _monitor(plant, nodes, recorder, status_path, scenario.duration_s, timeout_s,
                                    interrupted, quiet=opts.quiet)
+                if failure is not None:
+                    say(f"stopping the run: {failure}")
             finally:
                 wall_time_s = time.monotonic() - t_start
                 for name in ("fxts_controller", "fxts_planner", "segway_sim"):
@@ -154,15 +165,26 @@ def run(opts: Options) -> int:
         domain_cm.__exit__(None, None, None)
 
     rec_status = _read_status(status_path) or {}
-    if bag.exists() and rec_status.get("state") == "done":
-        say(f"recorded {rec_status.get('messages', 0)} messages on {len(rec_status.get('counts', {}))} topics")
+    aborted = None if failure is None else (INTERRUPTED if interrupted["flag"] else failure)
+    finalised = bag.exists() and rec_status.get("state") == "done"
+    if bag.exists() and not finalised:
+        finalised = _repair_in_place(bag)
+        if failure is None:
+            failure = aborted = f"the recorder did not finalise {bag} (repaired: {finalised})"
+    if finalised:
+        if rec_status.get("state") == "done":
+            say(f"recorded {rec_status.get('messages', 0)} messages on "
+                f"{len(rec_status.get('counts', {}))} topics")
         try:
-            _outputs(bag, out, numbers, wall_time_s, plots=opts.plots)
+            _outputs(bag, out, numbers, wall_time_s, plots=opts.plots and aborted is None, aborted=aborted)
         except Exception as exc:  # noqa: BLE001 - a broken summary must not hide the run's outcome
             if failure is None:
-                failure = f"the summary of {bag} failed: {type(exc).__name__}: {exc}"
-    elif failure is None:
-        failure = f"the recorder did not finalise {bag}"
+                failure = aborted = f"the summary of {bag} failed: {type(exc).__name__}: {exc}"
+            _write_summary(out, {"aborted": aborted, "summary_error": f"{type(exc).__name__}: {exc}"})
+    else:
+        if failure is None:
+            failure = aborted = f"the recorder did not finalise {bag}"
+        _write_summary(out, {"aborted": aborted, "summary_error": f"no readable recording at {bag}"})
     if failure is not None:
         print(f"launch.py: run failed: {failure}", file=sys.stderr)
         return 130 if interrupted["flag"] else 1
@@ -206,12 +228,36 @@ def _monitor(plant, nodes, recorder, status_path: Path, duration_s: float, timeo
         time.sleep(0.05)
 
 
-def _outputs(bag: Path, out: Path, numbers: scenarios.Numbers, wall_time_s: float, *, plots: bool) -> None:
+def _repair_in_place(bag: Path) -> bool:
+    """Rebuild an unfinalised ``bag`` (the recorder died); the original stays as ``.damaged``."""
+    from fxts_bringup import repair  # noqa: PLC0415
+
+    damaged = bag.with_name(bag.name + ".damaged")
+    os.replace(bag, damaged)
+    try:
+        result = repair.repair(damaged, bag)
+    except (repair.RepairError, OSError) as exc:
+        say(f"could not repair {bag}: {exc}")
+        bag.unlink(missing_ok=True)
+        return False
+    say(f"repaired {bag}: {result.messages} messages in {result.chunks} complete chunks recovered "
+        f"(original kept as {damaged})")
+    return True
+
+
+def _write_summary(out: Path, result: dict[str, Any]) -> None:
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(result, indent=2) + "\n")
+    os.replace(tmp, out / "summary.json")
+
+
+def _outputs(bag: Path, out: Path, numbers: scenarios.Numbers, wall_time_s: float, *, plots: bool,
+             aborted: str | None = None) -> None:
     from fxts_bringup import summary  # noqa: PLC0415 - rosbags/numpy only after the run
 
     run_data = summary.load_run(bag)
-    result = summary.summarize(bag, numbers, wall_time_s=wall_time_s, run=run_data)
-    (out / "summary.json").write_text(json.dumps(result, indent=2) + "\n")
+    result = summary.summarize(bag, numbers, wall_time_s=wall_time_s, run=run_data, aborted=aborted)
+    _write_summary(out, result)
     say(f"bag:     {bag}")
     say(f"summary: {out / 'summary.json'}")
     say(f"verdict: periodic_safety={result['periodic_safety']}  max_dist_ratio="

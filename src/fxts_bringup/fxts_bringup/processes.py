@@ -76,7 +76,11 @@ class Child:
             return None
 
     def stop(self, timeout_s: float) -> int:
-        """SIGINT, wait; then SIGTERM, SIGKILL. Returns the exit code."""
+        """SIGINT, wait; then SIGTERM, SIGKILL. Returns the exit code.
+
+        A stopped child (SIGSTOP, a debugger) cannot act on SIGINT, so it gets SIGCONT first.
+        """
+        self.signal(signal.SIGCONT)
         for sig, wait_s in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
             if self.proc.poll() is not None:
                 break

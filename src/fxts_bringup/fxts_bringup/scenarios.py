@@ -284,7 +284,10 @@ def _check_numbers(s: Scenario) -> None:
                f"({periods['fxts_controller']}) must be the same T")
         raise ScenarioError(msg)
     period = periods["fxts_planner"]
-    if period <= 0 or round(period * NS_PER_S) % dt_ns:
+    if not (math.isfinite(period) and period > 0):
+        msg = f"the period T (fxts_planner.period_s, fxts_controller.period_s) must be > 0 s, got {period}"
+        raise ScenarioError(msg)
+    if round(period * NS_PER_S) % dt_ns:
         msg = f"the period T = {period} s is not a multiple of segway_sim.dt = {dt} s"
         raise ScenarioError(msg)
     for name in ("c", "d"):
