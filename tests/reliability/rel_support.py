@@ -1,0 +1,144 @@
+"""Helpers of the reliability tests: a launcher run watched line by line, its children, the bag."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from fxts_ros.domain import reserve_domain_id
+
+ROOT = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
+PY = sys.executable
+LAUNCH = ROOT / "launch.py"
+U_MAX = 25.0
+NODES = ("segway_sim", "fxts_planner", "fxts_controller", "fxts_recorder")
+
+
+def free_domain_id() -> int:
+    """A domain id nobody holds now (in 200..232, away from the ids tests reserve for themselves)."""
+    for d in range(200, 233):
+        try:
+            with reserve_domain_id(d):
+                return d
+        except RuntimeError:
+            continue
+    raise RuntimeError("no free domain id in 200..232")
+
+
+class LauncherRun:
+    """``launch.py run`` in its own session; stdout lines kept with their arrival time."""
+
+    def __init__(self, out: Path, *args: str, env: dict[str, str] | None = None) -> None:
+        self.out = out
+        argv = [PY, str(LAUNCH), "run", "--scenario", "paper1", "--out", str(out), "--no-plots", *args]
+        self.proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                     start_new_session=True, env=env)
+        self.lines: list[tuple[float, str]] = []
+        self.stderr = ""
+        self._t = threading.Thread(target=self._read, daemon=True)
+        self._t.start()
+        self._e = threading.Thread(target=self._read_err, daemon=True)
+        self._e.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:  # type: ignore[union-attr]
+            self.lines.append((time.monotonic(), line.rstrip("\n")))
+
+    def _read_err(self) -> None:
+        self.stderr = self.proc.stderr.read()  # type: ignore[union-attr]
+
+    @property
+    def stdout(self) -> str:
+        return "\n".join(line for _t, line in self.lines)
+
+    def domain_id(self) -> int:
+        m = re.search(r"ROS domain id (\d+)", self.stdout)
+        assert m, self.stdout
+        return int(m.group(1))
+
+    def sim_time(self) -> float:
+        try:
+            st = json.loads((self.out / ".recorder_status.json").read_text())
+        except (OSError, ValueError):
+            return 0.0
+        return (st.get("clock_ns") or 0) / 1e9
+
+    def wait_sim(self, t: float, timeout_s: float = 60.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while self.sim_time() < t:
+            assert self.proc.poll() is None, f"the run ended early:\n{self.stdout}\n{self.stderr}"
+            assert time.monotonic() < deadline, f"sim time {t} not reached:\n{self.stdout}"
+            time.sleep(0.02)
+
+    def children(self) -> dict[str, int]:
+        """``{node name: pid}`` of the launcher's children."""
+        out: dict[str, int] = {}
+        for tid in os.listdir(f"/proc/{self.proc.pid}/task"):
+            try:
+                pids = Path(f"/proc/{self.proc.pid}/task/{tid}/children").read_text().split()
+            except OSError:
+                continue
+            for pid in pids:
+                try:
+                    cmd = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+                except OSError:
+                    continue
+                for name in NODES:
+                    if any(part.endswith(f"/{name}".encode()) for part in cmd[:2]):
+                        out[name] = int(pid)
+        return out
+
+    def wait(self, timeout_s: float = 90.0) -> int:
+        code = self.proc.wait(timeout=timeout_s)
+        self._t.join(5)
+        self._e.join(5)
+        return code
+
+    def line_time(self, needle: str) -> float | None:
+        return next((t for t, line in self.lines if needle in line), None)
+
+    def summary(self) -> dict:
+        return json.loads((self.out / "summary.json").read_text())
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()
+
+
+def bag_messages(path: Path, topics: list[str] | None = None):
+    """``(topic, log_time, decoded message)`` of every message (mcap_ros2: the bag must be finalised)."""
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _schema, channel, message, msg in reader.iter_decoded_messages(topics=topics, log_time_order=False):
+            yield channel.topic, message.log_time, msg
+
+
+def bad_commands(path: Path) -> tuple[int, int, list]:
+    """``(graph commands, foreign commands, bad graph commands)`` of the VoltageCommands in a bag.
+
+    Commands whose frame_id is ``injector`` were published by the tests' outside node; every other
+    one is the controller's and must be finite and within u_max.
+    """
+    graph = foreign = 0
+    bad = []
+    for _t, _lt, m in bag_messages(path, ["/segway/voltage"]):
+        if m.header.frame_id == "injector":
+            foreign += 1
+            continue
+        graph += 1
+        if not (math.isfinite(m.u) and abs(m.u) <= U_MAX * (1 + 1e-9)):
+            bad.append((m.step, m.u))
+    return graph, foreign, bad

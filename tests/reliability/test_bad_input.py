@@ -1,0 +1,113 @@
+"""Bad input from outside the graph: no node crashes, no bad voltage is ever published, the
+problem is named in status and diagnostics, and the summary counts it (docs/reliability.md)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+from pathlib import Path
+
+import pytest
+from rel_support import HERE, PY, LauncherRun, bad_commands, bag_messages, free_domain_id
+
+from fxts_bringup.processes import ros_env
+from fxts_ros.workspace import node_executable
+
+BAD_INPUT, STALE = 4, 3
+
+
+def test_lone_controller_answers_bad_states_safely_ignores_out_of_sequence_and_validates_parameters(
+    processes, tmp_path: Path
+) -> None:
+    ctl = processes.start(node_executable("fxts_controller"), "--ros-args", "-p", "reference_timeout_s:=30.0")
+    plant = processes.start(node_executable("segway_sim"), "--ros-args", "-r", "__ns:=/p",
+                            "-p", "expected_subscribers:=0", "-p", "command_timeout_s:=60.0")
+    out = tmp_path / "probe.json"
+    probe = processes.start(PY, HERE / "probe_nodes.py", "--out", out)
+    assert probe.wait(timeout=60) == 0, probe.stdout.read()
+    r = json.loads(out.read_text())
+    assert ctl.poll() is None and plant.poll() is None, "a node crashed"
+
+    answered = {c["frame"]: c for c in r["cmds"]}
+    # Every command finite and within u_max; non-finite and huge states -> BAD_INPUT.
+    assert all(math.isfinite(c["u"]) and abs(c["u"]) <= 25.0 for c in r["cmds"]), r["cmds"]
+    by_step = {s["step"]: s["qp_status"] for s in r["statuses"]}
+    assert set(answered) == {"valid", "nan", "inf", "huge"}, answered  # nothing else was answered
+    assert [c["step"] for c in r["cmds"]] == [0, 1, 2, 3, 4]
+    assert by_step[1] == by_step[2] == BAD_INPUT
+    assert by_step[3] == BAD_INPUT or abs(answered["huge"]["u"]) <= 25.0
+    assert by_step[4] not in (BAD_INPUT, STALE)
+    # duplicate, old step, jump ahead, stamp backwards: 4 ignored; 3 bad + 1 older reference rejected.
+    assert int(r["diag"]["ignored_states"]) == 4
+    assert int(r["diag"]["rejected_references"]) == 4
+    assert int(r["diag"]["status_bad_input"]) >= 2
+    assert "ignored_states 4" in r["diag_message"] and "rejected_references 4" in r["diag_message"]
+
+    ctl_params = {(p["name"], p["value"]): p for p in r["params"]["fxts_controller"]}
+    refused = [("mode", "'bogus'"), ("w_delta", "-1.0"), ("c", "0.7"), ("reference_timeout_s", "1.0")]
+    for key in refused:
+        assert not ctl_params[key]["successful"], key
+        assert ctl_params[key]["reason"], key
+    assert "mode" in ctl_params[("mode", "'bogus'")]["reason"]
+    assert "read-only" in ctl_params[("c", "0.7")]["reason"]
+    assert ctl_params[("mode", "'exponential'")]["successful"]
+    sim = {(p["name"], p["value"]): p for p in r["params"]["segway_sim"]}
+    assert not sim[("command_timeout_s", "-1.0")]["successful"]
+    assert "command_timeout_s" in sim[("command_timeout_s", "-1.0")]["reason"]
+    assert not sim[("u_max", "nan")]["successful"]
+    assert not sim[("x0", "[5.0, 0.0, 0.0, 0.0]")]["successful"]
+    assert sim[("command_timeout_s", "30.0")]["successful"]
+
+
+@pytest.fixture(scope="module")
+def injected_run(tmp_path_factory) -> tuple[LauncherRun, int, dict]:
+    """A 0.25 s paper1 run with the injector joined on its domain."""
+    out = tmp_path_factory.mktemp("bad_input")
+    domain = free_domain_id()
+    run = LauncherRun(out, "--duration", "0.25", "--domain-id", str(domain), "--quiet")
+    inj = subprocess.Popen([PY, str(HERE / "injector.py"), "250", "90"], env=ros_env(domain),
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        code = run.wait(120)
+        inj.send_signal(2)
+        sent = json.loads(inj.communicate(timeout=20)[0].strip().splitlines()[-1])
+    finally:
+        run.kill()
+        if inj.poll() is None:
+            inj.kill()
+    return run, code, sent
+
+
+def test_outside_publisher_never_causes_a_bad_command_and_is_counted(injected_run) -> None:
+    run, code, sent = injected_run
+    assert code == 0, f"{run.stdout}\n{run.stderr}"
+    assert sent["states"] > 0 and sent["references"] > 0 and sent["commands"] > 0, sent
+    bag = run.out / "run.mcap"
+    graph, foreign, bad = bad_commands(bag)
+    assert bad == []
+    assert foreign == sent["commands"]
+    s = run.summary()
+    assert graph == s["messages_published"]["/segway/voltage"]
+    b = s["bad_input"]
+    assert b["bad_commands_published"] == 0 and b["controller_output_guard"] == 0
+    assert b["controller_ignored_states"] == sent["states"]
+    assert b["controller_rejected_references"] == sent["references"]
+    # 5 commands per trigger; those sent after the plant's last state are never read (it stopped).
+    n = sent["commands"] // 5
+    assert 2 * (n - 1) <= b["plant_rejected_nonfinite"] <= 2 * n
+    assert 3 * (n - 1) <= b["plant_rejected_wrong_step"] <= 3 * n
+    assert b["foreign_states_recorded"] == sent["states"]
+    # The plant's own trajectory is intact: every step once, nothing of the graph lost.
+    assert s["steps"] == 2500 and s["messages_missing"] == {}
+    assert s["aborted"] is None
+    # The diagnostics name the problem.
+    msgs: dict[str, list[str]] = {}
+    for _t, _lt, m in bag_messages(bag, ["/diagnostics"]):
+        for st in m.status:
+            msgs.setdefault(st.name, []).append(st.message)
+    final = msgs["/fxts_controller"][-1]
+    assert f"ignored_states {sent['states']}" in final and f"rejected_references {sent['references']}" in final
+    # While the injector and the plant both publish, the status names the second publisher.
+    assert any("2 publishers on segway/state" in m for m in msgs["/fxts_controller"])
+    assert "rejected commands" in msgs["/segway_sim"][-1]
