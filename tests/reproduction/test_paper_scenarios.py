@@ -65,3 +65,27 @@ def test_scenario2_fixed_time_beats_exponential() -> None:
     assert v_f.max_abs_u <= 25.0 and v_e.max_abs_u <= 25.0
     # Both miss c at 1T (FxT 1.25 c, exponential 1.69 c); FxT is the closer.
     assert 1.0 < v_f.max_dist_ratio < 1.3 < 1.6 < v_e.max_dist_ratio < 1.8
+
+
+# --- DEVIATION from the paper (docs/reproduction.md section 3b): the planner's reset_weight -------
+
+RESET_WEIGHT = 2.2e4  # the smallest tested weight with max ratio <= 1 over scenario 1's 25 periods
+
+
+def test_deviation_reset_weight_meets_the_ratio_in_scenario1_for_5s() -> None:
+    """DEVIATION: with w ||z_0 - x||^2 (w = 2.2e4) in the MPC cost, scenario 1 is periodically
+    safe over the paper's 5 s (max ratio 0.969, MPC feasible at all 26 plans). Fragile: 2.0e4
+    gives 1.017, 2.1e4 1.463; and the run enters a 1.84 c limit cycle after ~5.4 s (not asserted)."""
+    r = run_closed_loop(loop_settings("paper1", duration_s=5.0, planner={"reset_weight": RESET_WEIGHT}))
+    v = judge(r)
+    assert v.first_mpc_infeasible_period is None and len(r.plans) == 26
+    assert v.max_dist_ratio <= 1.0
+    assert v.periodic_safety
+
+
+def test_deviation_reset_weight_loses_scenario2_distinction() -> None:
+    """DEVIATION, same absolute weight in scenario 2: FxT ends the first period outside X_T
+    (theta(T) = 0.5011) with the MPC infeasible at 1T, like the exponential baseline."""
+    r = run_closed_loop(loop_settings("paper2", mode="fxt", duration_s=0.25, planner={"reset_weight": RESET_WEIGHT}))
+    v = judge(r)
+    assert not v.periods[0].x_in_XT and v.first_mpc_infeasible_period == 1
