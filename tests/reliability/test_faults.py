@@ -1,0 +1,250 @@
+"""Faults: a killed node, recorder or launcher, SIGINT/SIGTERM, a stalled planner or controller.
+
+Each run is short (the graph runs at about 0.05 real-time); what is checked is the launcher's
+reaction, what the MCAP holds afterwards and that nothing published and delivered was lost.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap.records import Message
+from mcap.stream_reader import StreamReader, breakup_chunk
+from rel_support import LAUNCH, PY, ROOT, LauncherRun, bad_commands, bag_messages
+from rosbags.highlevel import AnyReader
+
+from fxts_bringup.repair import is_finalised, repair
+
+SURVIVOR_TOPICS = {"fxts_controller": ("/segway/state", "/clock", "/fxts/reference"),
+                   "fxts_recorder": ()}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is dead for our purposes
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def _steps(bag: Path, topic: str) -> list[int]:
+    return sorted(int(m.step) for _t, _lt, m in bag_messages(bag, [topic]) if m.header.frame_id == "base_link")
+
+
+@pytest.fixture(scope="module")
+def interrupted(tmp_path_factory):
+    """SIGINT to a launcher started with a leaky environment; the children's environment kept."""
+    out = tmp_path_factory.mktemp("sigint")
+    env = dict(os.environ, ROS_DOMAIN_ID="0", ROS_STATIC_PEERS="192.0.2.1", ROS_LOCALHOST_ONLY="1",
+               ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET")
+    run = LauncherRun(out, "--duration", "0.4", env=env)
+    try:
+        run.wait_sim(0.1)
+        envs = {}
+        for name, pid in run.children().items():
+            raw = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+            envs[name] = dict(kv.decode().split("=", 1) for kv in raw if b"=" in kv)
+        t_sig = time.monotonic()
+        run.proc.send_signal(signal.SIGINT)
+        code = run.wait(60)
+        return run, code, envs, time.monotonic() - t_sig
+    finally:
+        run.kill()
+
+
+def test_sigint_to_the_launcher_stops_cleanly_and_keeps_everything(interrupted) -> None:
+    run, code, _envs, stop_s = interrupted
+    assert code == 130, f"{run.stdout}\n{run.stderr}"
+    assert "interrupted" in run.stderr
+    bag = run.out / "run.mcap"
+    assert is_finalised(bag)
+    s = run.summary()
+    assert s["aborted"] == "interrupted"
+    assert 0.1 <= s["sim_time_s"] < 0.4
+    # Every node stopped cleanly (final diagnostics) and every message it published is in the bag.
+    assert s["nodes_final_diagnostics"] == ["/fxts_controller", "/fxts_planner", "/segway_sim"]
+    assert s["messages_missing"] == {} and s["messages_extra"] == {}
+    assert _steps(bag, "/segway/state") == list(range(s["steps"] + 1))
+    assert bad_commands(bag)[2] == []
+    assert stop_s < 30
+
+
+def test_children_run_isolated_on_localhost(interrupted) -> None:
+    run, _code, envs, _ = interrupted
+    assert set(envs) == {"segway_sim", "fxts_planner", "fxts_controller", "fxts_recorder"}
+    for name, env in envs.items():
+        assert env["ROS_DOMAIN_ID"] == str(run.domain_id()) != "0", name
+        assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST", name
+        assert "ROS_STATIC_PEERS" not in env and "ROS_LOCALHOST_ONLY" not in env, name
+
+
+def test_sigkill_of_the_controller_is_noticed_within_1s_and_the_rest_is_kept(tmp_path: Path) -> None:
+    run = LauncherRun(tmp_path, "--duration", "0.4")
+    try:
+        run.wait_sim(0.08)
+        pid = run.children()["fxts_controller"]
+        os.kill(pid, signal.SIGKILL)
+        t_kill = time.monotonic()
+        code = run.wait(60)
+    finally:
+        run.kill()
+    assert code == 1
+    noticed = run.line_time("stopping the run: fxts_controller exited with code -9")
+    assert noticed is not None, run.stdout
+    assert noticed - t_kill < 1.0
+    bag = tmp_path / "run.mcap"
+    assert is_finalised(bag)
+    s = run.summary()
+    assert "fxts_controller exited with code -9" in s["aborted"]
+    assert s["nodes_final_diagnostics"] == ["/fxts_planner", "/segway_sim"]
+    for topic in SURVIVOR_TOPICS["fxts_controller"]:
+        assert s["messages_recorded"][topic] == s["messages_published"][topic], topic
+    # The killed controller: every command the plant applied (steps 0..last-1) was delivered and kept.
+    states = _steps(bag, "/segway/state")
+    assert states == list(range(s["steps"] + 1))
+    cmds = _steps(bag, "/segway/voltage")
+    assert set(range(s["steps"])) <= set(cmds)
+    assert cmds == sorted(set(cmds)) and bad_commands(bag)[2] == []
+
+
+def test_stalled_planner_goes_stale_and_a_stalled_controller_times_the_plant_out(tmp_path: Path) -> None:
+    run = LauncherRun(tmp_path, "--duration", "0.45", "--set", "fxts_controller.reference_timeout_s=0.5",
+                      "--set", "segway_sim.command_timeout_s=1.0")
+    try:
+        run.wait_sim(0.05)
+        kids = run.children()
+        os.kill(kids["fxts_planner"], signal.SIGSTOP)
+        run.wait_sim(0.22)  # past the boundary at 0.2 s: the controller waited 0.5 s, then STALE
+        os.kill(kids["fxts_controller"], signal.SIGSTOP)
+        t_stop = time.monotonic()
+        code = run.wait(60)
+    finally:
+        run.kill()
+    assert code == 1
+    noticed = run.line_time("stopping the run: segway_sim exited with code 1")
+    assert noticed is not None, run.stdout
+    # command_timeout_s = 1 s, then the plant's final acknowledgements wait (2 s) for the stopped
+    # controller before it exits; the launcher notices that exit within its 0.05 s poll.
+    assert 1.0 <= noticed - t_stop < 5.0
+    s = run.summary()
+    assert "no valid command for step" in s["aborted"] and "within 1.0 s" in s["aborted"]
+    assert s["controller_status_counts"].get("stale_reference", 0) > 0
+    stale = [int(m.step) for _t, _lt, m in bag_messages(tmp_path / "run.mcap", ["/fxts/controller_status"])
+             if m.qp_status == 3]
+    assert min(stale) == 2000  # the boundary state of t = 0.2 s
+    # The stopped nodes got SIGCONT and stopped cleanly: their final counts match the bag.
+    assert s["nodes_final_diagnostics"] == ["/fxts_controller", "/fxts_planner", "/segway_sim"]
+    assert s["messages_missing"] == {}
+    assert bad_commands(tmp_path / "run.mcap")[2] == []
+    assert "no valid command for step" in (tmp_path / "logs" / "segway_sim.log").read_text()
+
+
+def test_sigkill_of_the_recorder_is_repaired_and_summarised(tmp_path: Path) -> None:
+    run = LauncherRun(tmp_path, "--duration", "0.4")
+    try:
+        run.wait_sim(0.15)
+        os.kill(run.children()["fxts_recorder"], signal.SIGKILL)
+        t_kill = time.monotonic()
+        code = run.wait(60)
+    finally:
+        run.kill()
+    assert code == 1
+    noticed = run.line_time("stopping the run: fxts_recorder exited with code -9")
+    assert noticed is not None and noticed - t_kill < 1.0, run.stdout
+    assert "repaired" in run.stdout
+    bag = tmp_path / "run.mcap"
+    assert is_finalised(bag) and (tmp_path / "run.mcap.damaged").is_file()
+    s = run.summary()
+    assert "fxts_recorder exited with code -9" in s["aborted"]
+    # What was recovered is a gap-free prefix of the plant's states (whole chunks only).
+    states = _steps(bag, "/segway/state")
+    assert len(states) > 1000 and states == list(range(len(states)))
+
+
+def test_sigkill_of_the_launcher_children_finalise_and_repair_writes_the_summary(tmp_path: Path) -> None:
+    run = LauncherRun(tmp_path, "--duration", "0.4")
+    try:
+        run.wait_sim(0.1)
+        kids = run.children()
+        os.kill(run.proc.pid, signal.SIGKILL)
+        run.wait(10)
+        deadline = time.monotonic() + 20
+        while any(_alive(p) for p in kids.values()) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(_alive(p) for p in kids.values()), "children outlived the launcher"
+    finally:
+        run.kill()
+        for p in kids.values():
+            if _alive(p):
+                os.kill(p, signal.SIGKILL)
+    bag = tmp_path / "run.mcap"
+    assert is_finalised(bag), "the recorder (SIGTERM by PDEATHSIG) did not finalise"
+    assert not (tmp_path / "summary.json").exists()
+    cp = subprocess.run([PY, str(LAUNCH), "repair", str(bag)], cwd=ROOT, capture_output=True, text=True,
+                        timeout=60)
+    assert cp.returncode == 0, cp.stderr
+    assert "already a finalised MCAP" in cp.stdout
+    s = run.summary()
+    assert "did not finish" in s["aborted"]
+    assert s["nodes_final_diagnostics"] == ["/fxts_controller", "/fxts_planner", "/segway_sim"]
+    assert s["messages_missing"] == {}
+    assert _steps(bag, "/segway/state") == list(range(s["steps"] + 1))
+
+
+def _chunk_message_counts(path: Path) -> list[tuple[int, int]]:
+    """``(end offset, messages)`` of each chunk of a finalised MCAP, from its chunk index."""
+    out = []
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+        for ci in summary.chunk_indexes:
+            f.seek(ci.chunk_start_offset)
+            chunk = next(StreamReader(f, skip_magic=True, emit_chunks=True).records)
+            n = sum(isinstance(r, Message) for r in breakup_chunk(chunk))
+            out.append((ci.chunk_start_offset + ci.chunk_length, n))
+    return out
+
+
+def _raw_messages(path: Path) -> list[tuple[str, int, bytes]]:
+    with open(path, "rb") as f:
+        return [(c.topic, m.log_time, m.data) for _s, c, m in make_reader(f).iter_messages(log_time_order=False)]
+
+
+def test_repair_of_a_real_bag_truncated_at_arbitrary_bytes(interrupted, tmp_path: Path) -> None:
+    run = interrupted[0]
+    original = run.out / "run.mcap"
+    data = original.read_bytes()
+    chunks = _chunk_message_counts(original)
+    assert len(chunks) >= 2
+    every = _raw_messages(original)
+    rng = random.Random(8)
+    cuts = sorted(rng.randrange(200, len(data)) for _ in range(5)) + [len(data) - 1]
+    for cut in cuts:
+        damaged, fixed = tmp_path / f"cut{cut}.mcap", tmp_path / f"fixed{cut}.mcap"
+        damaged.write_bytes(data[:cut])
+        assert not is_finalised(damaged)
+        result = repair(damaged, fixed)
+        assert is_finalised(fixed), cut
+        expected = sum(n for end, n in chunks if end <= cut)
+        got = _raw_messages(fixed)
+        assert len(got) == result.messages == expected, cut
+        assert got == every[: len(got)], cut  # the same messages, bytes and times, in order
+        with AnyReader([fixed]) as reader:  # the second reader (rosbags) opens it too
+            assert sum(1 for _ in reader.messages()) == expected
+    cp = subprocess.run([PY, str(LAUNCH), "repair", str(tmp_path / "head.mcap")], cwd=ROOT,
+                        capture_output=True, text=True, timeout=60)
+    assert cp.returncode == 2  # no such file
+    (tmp_path / "head.mcap").write_bytes(data[:12])
+    cp = subprocess.run([PY, str(LAUNCH), "repair", str(tmp_path / "head.mcap")], cwd=ROOT,
+                        capture_output=True, text=True, timeout=60)
+    assert cp.returncode == 1 and "not a readable MCAP" in cp.stderr
+    assert (tmp_path / "head.mcap").read_bytes() == data[:12]  # left as it was
