@@ -31,7 +31,8 @@ REFERENCE = "/fxts/reference"
 STATUS = "/fxts/controller_status"
 DIAGNOSTICS = "/diagnostics"
 U_TOL = 1e-9  # relative tolerance of |u| <= u_max (the saturation is exact up to rounding)
-PLANT_FRAME = "base_link"  # segway_sim's header.frame_id, which the controller copies into its answers
+PLANT_FRAMES = ("base_link", "")  # segway_sim's header.frame_id (copied into the controller's answers);
+# empty for recordings written by other tools
 
 
 def _stamp_ns(header: Any) -> int:
@@ -145,14 +146,14 @@ def load_run(path: str | Path) -> Run:
             if topic == STATE:
                 values = (m.p, m.v, m.theta, m.omega)
                 step = int(m.step)
-                if (m.header.frame_id != PLANT_FRAME or step in seen_steps
+                if (m.header.frame_id not in PLANT_FRAMES or step in seen_steps
                         or not all(math.isfinite(v) for v in values)):
                     run.foreign_states += 1  # bad input from outside the graph, not the plant's
                     continue
                 seen_steps.add(step)
                 states.append((step, _stamp_ns(m.header), *values, getattr(m, "u_applied", math.nan)))
             elif topic == VOLTAGE:
-                if m.header.frame_id != PLANT_FRAME:
+                if m.header.frame_id not in PLANT_FRAMES:
                     run.foreign_commands += 1
                     continue
                 if not math.isfinite(m.u):
