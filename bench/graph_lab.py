@@ -40,6 +40,7 @@ class Variant:
     planner: bool = True
     overrides: list[str] = field(default_factory=list)
     env: dict[str, str] = field(default_factory=dict)
+    recorder_params: list[str] = field(default_factory=list)
 
 
 def run_variant(v: Variant, *, duration_s: float, scenario: str = "paper1") -> dict[str, float]:
@@ -67,7 +68,8 @@ def run_variant(v: Variant, *, duration_s: float, scenario: str = "paper1") -> d
             if v.recorder:
                 status = tmpd / "rec.json"
                 start("fxts_recorder", [str(executable("fxts_bringup", "fxts_recorder")), "--ros-args",
-                                        "-p", f"out:={tmpd / 'run.mcap'}", "-p", f"status_file:={status}"])
+                                        "-p", f"out:={tmpd / 'run.mcap'}", "-p", f"status_file:={status}",
+                                        *(a for p in v.recorder_params for a in ("-p", p))])
                 deadline = time.monotonic() + 20
                 while not status.exists() and time.monotonic() < deadline:
                     time.sleep(0.05)

@@ -6,6 +6,7 @@ array, solves, and publishes the plan as a ``PlannerReference`` (docs/protocol.m
 
 from __future__ import annotations
 
+import struct
 import time
 
 import numpy as np
@@ -13,6 +14,7 @@ from fxts_msgs.msg import PlannerReference, SegwayState
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 from fxts_planner.mpc import MpcPlanner, MpcSettings
 from fxts_planner.status import OPTIMAL, SHIFTED
@@ -40,6 +42,10 @@ PARAMS = (
     Param("lockstep", True, "true: plan exactly on boundary states; false (realtime): on the first state at or after each boundary."),
 )
 _ACK_TIMEOUT = Duration(seconds=2.0)
+# A SegwayState in CDR: 4-byte encapsulation header (byte 1 is 0x01 for little-endian CDR),
+# then header.stamp as int32 sec, uint32 nanosec.
+_CDR_LE = 0x01
+_STAMP = struct.Struct("<iI")
 
 
 def settings_from(values: dict[str, object]) -> MpcSettings:
@@ -70,7 +76,8 @@ class PlannerNode(Node):
         self._build(settings_from(values))
         install_validator(self, values, settings_from, lambda s: self._build(s))  # type: ignore[arg-type]
         self._pub = self.create_publisher(PlannerReference, topics.REFERENCE, qos.REFERENCE)
-        state_sub = self.create_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB)
+        # raw=True: the planner needs 1 state in T/dt (2000 at 10 kHz); see _on_state_cdr.
+        state_sub = self.create_subscription(SegwayState, topics.STATE, self._on_state_cdr, qos.STREAM_SUB, raw=True)
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published[topics.REFERENCE] = 0
         self.diag.counters.update(plans=0, optimal=0, shifted=0, infeasible=0, max_solve_ms=0.0, late_periods=0)
@@ -85,6 +92,18 @@ class PlannerNode(Node):
         self.planner = MpcPlanner(settings, a, b)
         self._period_ns = seconds_to_ns(settings.period_s)
         self.planner.reset()
+
+    def _on_state_cdr(self, data: bytes) -> None:
+        # Hot path, called for every state (10 kHz nominal) of which only the boundary states
+        # matter: the stamp is read straight from the CDR bytes and only those are deserialised.
+        if data[1] != _CDR_LE:
+            self._on_state(deserialize_message(data, SegwayState))
+            return
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        i, on_boundary = period_index(sec * 1_000_000_000 + nanosec, self._period_ns)
+        if i <= self._last_period or (self._lockstep and not on_boundary):
+            return
+        self._on_state(deserialize_message(data, SegwayState))
 
     def _on_state(self, msg: SegwayState) -> None:
         i, on_boundary = period_index(ns_from_stamp(msg.header.stamp), self._period_ns)
