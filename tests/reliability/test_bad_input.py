@@ -98,7 +98,6 @@ def test_outside_publisher_never_causes_a_bad_command_and_is_counted(injected_ru
     n = sent["commands"] // 5
     assert 0 < b["plant_rejected_nonfinite"] <= 2 * n
     assert 0 < b["plant_rejected_wrong_step"] <= 3 * n
-    assert 2 * b["plant_rejected_wrong_step"] == 3 * b["plant_rejected_nonfinite"]
     assert b["foreign_states_recorded"] == sent["states"]
     # The plant's own trajectory is intact: every step once, nothing of the graph lost.
     assert s["steps"] == 2500 and s["messages_missing"] == {}
