@@ -1,0 +1,95 @@
+"""``make bench``: every benchmark of the stack in one run, a table, and bench/results.json.
+
+Solvers (QP, MPC) and the plant's integration in this process; the recorder and the whole graph
+(lockstep and realtime, through the launcher) as separate processes. Takes about 3-4 minutes on
+the 2-core machines; progress goes to stdout. Numbers on a shared machine are noisy: the machine
+and its load are recorded with them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results.json"
+
+
+def _say(text: str) -> None:
+    print(f"[bench] {text}", flush=True)
+
+
+def _machine() -> dict:
+    model = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"nproc": os.cpu_count(), "cpu": model, "python": platform.python_version(),
+            "loadavg_start": os.getloadavg()}
+
+
+def main() -> int:
+    from bench import bench_graph, bench_mpc, bench_qp, bench_recorder, bench_sim  # noqa: PLC0415
+
+    t0 = time.monotonic()
+    res: dict = {"machine": _machine()}
+    steps = (
+        ("qp", "QP solve: closed form / OSQP / cvxpy", bench_qp.run),
+        ("mpc", "MPC solve: parametrised vs naive rebuild", bench_mpc.run),
+        ("sim", "plant RK4 integration", lambda: {"rk4_steps_per_s": bench_sim.core_steps_per_s()}),
+        ("recorder", "recorder throughput", bench_recorder.run),
+        ("lockstep", "lockstep closed loop through the launcher (3 x 1 s sim, recording on)",
+         bench_graph.lockstep),
+        ("realtime", "realtime at 10 kHz through the launcher (1 s)", bench_graph.realtime),
+    )
+    for key, title, fn in steps:
+        _say(f"{title} ...")
+        t = time.monotonic()
+        res[key] = fn()
+        _say(f"  done in {time.monotonic() - t:.0f} s")
+    res["machine"]["loadavg_end"] = os.getloadavg()
+    res["total_s"] = time.monotonic() - t0
+    RESULTS.write_text(json.dumps(res, indent=2) + "\n")
+    print(table(res))
+    _say(f"wrote {RESULTS} ({res['total_s']:.0f} s)")
+    return 0
+
+
+def table(r: dict) -> str:
+    """The readable summary of a results mapping."""
+    q, m, ls, rt, rec = r["qp"], r["mpc"], r["lockstep"], r["realtime"], r["recorder"]
+    rows = [
+        ("QP closed form", f"median {q['closed_form_median_us']:.2f} us, p99 {q['closed_form_p99_us']:.2f} us"),
+        ("QP OSQP", f"median {q['osqp_median_us']:.1f} us, p99 {q['osqp_p99_us']:.1f} us"),
+        ("QP cvxpy (Clarabel)", f"median {q['cvxpy_median_us']:.0f} us, p99 {q['cvxpy_p99_us']:.0f} us"),
+        ("MPC clarabel (parametrised)", f"p50 {m['clarabel']['p50_ms']:.2f} ms, p99 {m['clarabel']['p99_ms']:.2f} ms"),
+        ("MPC cvxpy DPP", f"p50 {m['cvxpy']['p50_ms']:.2f} ms, p99 {m['cvxpy']['p99_ms']:.2f} ms"),
+        ("MPC naive rebuild (cvxpy)", f"p50 {m['naive_cvxpy']['p50_ms']:.1f} ms, p99 {m['naive_cvxpy']['p99_ms']:.1f} ms"
+                                      f" ({m['naive_cvxpy_over_clarabel_p50']:.0f}x clarabel)"),
+        ("plant RK4", f"{r['sim']['rk4_steps_per_s']:,.0f} steps/s"),
+        ("recorder", f"{rec['recorded_per_s']:,.0f} msg/s ({rec['recorded']}/{rec['published']} kept)"),
+        ("lockstep, 3 processes, recorded", f"{ls['exchanges_per_s']:,.0f} exchanges/s, real-time factor "
+                                            f"{ls['real_time_factor']:.3f} (goal 1.0), all recorded: {ls['all_recorded']}"),
+        ("realtime 10 kHz: plant", f"{rt['plant_states_per_s']:,.0f} states/s"),
+        ("realtime 10 kHz: controller", f"{rt['controller_commands_per_s']:,.0f} commands/s"),
+        ("realtime state->command latency", f"p50 {rt['latency_p50_us']:,.0f} us, p99 {rt['latency_p99_us']:,.0f} us"
+                                            " (goal p99 <= 100 us)"),
+        ("realtime deadline misses", f"{rt['deadline_misses']} of {rt['plant_states'] - 1} steps "
+                                     f"({100 * rt['deadline_miss_share']:.1f} %)"),
+    ]
+    mach = r["machine"]
+    head = (f"machine: {mach['nproc']} x {mach['cpu']}, Python {mach['python']}, load "
+            f"{mach['loadavg_start'][0]:.2f} -> {mach['loadavg_end'][0]:.2f}")
+    w = max(len(a) for a, _ in rows)
+    return "\n".join([head, *(f"  {a:<{w}}  {b}" for a, b in rows)])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,96 @@
+"""The optimised graph loses nothing: lockstep runs of scenario 1 through the launcher record the
+single-process loop's trajectory bit for bit, and two graph runs are bit-identical.
+
+The hot paths of the nodes (raw CDR in the planner, the FastTake receive loop, docs/performance.md)
+only change how messages move; every number must still be the one the ROS-free core computes
+(``fxts_bringup.closed_loop``, the same cores as function calls). The graph's controller also
+answers the final state, so the single-process loop runs one step more and its extra state is
+ignored.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fxts_bringup.closed_loop import run_closed_loop
+from fxts_bringup.summary import load_run
+from fxts_bringup.sweep import loop_settings
+
+ROOT = Path(__file__).resolve().parents[2]
+DURATION = 0.4  # two periods of scenario 1
+STEPS = 4000  # DURATION / dt
+
+
+@pytest.fixture(scope="module")
+def graph_runs(tmp_path_factory: pytest.TempPathFactory) -> list[tuple[dict, object]]:
+    base = tmp_path_factory.mktemp("determinism")
+    procs = []
+    for i in range(2):
+        argv = [sys.executable, str(ROOT / "launch.py"), "run", "--scenario", "paper1", "--duration", str(DURATION),
+                "--out", str(base / f"run{i}"), "--no-plots", "--quiet", "--timeout", "120"]
+        procs.append(subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                      start_new_session=True))
+    out = []
+    try:
+        for i, p in enumerate(procs):
+            stdout, stderr = p.communicate(timeout=180)
+            assert p.returncode == 0, f"run {i}: exit {p.returncode}\n{stdout}\n{stderr}"
+            summary = json.loads((base / f"run{i}" / "summary.json").read_text())
+            out.append((summary, load_run(base / f"run{i}" / "run.mcap")))
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    return out
+
+
+@pytest.fixture(scope="module")
+def core():
+    return run_closed_loop(loop_settings("paper1", duration_s=DURATION + 1e-4))
+
+
+def _series(run) -> dict[str, np.ndarray]:
+    s, c = np.argsort(run.state_step, kind="stable"), np.argsort(run.cmd_step, kind="stable")
+    return {"state_step": run.state_step[s], "x": run.x[s], "u_applied": run.u_applied[s],
+            "cmd_step": run.cmd_step[c], "u": run.u[c], "u_l": run.u_l[c], "h": run.h, "qp_status": run.qp_status}
+
+
+def test_every_message_recorded(graph_runs) -> None:
+    for summary, _run in graph_runs:
+        assert summary["steps"] == STEPS
+        assert summary["messages_missing"] == {}
+        assert summary["messages_recorded"]["/segway/state"] == STEPS + 1
+        for topic, n in summary["messages_published"].items():
+            assert summary["messages_recorded"][topic] == n, topic
+
+
+def test_graph_trajectory_is_the_single_process_trajectory(graph_runs, core) -> None:
+    _summary, run = graph_runs[0]
+    g = _series(run)
+    assert np.array_equal(g["state_step"], np.arange(STEPS + 1))
+    assert np.array_equal(g["cmd_step"], np.arange(STEPS + 1))
+    assert len(core.u) == STEPS + 1
+    # Bit for bit: array_equal on float64, no tolerance.
+    assert np.array_equal(g["x"], core.x[: STEPS + 1])
+    assert np.array_equal(g["u"], core.u)
+    assert np.array_equal(g["u_l"], core.u_l)
+    assert np.array_equal(g["u_applied"][1:], core.u[:STEPS])
+    assert np.array_equal(g["h"], core.h)
+    assert np.array_equal(g["qp_status"], core.qp_status)
+
+
+def test_two_graph_runs_are_bit_identical(graph_runs) -> None:
+    a, b = (_series(run) for _summary, run in graph_runs)
+    for key in a:
+        assert np.array_equal(a[key], b[key]), key
+    ref_a, ref_b = graph_runs[0][1].references, graph_runs[1][1].references
+    assert ref_a.keys() == ref_b.keys() == {0, 1, 2}
+    for i in ref_a:
+        for key in ("z_reset", "z_target", "u_m", "feasible", "status"):
+            assert ref_a[i][key] == ref_b[i][key], (i, key)
