@@ -113,8 +113,11 @@ def test_lgh_zero_equilibrium_stays_put_with_slack() -> None:
 
 
 def test_bounded_slack_relaxes_within_bounds() -> None:
-    """Assumption 3's bound delta <= 2 alpha r_bar: where the input saturates, RELAXED appears."""
-    settings = ControllerSettings(slack_bound="assumption3")
+    """Assumption 3's bound delta <= 2 alpha r_bar: where the input saturates, RELAXED appears.
+
+    With the paper's barrier (W = I), whose r_bar is the paper's.
+    """
+    settings = ControllerSettings(slack_bound="assumption3", barrier_weights=(1.0, 1.0, 1.0, 1.0))
     rng = random.Random(3)
     statuses, slack_max = set(), 0.0
     for _ in range(6):
@@ -157,7 +160,7 @@ def test_modes_off_and_exponential_rate() -> None:
     assert off.u == 25.0 and off.u_l == 0.0
     s = ControllerSettings(mode="exponential")
     p = s.fxt
-    assert s.exp_rate == pytest.approx(p.alpha * (p.v_max**0.5 + p.v_max**-0.5))
+    assert s.exp_rate == pytest.approx(p.alpha * (s.v_max**0.5 + s.v_max**-0.5))  # weighted V on the edge of D_i
     out = _run((0.0, 0.0, 0.0, 0.01), ORIGIN, 0.0, s)
     assert math.isfinite(out["ratio"])
 

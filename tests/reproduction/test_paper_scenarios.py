@@ -56,10 +56,10 @@ def _scenario2(mode: str):
 
 def test_scenario2_fixed_time_beats_exponential() -> None:
     """Met: FxT in X_T at 1T with the MPC feasible at 1T; the exponential baseline (matched rate
-    lambda = 8.36 /s) is outside X_T at 1T (theta = 0.5012 > 0.5; FxT 0.4993: a 2 mrad margin) and the MPC is infeasible at 1T."""
+    lambda = 10.57 /s, computed with the weighted barrier's V on the edge of D_i) is outside X_T at 1T (theta = 0.5012 > 0.5; FxT 0.4993: a 2 mrad margin) and the MPC is infeasible at 1T."""
     r_f, v_f = _scenario2("fxt")
     r_e, v_e = _scenario2("exponential")
-    assert r_e.settings.controller.exp_rate == pytest.approx(8.36, abs=0.01)
+    assert r_e.settings.controller.exp_rate == pytest.approx(10.57, abs=0.01)
     assert v_f.periods[0].x_in_XT and v_f.first_mpc_infeasible_period is None
     assert not v_e.periods[0].x_in_XT and v_e.first_mpc_infeasible_period == 1
     assert v_f.max_abs_u <= 25.0 and v_e.max_abs_u <= 25.0

@@ -21,7 +21,7 @@ import numpy as np
 from segway_sim.model import SegwayModel, dynamics
 
 from fxts_controller.errors import ConfigError
-from fxts_controller.fxt_params import FxtParams
+from fxts_controller.fxt_params import FxtParams, r_bar_at
 from fxts_controller.fxt_qp import solve_closed_form
 from fxts_controller.status import BAD_INPUT, FALLBACK, SOLVED
 
@@ -126,19 +126,36 @@ class ControllerSettings:
         return self
 
     @property
+    def v_max(self) -> float:
+        """Largest ``V = -h`` on ``D_i`` for the weighted barrier: ``(max(W) d^2 - c^2)/2``.
+
+        With ``W = I`` this is the paper's ``(d^2 - c^2)/2`` (:attr:`FxtParams.v_max`); with a
+        weighted barrier ``V`` on the edge of ``D_i`` reaches ``max(W) d^2/2 - c^2/2`` along the
+        most weighted axis, and every quantity defined on the edge of ``D_i`` (the matched
+        exponential rate, Assumption 3's ``r_bar``) must use that value.
+        """
+        p = self.fxt
+        return 0.5 * (max(self.barrier_weights) * p.d * p.d - p.c * p.c)
+
+    @property
     def exp_rate(self) -> float:
         """The exponential baseline's ``lambda`` (1/s) by :attr:`exp_rate_rule`."""
         if isinstance(self.exp_rate_rule, str):
             p = self.fxt
-            v_max = p.v_max
+            v_max = self.v_max
             return p.alpha * (v_max ** (p.gamma1 - 1.0) + v_max ** (p.gamma2 - 1.0))
         return float(self.exp_rate_rule)
+
+    @property
+    def r_bar(self) -> float:
+        """Assumption 3's bound on ``delta/(2 alpha)`` for this (possibly weighted) barrier."""
+        return r_bar_at(self.fxt.mu, self.fxt.k, self.v_max)
 
     @property
     def delta_max(self) -> float:
         """Slack bound (1/s): ``inf`` or Assumption 3's ``2 alpha r_bar`` (both modes)."""
         if self.slack_bound == "assumption3":
-            return 2.0 * self.fxt.alpha * self.fxt.r_bar
+            return 2.0 * self.fxt.alpha * self.r_bar
         return math.inf
 
 

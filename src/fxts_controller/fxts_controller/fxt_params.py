@@ -24,6 +24,7 @@ __all__ = [
     "fxt_domain",
     "fxt_time_bound",
     "r_bar",
+    "r_bar_at",
 ]
 
 ALPHA_RULES = ("paper", "matlab")
@@ -50,7 +51,15 @@ def r_bar(mu: float, k: float, c: float, d: float) -> float:
     only when ``s <= k``; for ``s > k`` (the paper's scenario 1: ``s = 0.424 > k = 0.33``) the
     domain at ``rho = r_bar`` is smaller than ``D_i`` (see :func:`fxt_domain`).
     """
-    s = (0.5 * (d * d - c * c)) ** (1.0 / mu)
+    return r_bar_at(mu, k, 0.5 * (d * d - c * c))
+
+
+def r_bar_at(mu: float, k: float, v_max: float) -> float:
+    """Assumption 3's bound for a barrier whose ``V = -h`` reaches ``v_max`` on the edge of ``D_i``.
+
+    ``s = v_max^(1/mu)``; :func:`r_bar` is the paper's unweighted case ``v_max = (d^2-c^2)/2``.
+    """
+    s = v_max ** (1.0 / mu)
     return s / (2.0 * k) + k / (2.0 * s)
 
 
