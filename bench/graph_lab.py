@@ -134,6 +134,8 @@ VARIANTS: dict[str, Variant] = {
     "no_recorder": Variant("no_recorder", recorder=False),
     "no_planner": Variant("no_planner", planner=False),
     "pair": Variant("pair", recorder=False, planner=False),
+    "rec_slow_graph_poll": Variant("rec_slow_graph_poll", recorder_params=["graph_poll_s:=2.0"]),
+    "rec_poll_3ms": Variant("rec_poll_3ms", recorder_params=["graph_poll_s:=2.0", "poll_s:=0.003"]),
     "full_udp": Variant("full_udp", env={"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}),
     "full_shm": Variant("full_shm", env={"FASTDDS_BUILTIN_TRANSPORTS": "SHM"}),
     "pair_udp": Variant("pair_udp", recorder=False, planner=False, env={"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}),
