@@ -128,7 +128,6 @@ def main() -> int:
     return 0
 
 
-_XML = str(Path(__file__).resolve().parent.parent / "src" / "fxts_ros" / "fxts_ros" / "fastdds_profiles.xml")
 VARIANTS: dict[str, Variant] = {
     "full": Variant("full"),
     "no_recorder": Variant("no_recorder", recorder=False),
@@ -139,8 +138,6 @@ VARIANTS: dict[str, Variant] = {
     "full_udp": Variant("full_udp", env={"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}),
     "full_shm": Variant("full_shm", env={"FASTDDS_BUILTIN_TRANSPORTS": "SHM"}),
     "pair_udp": Variant("pair_udp", recorder=False, planner=False, env={"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}),
-    "full_xml": Variant("full_xml", env={"FASTRTPS_DEFAULT_PROFILES_FILE": _XML}),
-    "pair_xml": Variant("pair_xml", recorder=False, planner=False, env={"FASTRTPS_DEFAULT_PROFILES_FILE": _XML}),
 }
 
 if __name__ == "__main__":
