@@ -52,7 +52,7 @@ mapfile -t BUILD_INPUTS < <(cd "$ROOT" && find src tools/cmake -type f \
   \( -name package.xml -o -name CMakeLists.txt -o -name '*.msg' -o -name setup.py -o -name setup.cfg \
      -o -name '*.cmake' -o -path '*/resource/*' -o -path '*/config/*' \) | LC_ALL=C sort)
 WS_STAMP="$( (cd "$ROOT" && printf '%s\n' "${BUILD_INPUTS[@]}" && cat "${BUILD_INPUTS[@]}") | sha256sum | cut -d' ' -f1)"
-if [[ "${FXTS_SETUP_FORCE:-0}" == 1 || "$(cat "$VENV/.fxts-workspace" 2>/dev/null)" != "$WS_STAMP" ]]; then
+if [[ "${FXTS_SETUP_FORCE:-0}" == 1 || "${FXTS_REBUILD:-0}" == 1 || "$(cat "$VENV/.fxts-workspace" 2>/dev/null)" != "$WS_STAMP" ]]; then
   say "building the workspace with colcon (fxts_msgs interfaces + Python packages)"
   PY="$VENV/bin/python"
   PYINC="$("$PY" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
@@ -83,6 +83,15 @@ else
   say "workspace up to date"
 fi
 
-"$VENV/bin/python" -c 'import fxts_msgs.msg, rclpy' \
-  || die "the workspace does not import (fxts_msgs, rclpy): run 'make clean setup'"
+workspace_ok() {
+  "$VENV/bin/python" -c 'import fxts_msgs.msg, rclpy, segway_sim.node, fxts_controller.node, fxts_planner.node, fxts_bringup.launcher' 2>/dev/null \
+    && [[ -x "$VENV/lib/segway_sim/segway_sim" && -x "$VENV/lib/fxts_controller/fxts_controller" \
+          && -x "$VENV/lib/fxts_planner/fxts_planner" && -x "$VENV/lib/fxts_bringup/fxts_recorder" ]]
+}
+if ! workspace_ok; then
+  # The stamps matched but something the build made is gone (build/ removed by hand, say).
+  [[ "${FXTS_REBUILD:-0}" == 1 ]] && die "the workspace does not import after a rebuild: run 'make clean setup'"
+  say "the workspace does not import; rebuilding it"
+  FXTS_REBUILD=1 exec bash "${BASH_SOURCE[0]}"
+fi
 say "ready (${SECONDS} s)"

@@ -48,3 +48,14 @@ def test_status_codes_are_named_and_distinct(type_name: str) -> None:
     cls = getattr(m, type_name)
     values = [getattr(cls, c) for c in CONSTANTS[type_name]]
     assert len(set(values)) == len(values)
+
+
+def test_core_status_codes_equal_the_message_constants() -> None:
+    """The ROS-free cores and the messages name the same numbers (the nodes copy them across)."""
+    from fxts_controller import status as ctl
+    from fxts_planner import status as plan
+
+    for name in ("SOLVED", "RELAXED", "FALLBACK", "STALE_REFERENCE", "BAD_INPUT", "NO_REFERENCE"):
+        assert getattr(ctl, name) == getattr(m.ControllerStatus, f"QP_{name}"), name
+    for name in ("OPTIMAL", "SHIFTED", "INFEASIBLE"):
+        assert getattr(plan, name) == getattr(m.PlannerReference, f"STATUS_{name}"), name

@@ -52,6 +52,10 @@ _COLOURS = {"safe": "tab:green", "ratio_gt_1": "tab:orange", "mpc_infeasible": "
 DEFAULT_SUB_BOX = (0.2, 0.1, 0.8, 0.1 / math.pi)
 
 
+_PLANNER_RENAMES = {"r_weight": "r"}
+_NODE_ONLY = {"lockstep", "reference_timeout_s"}
+
+
 def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequence[float] | None = None,
                   duration_s: float | None = None, controller: dict[str, Any] | None = None,
                   planner: dict[str, Any] | None = None) -> LoopSettings:
@@ -74,13 +78,25 @@ def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequ
     if unknown_plan:
         msg = f"unknown planner setting(s) {sorted(unknown_plan)}"
         raise ValueError(msg)
-    plan_kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in plan.items() if k in mpc_fields}
+    # ROS parameter names that differ from the settings' field names, and parameters that only
+    # concern the node (its pacing), not the mathematics the loop runs.
+    plan = {_PLANNER_RENAMES.get(k, k): v for k, v in plan.items() if k not in _NODE_ONLY}
+    stray = set(plan) - mpc_fields
+    if stray:
+        msg = f"fxts_planner parameter(s) {sorted(stray)} of {scenario!r} have no MpcSettings field"
+        raise ValueError(msg)
+    plan_kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in plan.items()}
     planner_s = MpcSettings(**{**plan_kw, **(planner or {})})
     fxt_fields = {f.name for f in dataclasses.fields(FxtParams)}
     ctl_fields = {f.name for f in dataclasses.fields(ControllerSettings)} - {"fxt"}
+    ctl = {k: v for k, v in ctl.items() if k not in _NODE_ONLY}
+    stray = set(ctl) - fxt_fields - ctl_fields
+    if stray:
+        msg = f"fxts_controller parameter(s) {sorted(stray)} of {scenario!r} have no settings field"
+        raise ValueError(msg)
     over = dict(controller or {})
     fxt_kw = {k: v for k, v in {**ctl, **over}.items() if k in fxt_fields}
-    ctl_kw = {k: v for k, v in {**ctl, **over}.items() if k in ctl_fields}
+    ctl_kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in {**ctl, **over}.items() if k in ctl_fields}
     unknown = set(over) - fxt_fields - ctl_fields
     if unknown:
         msg = f"unknown controller setting(s) {sorted(unknown)}"

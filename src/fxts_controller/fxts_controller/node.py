@@ -82,6 +82,10 @@ def settings_from(values: dict[str, object]) -> ControllerSettings:
         period_s=float(values["period_s"]), c=float(values["c"]), d=float(values["d"]),  # type: ignore[arg-type]
         alpha_rule=str(values["alpha_rule"]), time_margin=float(values["time_margin"]),  # type: ignore[arg-type]
     )
+    weights = values["barrier_weights"]
+    if len(weights) != 4:  # type: ignore[arg-type]
+        msg = f"fxts_controller.barrier_weights needs 4 entries, one per Segway state (got {list(weights)})"  # type: ignore[call-overload]
+        raise ValueError(msg)
     timeout = float(values["reference_timeout_s"])  # type: ignore[arg-type]
     if not (math.isfinite(timeout) and timeout > 0):
         msg = f"fxts_controller.reference_timeout_s must be > 0 s (got {timeout})"

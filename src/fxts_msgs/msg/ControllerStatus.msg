@@ -15,7 +15,7 @@ std_msgs/Header header
 uint64 step               # the SegwayState step answered
 uint32 period             # i of the reference in use (made at t = i T)
 uint8 mode                # one of MODE_*
-float64 h                 # barrier h_i(x) = c^2/2 - |x - z|^2/2 [m^2-mixed units]
+float64 h                 # barrier h_i(x) = c^2/2 - (x - z)^T W (x - z)/2, W = barrier_weights (mixed units)
 float64 dist_to_target    # |x - z_target| (Euclidean, state units)
 float64 slack             # QP slack delta (>= 0 relaxes the condition)
 float64 u_l               # [V]

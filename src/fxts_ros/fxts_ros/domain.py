@@ -2,8 +2,9 @@
 
 A run holds an exclusive ``flock`` on ``$TMPDIR/fxts-ros-domain-<id>.lock`` for as long as it
 uses the id, so parallel launcher runs and tests on one machine never share a domain. The DDS
-discovery port of the id (7400 + 250 id, RTPS default) must also be bindable, which skips ids
-that other ROS software on the machine is already using.
+discovery port of the id must also be bindable, which skips ids
+that other ROS software on the machine is already using (we probe 7410 + 250 id, the unicast
+discovery port of participant 0; a probe, not a guarantee: the lock file is what isolates our runs).
 """
 
 from __future__ import annotations

@@ -82,7 +82,8 @@ def install_validator(
 ) -> None:
     """Validate run-time parameter changes with ``validate(values) -> settings`` (raises ValueError).
 
-    ``current`` is updated on success and ``on_change(settings)`` applies the new settings.
+    The callback keeps its own copy of ``current`` (updated on every accepted change) and calls
+    ``on_change(settings)`` to apply the new settings; a refused change leaves both untouched.
     """
     values = dict(current)
 

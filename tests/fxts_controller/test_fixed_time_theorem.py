@@ -1,0 +1,90 @@
+"""The fixed-time property itself, on a system where the paper's assumptions hold on all of D.
+
+The Segway has L_g h = 0 directions (g has no p, theta entries), so there the assumptions fail in
+most of D_i (tests/fxts_controller/test_controller.py shows it). On an unstable scalar plant
+``x' = 2x + u`` every error is actuated, so with the paper's alpha rule, enough input and a slack
+too expensive to use, the QP's condition holds without relaxation (rho = delta/2alpha < r), and
+the theorem says: from every x in D = {|x - z| <= d}, h >= 0 by t = T. The exponential baseline,
+which only asks V' <= -lambda V, never gets there in finite time.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+
+import numpy as np
+import pytest
+
+from fxts_controller.controller import ControllerSettings, LowLevelController
+from fxts_controller.fxt_params import FxtParams
+from fxts_controller.status import SOLVED
+
+T, C, D, DT = 0.2, 0.05, 0.6, 1e-4
+
+
+class UnstableScalar:
+    """``x' = 2 x + u``: one state, one input, unstable."""
+
+    n_states = 1
+
+    def f(self, x: np.ndarray) -> np.ndarray:
+        return np.array([2.0 * x[0]])
+
+    def g(self, x: np.ndarray) -> np.ndarray:
+        return np.array([1.0])
+
+
+def _settings(mode: str) -> ControllerSettings:
+    return ControllerSettings(
+        mode=mode,
+        u_max=100.0,
+        fxt=FxtParams(period_s=T, c=C, d=D, alpha_rule="paper"),
+        w_delta=1e6,  # slack too expensive to use: delta* ~ 0, so rho < r
+        c_delta=0.0,
+        barrier_weights=(1.0,),
+    )
+
+
+def _run(mode: str, x0: float, z: float) -> tuple[float | None, float, float]:
+    """(first time h >= 0 or None, max rho = delta/(2 alpha), h at T)."""
+    s = _settings(mode)
+    ctl = LowLevelController(s, model=UnstableScalar())
+    x, reached, rho = x0, None, 0.0
+    for k in range(round(T / DT)):
+        res = ctl.step((x,), (z,), 0.0)
+        assert res.status == SOLVED and abs(res.u) <= s.u_max
+        if res.h >= 0.0 and reached is None:
+            reached = k * DT
+        rho = max(rho, res.slack / (2.0 * s.fxt.alpha))
+        # RK4 of x' = 2x + u with u held over the step.
+        u = res.u
+        k1 = 2 * x + u
+        k2 = 2 * (x + 0.5 * DT * k1) + u
+        k3 = 2 * (x + 0.5 * DT * k2) + u
+        k4 = 2 * (x + DT * k3) + u
+        x += DT / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    h_end = 0.5 * C * C - 0.5 * (x - z) ** 2
+    return reached, rho, h_end
+
+
+STARTS = [(z + e, z) for z, e in zip(
+    [random.Random(i).uniform(-1, 1) for i in range(12)],
+    [random.Random(100 + i).choice([-1, 1]) * random.Random(200 + i).uniform(1.5 * C, D) for i in range(12)],
+)] + [(D, 0.0), (-D, 0.0)]
+
+
+@pytest.mark.parametrize(("x0", "z"), STARTS)
+def test_fixed_time_reaches_c_within_t_from_all_of_d(x0: float, z: float) -> None:
+    s = _settings("fxt")
+    reached, rho, h_end = _run("fxt", x0, z)
+    assert rho < s.fxt.r, "the assumption (rho < r) must hold for the theorem to apply"
+    assert reached is not None and reached <= s.fxt.time_bound_s <= T
+    assert h_end >= 0.0  # and it stays in C until the end of the period
+
+
+@pytest.mark.parametrize(("x0", "z"), STARTS[-2:])
+def test_exponential_baseline_does_not_reach_c_in_finite_time(x0: float, z: float) -> None:
+    reached, _, h_end = _run("exponential", x0, z)
+    assert reached is None and h_end < 0.0
+    assert math.isfinite(h_end)
