@@ -58,6 +58,23 @@ def test_unknown_scenario_and_the_good_ones() -> None:
     scenarios.load("paper1", overrides=["segway_sim.x0=[0.0, 0.0, 0.0, 0.0]", "fxts_controller.k=0.5"])
 
 
+def test_scenario_defaults_are_the_nodes_own_parameter_tables() -> None:
+    import fxts_controller.node
+    import fxts_planner.node
+    import segway_sim.node
+
+    sc = scenarios.load("paper1")
+    for node, module in (("segway_sim", segway_sim.node), ("fxts_controller", fxts_controller.node),
+                         ("fxts_planner", fxts_planner.node)):
+        assert sc.defaults[node] == {p.name: p.default for p in module.PARAMS}, node
+    # paper1.yaml leaves these out: they run with the node's default (once a stale copy said
+    # alpha_rule "paper" and reference_timeout_s 10).
+    ctl = {p.name: p.default for p in fxts_controller.node.PARAMS}
+    for name in ("alpha_rule", "reference_timeout_s"):
+        assert name not in sc.params["fxts_controller"]
+        assert sc.value("fxts_controller", name) == ctl[name]
+
+
 @pytest.mark.parametrize(("args", "needle"), [
     (["--scenario", "paper1", "--set", "fxts_controller.mu=1.0"], "fxts_controller.mu must be > 1"),
     (["--scenario", "paper1", "--set", "segway_sim.x0=[0.0,0.0,0.5,0.0]"], "must lie in X_T"),

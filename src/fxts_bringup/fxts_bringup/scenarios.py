@@ -13,7 +13,7 @@ import copy
 import importlib
 import math
 import sys
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,25 +25,6 @@ __all__ = ["NODES", "Scenario", "ScenarioError", "Numbers", "builtin_names", "lo
 NODES = ("segway_sim", "fxts_planner", "fxts_controller")
 LAUNCH_KEY = "fxts_launch"
 NS_PER_S = 1_000_000_000
-
-# Parameter names known from the nodes' contracts, used when a node's table cannot be imported.
-_KNOWN: dict[str, dict[str, Any]] = {
-    "segway_sim": {
-        "x0": [-1.0, 0.0, 0.1, 0.3], "dt": 1e-4, "u_max": 25.0, "mode": "lockstep",
-        "duration_s": 0.0, "command_timeout_s": 10.0, "expected_subscribers": 0,
-        "start_timeout_s": 30.0,
-    },
-    "fxts_controller": {
-        "mode": "fxt", "period_s": 0.2, "c": 0.005, "d": 0.6, "u_max": 25.0, "mu": 2.0, "k": 0.33,
-        "r": 0.5, "alpha_rule": "paper", "lockstep": True, "reference_timeout_s": 10.0,
-    },
-    "fxts_planner": {
-        "period_s": 0.2, "horizon": 25, "c": 0.005, "d": 0.6,
-        "x_t_bounds": [10.0, 5.0, 0.3, 10 * math.pi], "um_max": 15.0, "backend": "clarabel",
-        "lockstep": True,
-    },
-}
-
 
 class ScenarioError(ValueError):
     """A scenario or an override is invalid; the message is one line for the user."""
@@ -61,17 +42,10 @@ def builtin_names() -> list[str]:
     return sorted(p.stem for p in config_dir().glob("*.yaml"))
 
 
-def node_table(node: str) -> dict[str, Any] | None:
-    """``{param: default}`` of a node, from its ``PARAMS`` table when the node module imports.
-
-    The tables only declare parameters (no ROS context needed); a node that cannot be imported
-    yet falls back to the names of the interface contract, with unknown names allowed.
-    """
-    try:
-        module = importlib.import_module(f"{node}.node")
-        return {p.name: p.default for p in module.PARAMS}
-    except Exception:  # noqa: BLE001 - any import problem means "not introspectable"
-        return None
+def node_table(node: str) -> dict[str, Any]:
+    """``{param: default}`` of a node, from its own ``PARAMS`` table (declarations only, no ROS context)."""
+    module = importlib.import_module(f"{node}.node")
+    return {p.name: p.default for p in module.PARAMS}
 
 
 @dataclass(frozen=True)
@@ -206,7 +180,6 @@ def load(
     overrides: Iterable[str] = (),
     duration_s: float | None = None,
     mode: str | None = None,
-    tables: Mapping[str, dict[str, Any] | None] | None = None,
 ) -> Scenario:
     """Read, override and validate a scenario. Raises :class:`ScenarioError`."""
     doc, source = _read(name_or_path)
@@ -215,7 +188,7 @@ def load(
     if not isinstance(launch, dict):
         msg = f"{LAUNCH_KEY} in {source!r} must be a mapping (name, description, duration_s)"
         raise ScenarioError(msg)
-    tables = dict(tables) if tables is not None else {n: node_table(n) for n in NODES}
+    tables = {n: node_table(n) for n in NODES}
     params: dict[str, dict[str, Any]] = {n: {} for n in NODES}
     for node, body in doc.items():
         if node not in NODES:
@@ -232,12 +205,9 @@ def load(
             raise ScenarioError(msg)
         params[node][param] = value
     for node in NODES:
-        table = tables.get(node)
-        known = table if table is not None else _KNOWN[node]
+        known = tables[node]
         for param, value in list(params[node].items()):
             if param not in known:
-                if table is None:
-                    continue  # the node's own table is not importable: let the node judge
                 names = ", ".join(sorted(known))
                 msg = f"unknown parameter {node}.{param} (known: {names})"
                 raise ScenarioError(msg)
@@ -256,29 +226,27 @@ def load(
     params["segway_sim"]["duration_s"] = float(duration)
     params["segway_sim"]["expected_subscribers"] = 3  # controller, planner, recorder
     params["fxts_controller"]["lockstep"] = sim_mode == "lockstep"
-    if tables.get("fxts_planner") is None or "lockstep" in (tables.get("fxts_planner") or {}):
-        params["fxts_planner"]["lockstep"] = sim_mode == "lockstep"
+    params["fxts_planner"]["lockstep"] = sim_mode == "lockstep"
     scenario = Scenario(
         name=str(launch.get("name", Path(source).stem)),
         description=str(launch.get("description", "")),
         duration_s=float(duration),
         params=params,
         source=source,
-        defaults={n: {**_KNOWN[n], **(tables.get(n) or {})} for n in NODES},
+        defaults=tables,
     )
     _check_numbers(scenario)
     return scenario
 
 
 def _check_numbers(s: Scenario) -> None:
-    p = None
-    _get = lambda _p, node, name: s.value(node, name)  # noqa: E731
-    dt = _get(p, "segway_sim", "dt")
+    _get = s.value
+    dt = _get("segway_sim", "dt")
     dt_ns = round(dt * NS_PER_S)
     if dt <= 0 or abs(dt_ns - dt * NS_PER_S) > 1e-3:
         msg = f"segway_sim.dt must be a positive whole number of nanoseconds, got {dt!r}"
         raise ScenarioError(msg)
-    periods = {n: _get(p, n, "period_s") for n in ("fxts_planner", "fxts_controller")}
+    periods = {n: _get(n, "period_s") for n in ("fxts_planner", "fxts_controller")}
     if periods["fxts_planner"] != periods["fxts_controller"]:
         msg = (f"fxts_planner.period_s ({periods['fxts_planner']}) and fxts_controller.period_s "
                f"({periods['fxts_controller']}) must be the same T")
@@ -291,31 +259,31 @@ def _check_numbers(s: Scenario) -> None:
         msg = f"the period T = {period} s is not a multiple of segway_sim.dt = {dt} s"
         raise ScenarioError(msg)
     for name in ("c", "d"):
-        a, b = _get(p, "fxts_planner", name), _get(p, "fxts_controller", name)
+        a, b = _get("fxts_planner", name), _get("fxts_controller", name)
         if a != b:
             msg = f"fxts_planner.{name} ({a}) and fxts_controller.{name} ({b}) must be equal"
             raise ScenarioError(msg)
-    c, d = _get(p, "fxts_planner", "c"), _get(p, "fxts_planner", "d")
+    c, d = _get("fxts_planner", "c"), _get("fxts_planner", "d")
     if not 0 < c < d:
         msg = f"need 0 < c < d (radii of C and D), got c = {c}, d = {d}"
         raise ScenarioError(msg)
-    x0 = _get(p, "segway_sim", "x0")
+    x0 = _get("segway_sim", "x0")
     if len(x0) != 4 or not all(math.isfinite(v) for v in x0):
         msg = f"segway_sim.x0 must be 4 finite numbers [p, v, theta, omega], got {x0!r}"
         raise ScenarioError(msg)
-    bounds = _get(p, "fxts_planner", "x_t_bounds")
+    bounds = _get("fxts_planner", "x_t_bounds")
     if len(bounds) != 4 or not all(b > 0 for b in bounds):
         msg = f"fxts_planner.x_t_bounds must be 4 positive half-widths, got {bounds!r}"
         raise ScenarioError(msg)
-    u_max, um_max = _get(p, "segway_sim", "u_max"), _get(p, "fxts_planner", "um_max")
-    ctl_u_max = _get(p, "fxts_controller", "u_max")
+    u_max, um_max = _get("segway_sim", "u_max"), _get("fxts_planner", "um_max")
+    ctl_u_max = _get("fxts_controller", "u_max")
     if not 0 < um_max <= u_max:
         msg = f"need 0 < fxts_planner.um_max <= segway_sim.u_max, got {um_max} and {u_max}"
         raise ScenarioError(msg)
     if ctl_u_max != u_max:
         msg = f"fxts_controller.u_max ({ctl_u_max}) and segway_sim.u_max ({u_max}) must be equal"
         raise ScenarioError(msg)
-    mode = _get(p, "fxts_controller", "mode")
+    mode = _get("fxts_controller", "mode")
     if mode not in ("fxt", "exponential", "off"):
         msg = f"fxts_controller.mode must be fxt, exponential or off, got {mode!r}"
         raise ScenarioError(msg)
@@ -330,19 +298,12 @@ def _check_numbers(s: Scenario) -> None:
 
 
 def _validators() -> dict[str, Any]:
-    """Each node's own settings check (the one its set-parameters callback runs), when importable."""
-    out: dict[str, Any] = {}
-    try:
-        from segway_sim.settings import PlantSettings  # noqa: PLC0415
+    """Each node's own settings check (the one its set-parameters callback runs)."""
+    from segway_sim.settings import PlantSettings  # noqa: PLC0415
 
-        out["segway_sim"] = PlantSettings.from_mapping
-    except ImportError:
-        pass
+    out: dict[str, Any] = {"segway_sim": PlantSettings.from_mapping}
     for node in ("fxts_planner", "fxts_controller"):
-        try:
-            out[node] = importlib.import_module(f"{node}.node").settings_from
-        except Exception:  # noqa: BLE001 - not importable: the node judges at start
-            pass
+        out[node] = importlib.import_module(f"{node}.node").settings_from
     return out
 
 
