@@ -12,14 +12,19 @@ Reference handling, each with its ``ControllerStatus.qp_status``:
   holding the Segway around the last target with ``u_m = 0`` (dropping a feed-forward planned
   for another period), which keeps the inverted pendulum upright where ``u = 0`` would not;
 * a non-finite state: the core returns a safe finite command, ``QP_BAD_INPUT``;
-* a non-finite or implausible (|entry| >= 1e6) reference, or one older than the reference held,
-  is rejected (counted, warned about) and never used;
+* a non-finite or implausible (|entry| >= 1e6) reference, one older than the reference held, or
+  one for a period beyond the next of the newest state, is rejected (counted, warned about) and
+  never used;
 * a state out of sequence is ignored (counted as ``ignored_states``, warned about) and never
   answered: in lockstep the next state must be step ``last + 1`` with a later stamp (and none is
   taken while a boundary state waits for its plan), so a duplicate, an old step, a jump ahead or
   a stamp going backwards from another publisher never makes the controller answer a step the
-  plant did not publish; in realtime the step must grow and the stamp advance by at most T.
-  A second publisher on the state topic is named in the diagnostics status.
+  plant did not publish; in realtime the step and the stamp must grow (after 100 states in a row
+  that do not, the controller follows the stream again: a forged state far ahead cannot silence
+  it). A second publisher on the state topic is named in the diagnostics status.
+
+In realtime the controller answers only the newest of the states that arrived together (the
+older ones are counted as ``superseded_states``): answering a backlog one by one only adds latency.
 
 Every command is finite and within ``|u| <= u_max`` (the core guarantees it).
 """
@@ -99,6 +104,7 @@ def settings_from(values: dict[str, object]) -> ControllerSettings:
 
 
 _PLAUSIBLE = 1e6  # |entries| above this are treated as garbage, not as a plan
+_RESYNC_AFTER = 100  # realtime: consecutive states behind the held one before following them
 
 
 def _valid_reference(ref: PlannerReference) -> bool:
@@ -123,13 +129,17 @@ class ControllerNode(Node):
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published.update({topics.VOLTAGE: 0, topics.CONTROLLER_STATUS: 0})
         self.diag.counters.update({f"status_{name.lower()}": 0 for name in NAMES.values()})
-        self.diag.counters.update(rejected_references=0, ignored_states=0, output_guard=0, max_solve_us=0.0)
+        self.diag.counters.update(
+            rejected_references=0, ignored_states=0, superseded_states=0, output_guard=0, max_solve_us=0.0
+        )
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self)
         self._fast = FastTake(self, [ref_sub, state_sub], self._executor)
         self._ref: PlannerReference | None = None  # the newest valid reference
         self._pending: SegwayState | None = None  # lockstep: boundary state waiting for its plan
         self._pending_since = 0.0
+        self._latest: SegwayState | None = None  # realtime: newest state not answered yet
+        self._out_of_sequence_run = 0
         self._last_step = -1  # the newest state taken in sequence (-1: none yet)
         self._last_t_ns = -1
         self._cmd = VoltageCommand()
@@ -149,6 +159,16 @@ class ControllerNode(Node):
                 f"rejected a non-finite or implausible reference (period {ref.period})", throttle_duration_sec=1.0
             )
             return
+        newest = self._newest_period()
+        if ref.period > newest + 1:
+            # A plan for a period the plant has not reached (a foreign publisher, or a replayed
+            # bag): holding it would make every genuine plan after it look old.
+            self.diag.count("rejected_references")
+            self.get_logger().warn(
+                f"rejected reference of period {ref.period}: the newest state is in period {newest}",
+                throttle_duration_sec=1.0,
+            )
+            return
         if self._ref is not None and ref.period < self._ref.period:
             self.diag.count("rejected_references")
             self.get_logger().warn(
@@ -165,12 +185,27 @@ class ControllerNode(Node):
     def _period_of(self, state: SegwayState) -> int:
         return period_index(ns_from_stamp(state.header.stamp), self._period_ns)[0]
 
+    def _newest_period(self) -> int:
+        """Period of the newest state taken in sequence (0 before any)."""
+        return period_index(self._last_t_ns, self._period_ns)[0] if self._last_t_ns >= 0 else 0
+
     def _in_sequence(self, step: int, t_ns: int) -> bool:
         if self._last_step < 0:
             return True
         if self._lockstep:
             return self._pending is None and step == self._last_step + 1 and t_ns > self._last_t_ns
-        return step > self._last_step and self._last_t_ns < t_ns <= self._last_t_ns + self._period_ns
+        if step > self._last_step and t_ns > self._last_t_ns:
+            self._out_of_sequence_run = 0
+            return True
+        # Realtime: a state that does not move forward is ignored, unless the stream keeps going
+        # "backwards" for a while: then the held position was the outlier (a forged state far
+        # ahead, or the plant restarted), and the controller follows the stream again.
+        self._out_of_sequence_run += 1
+        if self._out_of_sequence_run > _RESYNC_AFTER:
+            self._out_of_sequence_run = 0
+            self.get_logger().warn(f"state sequence restarted at step {step}", throttle_duration_sec=1.0)
+            return True
+        return False
 
     def _on_state(self, state: SegwayState) -> None:
         t_ns = ns_from_stamp(state.header.stamp)
@@ -189,7 +224,13 @@ class ControllerNode(Node):
                 self._pending = state
                 self._pending_since = time.monotonic()
                 return
-        self._answer(state)
+            self._answer(state)
+            return
+        # Realtime: answer only the newest state of what arrived together (run() does it after
+        # the batch); answering a backlog one by one would only add latency.
+        if self._latest is not None:
+            self.diag.count("superseded_states")
+        self._latest = state
 
     # -- output ----------------------------------------------------------------------------
     def _answer(self, state: SegwayState, *, waited_out: bool = False) -> None:
@@ -264,6 +305,10 @@ class ControllerNode(Node):
         spin = self._fast.spin
         while not stop.requested:
             spin(0.05)
+            latest = self._latest
+            if latest is not None:
+                self._latest = None
+                self._answer(latest)
             pending = self._pending
             if pending is not None and time.monotonic() - self._pending_since > self._ref_timeout_s:
                 self._pending = None
