@@ -133,6 +133,15 @@ def test_invalid_command_lines_exit_2(tmp_path: Path) -> None:
         assert len(cp.stderr.strip().splitlines()) == 1 and cp.stderr.startswith("launch.py: "), cp.stderr
 
 
+def test_reset_radius_is_a_planner_parameter_validated_before_start(tmp_path: Path) -> None:
+    cp = subprocess.run([PY, LAUNCH, "run", "--out", tmp_path / "x", "--scenario", "paper1",
+                         "--set", "fxts_planner.reset_radius=-1"], cwd=ROOT, capture_output=True, text=True,
+                        timeout=60)
+    assert cp.returncode == 2, (cp.stdout, cp.stderr)
+    assert cp.stderr.startswith("launch.py: fxts_planner") and "reset_radius" in cp.stderr, cp.stderr
+    assert not (tmp_path / "x" / "run.mcap").exists()
+
+
 def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
     d, _cp = runs["b"]
     dom = str(domain_id)

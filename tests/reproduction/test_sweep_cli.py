@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -34,3 +36,13 @@ def test_sweep_subcommand_help_and_errors() -> None:
     assert cp.returncode == 2
     cp = _launch("run", "--scenario", "paper1", "--out", "x", "--no-such-option")
     assert cp.returncode == 2 and "unrecognized arguments: --no-such-option" in cp.stderr
+
+
+@pytest.mark.parametrize(("radius", "expected"), [(0.0, None), (0.003, 0.003)])
+def test_sweep_maps_the_reset_radius_parameter_like_the_node(tmp_path: Path, radius: float, expected) -> None:
+    from fxts_bringup.sweep import loop_settings
+
+    path = tmp_path / "rr.yaml"
+    path.write_text("segway_sim: {ros__parameters: {x0: [-1.0, 0.0, 0.1, 0.3]}}\n"
+                    f"fxts_planner: {{ros__parameters: {{reset_radius: {radius}}}}}\n")
+    assert loop_settings(str(path)).planner.reset_radius == expected

@@ -86,6 +86,8 @@ def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequ
         msg = f"fxts_planner parameter(s) {sorted(stray)} of {scenario!r} have no MpcSettings field"
         raise ValueError(msg)
     plan_kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in plan.items()}
+    if plan_kw.get("reset_radius") == 0.0:
+        plan_kw["reset_radius"] = None  # the node's parameter: 0 means "= c" (a ROS parameter cannot be None)
     planner_s = MpcSettings(**{**plan_kw, **(planner or {})})
     fxt_fields = {f.name for f in dataclasses.fields(FxtParams)}
     ctl_fields = {f.name for f in dataclasses.fields(ControllerSettings)} - {"fxt"}
