@@ -44,6 +44,7 @@ PARAMS = (
     Param("lockstep", True, "true: plan exactly on boundary states; false (realtime): on the first state at or after each boundary."),
 )
 _ACK_TIMEOUT = Duration(seconds=2.0)
+_PLAUSIBLE = 1e6  # a state entry beyond this is garbage (NaN is planned: INFEASIBLE, "non-finite state")
 # A SegwayState in CDR: 4-byte encapsulation header (byte 1 is 0x01 for little-endian CDR),
 # then header.stamp as int32 sec, uint32 nanosec.
 _CDR_LE = 0x01
@@ -84,7 +85,9 @@ class PlannerNode(Node):
         state_sub = self.create_subscription(SegwayState, topics.STATE, self._on_state_cdr, qos.STREAM_SUB, raw=True)
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published[topics.REFERENCE] = 0
-        self.diag.counters.update(plans=0, optimal=0, shifted=0, infeasible=0, max_solve_ms=0.0, late_periods=0)
+        self.diag.counters.update(
+            plans=0, optimal=0, shifted=0, infeasible=0, max_solve_ms=0.0, late_periods=0, ignored_states=0
+        )
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self)
         self._fast = FastTake(self, [state_sub], self._executor)
@@ -112,6 +115,19 @@ class PlannerNode(Node):
     def _on_state(self, msg: SegwayState) -> None:
         i, on_boundary = period_index(ns_from_stamp(msg.header.stamp), self._period_ns)
         if i <= self._last_period or (self._lockstep and not on_boundary):
+            return
+        x = (msg.p, msg.v, msg.theta, msg.omega)
+        skipped = self._lockstep and self._last_period >= 0 and i != self._last_period + 1
+        if skipped or any(abs(v) >= _PLAUSIBLE for v in x):
+            # In lockstep the plant reaches every boundary in turn, so a boundary state of a later
+            # period, or one with absurd values, comes from another publisher: planning from it
+            # would consume the period and ignore the plant's own state.
+            self.diag.count("ignored_states")
+            self.get_logger().warn(
+                f"ignored a boundary state of period {i} (step {msg.step}) after period {self._last_period}: "
+                f"out of sequence or implausible; is another node publishing on {topics.STATE}?",
+                throttle_duration_sec=1.0,
+            )
             return
         if not on_boundary:
             self.diag.count("late_periods")
