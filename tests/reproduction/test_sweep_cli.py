@@ -46,3 +46,24 @@ def test_sweep_maps_the_reset_radius_parameter_like_the_node(tmp_path: Path, rad
     path.write_text("segway_sim: {ros__parameters: {x0: [-1.0, 0.0, 0.1, 0.3]}}\n"
                     f"fxts_planner: {{ros__parameters: {{reset_radius: {radius}}}}}\n")
     assert loop_settings(str(path)).planner.reset_radius == expected
+
+
+def _verdict(**kw):
+    from fxts_bringup.safety import SafetyVerdict
+
+    base = dict(periodic_safety=True, max_dist_ratio=0.5, max_abs_u=1.0, left_safe_set=False, left_target_set=False,
+                first_mpc_infeasible_period=None, periods=[])
+    return SafetyVerdict(**{**base, **kw})
+
+
+def test_outcome_names() -> None:
+    """Not periodically safe for any reason but MPC infeasibility or leaving X, not only a ratio > 1."""
+    from fxts_bringup.sweep import OUTCOMES, outcome
+
+    assert OUTCOMES == ("safe", "not_periodically_safe", "mpc_infeasible", "left_X")
+    assert outcome(_verdict()) == "safe"
+    # every ratio <= 1, but x(iT) left X_T (or |u| > u_max): not periodically safe
+    assert outcome(_verdict(periodic_safety=False, left_target_set=True)) == "not_periodically_safe"
+    assert outcome(_verdict(periodic_safety=False, max_dist_ratio=1.5)) == "not_periodically_safe"
+    assert outcome(_verdict(periodic_safety=False, first_mpc_infeasible_period=3)) == "mpc_infeasible"
+    assert outcome(_verdict(periodic_safety=False, left_safe_set=True, first_mpc_infeasible_period=3)) == "left_X"

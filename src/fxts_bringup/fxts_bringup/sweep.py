@@ -14,7 +14,9 @@ Outcomes of a run (first match):
   ``x(t) in X``, ``|u| <= u_max``), the paper's claim;
 * ``left_X``: ``x(t)`` left the safe set ``X = X_T (+) D``;
 * ``mpc_infeasible``: the planner was infeasible at some ``iT``;
-* ``ratio_gt_1``: planner feasible and ``x`` in ``X`` throughout, but some ``||x(iT) - z_i|| > c``.
+* ``not_periodically_safe``: planner feasible and ``x`` in ``X`` throughout, but some period broke
+  another condition of ``safe`` (``||x(iT) - z_i|| > c``, ``x(iT)`` not in ``X_T`` or ``|u| > u_max``).
+  Called ``ratio_gt_1`` in sweep.json before, which named only the first of the three.
 """
 
 from __future__ import annotations
@@ -43,8 +45,8 @@ from fxts_bringup.safety import SafetyVerdict, verdict
 
 __all__ = ["OUTCOMES", "judge", "loop_settings", "main", "sample_initial_conditions"]
 
-OUTCOMES = ("safe", "ratio_gt_1", "mpc_infeasible", "left_X")
-_COLOURS = {"safe": "tab:green", "ratio_gt_1": "tab:orange", "mpc_infeasible": "tab:red", "left_X": "black"}
+OUTCOMES = ("safe", "not_periodically_safe", "mpc_infeasible", "left_X")
+_COLOURS = {"safe": "tab:green", "not_periodically_safe": "tab:orange", "mpc_infeasible": "tab:red", "left_X": "black"}
 
 # Fraction of each X_T half-width sampled (p, v, theta, omega): a sub-box around the origin where
 # the paper's 25-step MPC is usually feasible at t = 0 (|v| <= 0.5 m/s and |omega| <= 1 rad/s
@@ -130,7 +132,7 @@ def outcome(v: SafetyVerdict) -> str:
         return "left_X"
     if v.first_mpc_infeasible_period is not None:
         return "mpc_infeasible"
-    return "ratio_gt_1"
+    return "not_periodically_safe"
 
 
 def sample_initial_conditions(settings: LoopSettings, *, n: int, seed: int,
@@ -205,7 +207,7 @@ def _plot(runs: list[dict[str, Any]], modes: Sequence[str], path: Path, title: s
         ax.set_xlabel("p(0) [m]")
         ax.set_title(f"{mode}: {len(mine)} runs")
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=4, fontsize=9, frameon=False)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=9, frameon=False)
     axes[0][0].set_ylabel("theta(0) [rad]")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
