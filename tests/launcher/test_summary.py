@@ -77,3 +77,22 @@ def test_input_bound_and_safe_set_violations(tmp_path: Path) -> None:
     assert s["left_safe_set"] is True and s["left_target_set_periods"] == [3]
     assert s["periods"][1]["x_in_XT"] is False
     assert s["periodic_safety"] is False
+
+
+def test_a_run_without_a_completed_period_is_not_called_safe(tmp_path: Path) -> None:
+    bag = tmp_path / "short.mcap"
+    _write(bag, u_peak=1.0, theta_at_04=0.0)
+    short = Numbers(**{**NUM.__dict__, "period_s": 10.0})  # no boundary after t = 0 in 0.6 s
+    s = summary.summarize(bag, short)
+    assert s["periods"] == [] and s["periodic_safety"] is False
+
+
+def test_summary_json_has_no_nan(tmp_path: Path) -> None:
+    bag = tmp_path / "nan.mcap"
+    _write(bag, u_peak=float("nan"), theta_at_04=0.0)
+    s = summary.summarize(bag, NUM)
+    assert s["max_abs_u"] is None or s["max_abs_u"] == s["max_abs_u"]  # NaN became None
+    import json
+
+    json.dumps(s, allow_nan=False)  # raises on NaN or Infinity
+    assert summary.json_safe({"a": [float("inf"), 1.0], "b": float("nan")}) == {"a": [None, 1.0], "b": None}

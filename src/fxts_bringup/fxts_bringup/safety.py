@@ -13,7 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["PeriodVerdict", "SafetyVerdict", "distance_to_box", "verdict"]
+__all__ = ["U_TOL", "PeriodVerdict", "SafetyVerdict", "distance_to_box", "verdict"]
+
+U_TOL = 1e-9
+"""Relative tolerance of ``|u| <= u_max``: the saturation is exact up to rounding."""
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -85,12 +88,13 @@ def verdict(
     left_target = bool(np.any(d_box > 0.0))
     max_abs_u = float(np.max(np.abs(u_all))) if len(u_all) else 0.0
     infeasible = sorted(i for i, ok in feasible.items() if not ok)
-    max_ratio = float(np.max(ratios)) if ratios else float("nan")
+    finite = [r for r in ratios if np.isfinite(r)]  # a period without a target has no ratio
+    max_ratio = float(np.max(finite)) if finite else float("nan")
     ok = (
         bool(periods)
         and all(np.isfinite(p.dist_to_target) and p.dist_to_target <= c for p in periods)
         and all(p.x_in_XT for p in periods)
         and not left_safe
-        and max_abs_u <= u_max
+        and max_abs_u <= u_max * (1.0 + U_TOL)
     )
     return SafetyVerdict(ok, max_ratio, max_abs_u, left_safe, left_target, infeasible[0] if infeasible else None, periods)

@@ -20,6 +20,7 @@ import numpy as np
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
+from fxts_bringup.safety import U_TOL, distance_to_box
 from fxts_bringup.scenarios import Numbers
 
 __all__ = ["Run", "load_run", "summarize"]
@@ -30,7 +31,6 @@ VOLTAGE = "/segway/voltage"
 REFERENCE = "/fxts/reference"
 STATUS = "/fxts/controller_status"
 DIAGNOSTICS = "/diagnostics"
-U_TOL = 1e-9  # relative tolerance of |u| <= u_max (the saturation is exact up to rounding)
 PLANT_FRAMES = ("base_link", "")  # segway_sim's header.frame_id (copied into the controller's answers);
 # empty for recordings written by other tools
 
@@ -79,6 +79,7 @@ class Run:
     foreign_states: int = 0
     """States not from the plant (another frame_id, non-finite, a repeated step): not in the trajectory."""
     foreign_commands: int = 0
+    foreign_references: int = 0
     """VoltageCommands not answering a plant state (another frame_id): not in the input series."""
     bad_commands: int = 0
     """The controller's VoltageCommands (frame of the plant) that are non-finite: must be 0."""
@@ -163,6 +164,11 @@ def load_run(path: str | Path) -> Run:
                 stats.append((_stamp_ns(m.header), m.h, int(m.qp_status), int(getattr(m, "mode", 0)),
                               getattr(m, "solve_time_s", math.nan)))
             elif topic == REFERENCE:
+                if m.header.frame_id not in PLANT_FRAMES or int(m.period) in run.references:
+                    # The planner publishes one plan per period, stamped like the plant's state;
+                    # anything else (a second plan for a period, another frame) is outside input.
+                    run.foreign_references += 1
+                    continue
                 run.references[int(m.period)] = {
                     "period": int(m.period),
                     "step": int(getattr(m, "step", -1)),
@@ -210,11 +216,6 @@ def load_run(path: str | Path) -> Run:
     return run
 
 
-def dist_to_box(x: np.ndarray, half_widths: np.ndarray) -> np.ndarray:
-    """Euclidean distance of each row of ``x`` to the box ``|x_j| <= half_widths_j``."""
-    return np.linalg.norm(np.maximum(np.abs(x) - half_widths, 0.0), axis=-1)
-
-
 def _pct(a: np.ndarray, q: float) -> float | None:
     a = a[np.isfinite(a)]
     return float(np.percentile(a, q)) if a.size else None
@@ -249,6 +250,7 @@ def bad_input(run: Run) -> dict[str, Any]:
         "plant_rejected_wrong_step": _counter(run, "segway_sim", "rejected_wrong_step"),
         "foreign_states_recorded": run.foreign_states,
         "foreign_commands_recorded": run.foreign_commands,
+        "foreign_references_recorded": run.foreign_references,
         "bad_commands_published": run.bad_commands,
     }
 
@@ -287,7 +289,7 @@ def summarize(
         entry["planner_status"] = None if nxt is None else run.plan_names.get(nxt["status"], nxt["status"])
         periods.append(entry)
 
-    outside_xt = dist_to_box(run.x, bounds) if t_ns.size else np.zeros(0)
+    outside_xt = distance_to_box(run.x, bounds) if t_ns.size else np.zeros(0)
     left_safe = bool(np.any(outside_xt > d)) if outside_xt.size else False
     left_xt_periods = sorted({int(t // period_ns) + 1 for t in t_ns[outside_xt > 0]}) if t_ns.size else []
     u_series = run.u if run.u.size else run.u_applied[np.isfinite(run.u_applied)]
@@ -306,14 +308,15 @@ def summarize(
     plan_status = np.array([r["status"] for r in run.references.values()], dtype=np.int64)
     plan_solve = np.array([r["solve_time_s"] for r in run.references.values()], dtype=float)
 
-    return {
+    return json_safe({
         "scenario": numbers.name,
         "controller_mode": numbers.controller_mode,
         "sim_time_s": sim_time_s,
         "wall_time_s": wall_time_s if wall_time_s is not None else run.log_span_s,
         "real_time_factor": (sim_time_s / wall_time_s) if wall_time_s else None,
         "steps": int(run.state_step[-1]) if run.state_step.size else 0,
-        "periodic_safety": bool(periods_ok and not left_safe and u_ok),
+        # No completed period is no evidence of safety (all() of nothing would say True).
+        "periodic_safety": bool(periods and periods_ok and not left_safe and u_ok),
         "max_dist_ratio": (max(dists) / c) if dists else None,
         "max_abs_u": max_abs_u,
         "left_safe_set": left_safe,
@@ -341,4 +344,15 @@ def summarize(
         "final_state": run.x[-1].tolist() if t_ns.size else None,
         "parameters": {"period_s": numbers.period_s, "dt_s": numbers.dt_s, "c": c, "d": d,
                        "x_t_bounds": list(numbers.x_t_bounds), "u_max": u_max, "um_max": numbers.um_max},
-    }
+    })
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by None (JSON has no NaN or Infinity)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value
