@@ -4,7 +4,7 @@
     launch.py run --scenario paper1|paper2|FILE.yaml --out DIR [--set NODE.PARAM=VALUE]...
                   [--duration S] [--mode lockstep|realtime] [--domain-id N]
     launch.py compare DIR1 DIR2 [--out DIR]
-    launch.py replay DIR/run.mcap [--rate X] [--domain-id N]
+    launch.py replay DIR/run.mcap [--rate X] [--clock log|sim] [--domain-id N]
     launch.py topics list [--domain-id N]
     launch.py echo TOPIC [--domain-id N] [--count N]
     launch.py hz TOPIC [--domain-id N]
@@ -62,6 +62,9 @@ def parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("replay", help="republish a recorded MCAP with its timing")
     rep.add_argument("bag", type=Path)
     rep.add_argument("--rate", type=float, default=1.0, help="time scale (2: twice as fast; 0: no waiting)")
+    rep.add_argument("--clock", choices=["log", "sim"], default="log",
+                     help="pace by the recorded receive (wall-clock) time, the default, or by the recorded "
+                          "/clock (simulated time: --rate 1 replays a lockstep run at real-time speed)")
     rep.add_argument("--topics", nargs="*", default=None, help="only these topics")
     rep.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
                      help="before starting, wait until every replayed topic has N subscribers")
@@ -129,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.command == "replay":
         return replay.main(args.bag, rate=args.rate, domain_id=args.domain_id, topics=args.topics,
-                           wait_subscribers=args.wait_subscribers, wait_timeout_s=args.wait_timeout)
+                           wait_subscribers=args.wait_subscribers, wait_timeout_s=args.wait_timeout,
+                           clock=args.clock)
     if args.command == "topics":
         return inspect_cli.topics_list(domain_id=args.domain_id, verbose=args.verbose, wait_s=args.wait)
     if args.command == "echo":

@@ -1,7 +1,14 @@
 """``launch.py replay``: republish a recorded MCAP (raw CDR bytes, /clock included) with its timing.
 
-Messages go out in log-time order at ``(log_time - first) / rate`` after the start (``rate 0``:
-as fast as possible), each topic on a publisher with the recorded reliability and durability
+Messages go out in log-time order. ``clock="log"`` (the default) paces them by their log time,
+the wall-clock time the recorder received them: message ``k`` goes out ``(log_time_k - first) /
+rate`` after the start, so a lockstep run (often slower than real time) replays at the speed it
+was recorded. ``clock="sim"`` paces by the recorded ``/clock`` instead: each ``/clock`` message
+goes out ``(clock - first clock) / rate`` after the start and the messages after it follow at
+once, so ``rate 1`` is simulated time at real-time speed (the bag must hold ``/clock``; it is
+read for pacing even when ``topics`` leaves it out). ``rate 0``: as fast as possible.
+
+Each topic gets a publisher with the recorded reliability and durability
 (``offered_qos_profiles``) and a KEEP_ALL history, so a reliable subscriber gets every message.
 Before exiting, replay waits until every reliable subscriber has acknowledged everything.
 """
@@ -16,9 +23,22 @@ from mcap.reader import make_reader
 
 from fxts_bringup.rosenv import Stop, use_domain
 
+CLOCKS = ("log", "sim")
+CLOCK_TOPIC = "/clock"
+
+
+def clock_ns(data: bytes) -> int:
+    """The time of a CDR ``rosgraph_msgs/Clock``: 4-byte encapsulation, int32 sec, uint32 nanosec."""
+    sec = int.from_bytes(data[4:8], "little", signed=True)
+    return sec * 1_000_000_000 + int.from_bytes(data[8:12], "little")
+
 
 def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = None,
-         wait_subscribers: int = 0, wait_timeout_s: float = 30.0) -> int:
+         wait_subscribers: int = 0, wait_timeout_s: float = 30.0, clock: str = "log") -> int:
+    """Replay ``bag`` on ``domain_id``; returns the exit code (0, 1 failed, 2 bad arguments, 130 stopped)."""
+    if clock not in CLOCKS:
+        print(f"launch.py replay: --clock must be one of {', '.join(CLOCKS)}, got {clock!r}", file=sys.stderr)
+        return 2
     if not bag.is_file():
         print(f"launch.py replay: no such file {bag}", file=sys.stderr)
         return 2
@@ -57,7 +77,15 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
                 profile = bagqos.load_first(ch.metadata.get("offered_qos_profiles", "")) or QoSProfile(
                     history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
                 pubs[cid] = node.create_publisher(cls, ch.topic, profile)
-            print(f"[replay] {bag}: {len(pubs)} topics on ROS domain {domain_id}, rate {rate:g}", flush=True)
+            pace_cid = None
+            if clock == "sim":
+                pace_cid = next((cid for cid, ch in summary.channels.items() if ch.topic == CLOCK_TOPIC), None)
+                if pace_cid is None:
+                    print(f"launch.py replay: --clock sim needs {CLOCK_TOPIC} in {bag}, which has none",
+                          file=sys.stderr)
+                    return 2
+            print(f"[replay] {bag}: {len(pubs)} topics on ROS domain {domain_id}, rate {rate:g}, "
+                  f"paced by {'the recorded /clock' if pace_cid is not None else 'log time'}", flush=True)
             if wait_subscribers > 0:
                 deadline = time.monotonic() + wait_timeout_s
                 while any(p.get_subscription_count() < wait_subscribers for p in pubs.values()):
@@ -67,27 +95,32 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
                         return 1
                     time.sleep(0.02)
             sent = 0
-            first = None
+            first = bag_ns = None
             start = time.monotonic()
             next_report = start + 1.0
             for _schema, channel, message in reader.iter_messages(log_time_order=True):
                 pub = pubs.get(channel.id)
-                if pub is None:
-                    continue
-                if first is None:
-                    first = message.log_time
-                if rate > 0:
-                    delay = start + (message.log_time - first) / 1e9 / rate - time.monotonic()
+                if pace_cid is None:
+                    if pub is None:
+                        continue
+                    bag_ns = message.log_time
+                elif channel.id == pace_cid:
+                    bag_ns = clock_ns(message.data)
+                if bag_ns is not None and first is None:
+                    first = bag_ns
+                if rate > 0 and bag_ns is not None:
+                    delay = start + (bag_ns - first) / 1e9 / rate - time.monotonic()
                     if delay > 0.0005:
                         time.sleep(delay)
-                pub.publish(message.data)
-                sent += 1
+                if pub is not None:
+                    pub.publish(message.data)
+                    sent += 1
                 if stop.requested:
                     break
                 now = time.monotonic()
-                if now >= next_report:
-                    print(f"[replay] {sent} messages, {(message.log_time - first) / 1e9:.2f} s of the bag",
-                          flush=True)
+                if now >= next_report and bag_ns is not None:
+                    print(f"[replay] {sent} messages, {(bag_ns - first) / 1e9:.2f} s of the bag "
+                          f"({'simulated' if pace_cid is not None else 'log'} time)", flush=True)
                     next_report = now + 1.0
         from rclpy.duration import Duration  # noqa: PLC0415
 
