@@ -18,11 +18,12 @@ import time
 from pathlib import Path
 
 from fxts_ros.domain import isolated_env, reserve_domain_id
+from fxts_ros.workspace import node_executable
 from segway_sim.integrator import rk4_step
 
 __all__ = ["run"]
 
-PLANT = Path(sys.prefix) / "lib" / "segway_sim" / "segway_sim"
+PLANT = node_executable("segway_sim")
 
 
 def core_steps_per_s(*, steps: int = 20_000, repeats: int = 7, dt: float = 1e-4) -> float:

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from fxts_ros.workspace import node_executable
+
 from fxts_bringup.processes import ros_env
 from fxts_ros.domain import reserve_domain_id
 
@@ -57,5 +59,5 @@ def procs() -> Iterator[Procs]:
 
 
 def recorder_argv(out: Path, status: Path) -> list[str]:
-    return [Path(sys.prefix) / "lib" / "fxts_bringup" / "fxts_recorder", "--ros-args",
+    return [node_executable("fxts_bringup", "fxts_recorder"), "--ros-args",
             "-p", f"out:={out}", "-p", f"status_file:={status}"]

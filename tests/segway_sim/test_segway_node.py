@@ -16,8 +16,10 @@ import pytest
 from segway_sim.integrator import simulate
 from segway_sim.settings import PlantSettings
 
+from fxts_ros.workspace import node_executable
+
 CONTROLLER = Path(__file__).with_name("scripted_controller.py")
-PLANT = Path(sys.prefix) / "lib" / "segway_sim" / "segway_sim"  # colcon console_script
+PLANT = node_executable("segway_sim")  # colcon console_script, on the venv or the docker prefix
 X0 = PlantSettings.x0
 DT = 1e-4
 STEPS = 500  # duration_s = 0.05 at dt = 1e-4

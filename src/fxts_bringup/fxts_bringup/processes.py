@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from fxts_ros.domain import isolated_env
+from fxts_ros.workspace import node_executable
 
 PR_SET_PDEATHSIG = 1
 
@@ -27,12 +28,8 @@ def _die_with_parent() -> None:
 
 
 def executable(pkg: str, exe: str) -> Path:
-    """The installed entry point ``<prefix>/lib/<pkg>/<exe>``."""
-    path = Path(sys.prefix) / "lib" / pkg / exe
-    if not path.exists():
-        msg = f"{path} does not exist: run 'make setup' to build the workspace"
-        raise FileNotFoundError(msg)
-    return path
+    """The installed entry point ``<prefix>/lib/<pkg>/<exe>`` on any ament prefix (venv or docker)."""
+    return node_executable(pkg, exe)
 
 
 def ros_env(domain_id: int) -> dict[str, str]:
