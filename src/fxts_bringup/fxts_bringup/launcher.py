@@ -14,22 +14,25 @@ to the reason, and the launcher exits non-zero.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from fxts_bringup import scenarios
-from fxts_bringup.processes import Group, executable, ros_env
+from fxts_bringup.processes import Child, Group, executable, ros_env
 from fxts_ros.domain import reserve_domain_id
 
 NODE_EXES = {"segway_sim": ("segway_sim", "segway_sim"),
              "fxts_planner": ("fxts_planner", "fxts_planner"),
              "fxts_controller": ("fxts_controller", "fxts_controller")}
+START_ORDER = ("segway_sim", "fxts_planner", "fxts_controller")
+STOP_ORDER = ("fxts_controller", "fxts_planner", "segway_sim")
 RECORDER_READY_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 15.0
 RECORDER_STOP_TIMEOUT_S = 120.0
@@ -44,15 +47,83 @@ class RunFailed(RuntimeError):
 
 @dataclass
 class Options:
+    """What ``launch.py run`` was asked for (its command line, see ``launch.py run --help``)."""
+
     scenario: str
+    """``paper1``, ``paper2`` or the path of a ROS 2 parameter-file YAML."""
+
     out: Path
+    """Output directory: ``run.mcap``, ``summary.json``, ``params.yaml``, logs and plots go here."""
+
     overrides: list[str]
+    """``NODE.PARAM=VALUE`` items (``--set``), applied over the scenario's parameters."""
+
     duration_s: float | None = None
+    """Simulated seconds to run; None: the scenario's ``fxts_launch.duration_s``."""
+
     mode: str | None = None
+    """``lockstep`` or ``realtime`` (the plant's pacing); None: the scenario's ``segway_sim.mode``."""
+
     domain_id: int | None = None
+    """ROS domain id (0..232) to run on; None: a free one, reserved for the run and printed."""
+
     timeout_s: float | None = None
+    """Wall-clock limit of the whole run [s]; None: 60 + 60 x the simulated duration."""
+
     plots: bool = True
+    """Write the figures and ``report.md`` after a completed run."""
+
     quiet: bool = False
+    """No progress lines while the run goes (the start and result lines stay)."""
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """A validated run: its scenario and every path it will write."""
+
+    scenario: scenarios.Scenario
+    numbers: scenarios.Numbers
+    exes: dict[str, Path]
+    out: Path
+    bag: Path
+    params: Path
+    status_path: Path
+    timeout_s: float
+
+
+@dataclass
+class _Graph:
+    """The started children: the recorder and the three nodes by name."""
+
+    recorder: Child
+    nodes: dict[str, Child] = field(default_factory=dict)
+    started_at: float = 0.0
+    """``time.monotonic()`` just before the nodes were started (the run's wall time counts from it)."""
+
+    @property
+    def plant(self) -> Child:
+        return self.nodes["segway_sim"]
+
+
+class _StopSignals:
+    """SIGINT/SIGTERM set :attr:`raised` instead of raising, so the run stops in order; the
+    previous handlers come back on exit."""
+
+    def __init__(self) -> None:
+        self.raised = False
+        self._old: dict[int, Any] = {}
+
+    def _on_signal(self, _signum: int, _frame: object) -> None:
+        self.raised = True
+
+    def __enter__(self) -> _StopSignals:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._on_signal)
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
 
 
 def say(text: str) -> None:
@@ -66,106 +137,160 @@ def _read_status(path: Path) -> dict[str, Any] | None:
         return None
 
 
-class _Interrupted(Exception):
-    pass
-
-
 def run(opts: Options) -> int:
-    """Validate, run, record, summarise. Returns the process exit code (0, 1 failed, 2 invalid)."""
+    """Validate, run, record, summarise. Returns the process exit code (0, 1 failed, 2 invalid, 130
+    interrupted)."""
     try:
-        scenario = scenarios.load(opts.scenario, overrides=opts.overrides, duration_s=opts.duration_s,
-                                  mode=opts.mode)
-        exes = {n: executable(*NODE_EXES[n]) for n in NODE_EXES}
-        exes["fxts_recorder"] = executable("fxts_bringup", "fxts_recorder")
-    except (scenarios.ScenarioError, FileNotFoundError) as exc:
+        plan = _prepare(opts)
+    except (scenarios.ScenarioError, FileNotFoundError, ValueError) as exc:
         print(f"launch.py: {exc}", file=sys.stderr)
         return 2
+    failure: str | None = None
+    wall_time_s = 0.0
+    with contextlib.ExitStack() as stack:
+        try:
+            domain_id = stack.enter_context(reserve_domain_id(opts.domain_id))
+        except (RuntimeError, ValueError) as exc:
+            print(f"launch.py: {exc}", file=sys.stderr)
+            return 1
+        stop = stack.enter_context(_StopSignals())
+        sc = plan.scenario
+        say(f"scenario {sc.name} ({sc.description or sc.source}); {sc.duration_s:g} s simulated, "
+            f"{sc.params['segway_sim']['mode']}, controller {plan.numbers.controller_mode}")
+        say(f"ROS domain id {domain_id} (localhost only); output in {plan.out}")
+        try:
+            # Entered last, so it exits first: every child still alive is killed before the
+            # signal handlers and the domain id are given back.
+            group = stack.enter_context(Group())
+            graph = _start(group, plan, env=ros_env(domain_id), stop=stop)
+            try:
+                failure = _monitor(graph, plan, stop=stop, quiet=opts.quiet)
+                if failure is not None:
+                    say(f"stopping the run: {failure}")
+            finally:
+                wall_time_s = time.monotonic() - graph.started_at
+                failure = _stop(graph, failure=failure)
+        except RunFailed as exc:
+            failure = str(exc)
+    return _report(plan, failure=failure, interrupted=stop.raised, wall_time_s=wall_time_s, plots=opts.plots)
+
+
+def _prepare(opts: Options) -> _Plan:
+    """Validate everything and write ``params.yaml``, before any process starts.
+
+    Raises ScenarioError, FileNotFoundError (an entry point is not installed) or ValueError.
+    """
+    scenario = scenarios.load(opts.scenario, overrides=opts.overrides, duration_s=opts.duration_s,
+                              mode=opts.mode)
+    exes = {n: executable(*NODE_EXES[n]) for n in NODE_EXES}
+    exes["fxts_recorder"] = executable("fxts_bringup", "fxts_recorder")
     if opts.domain_id is not None and not 0 <= opts.domain_id <= 232:
-        print(f"launch.py: --domain-id must be in 0..232, got {opts.domain_id}", file=sys.stderr)
-        return 2
+        msg = f"--domain-id must be in 0..232, got {opts.domain_id}"
+        raise ValueError(msg)
     out = opts.out
     out.mkdir(parents=True, exist_ok=True)
     bag = out / "run.mcap"
-    if bag.exists():
-        bag.unlink()
+    bag.unlink(missing_ok=True)
     params = out / "params.yaml"
     params.write_text(f"# generated by launch.py from {scenario.source}\n" + scenario.params_yaml())
     status_path = out / ".recorder_status.json"
     status_path.unlink(missing_ok=True)
-    numbers = scenario.numbers()
     timeout_s = opts.timeout_s if opts.timeout_s is not None else 60.0 + 60.0 * scenario.duration_s
+    return _Plan(scenario=scenario, numbers=scenario.numbers(), exes=exes, out=out, bag=bag, params=params,
+                 status_path=status_path, timeout_s=timeout_s)
 
-    try:
-        domain_cm = reserve_domain_id(opts.domain_id)
-        domain_id = domain_cm.__enter__()
-    except (RuntimeError, ValueError) as exc:
-        print(f"launch.py: {exc}", file=sys.stderr)
-        return 1
-    interrupted = {"flag": False}
 
-    def on_signal(signum: int, _frame: object) -> None:
-        interrupted["flag"] = True
+def _start(group: Group, plan: _Plan, *, env: dict[str, str], stop: _StopSignals) -> _Graph:
+    """The recorder, then (once it is ready) the plant, planner and controller. Raises RunFailed."""
+    logs = plan.out / "logs"
+    recorder = group.start(
+        "fxts_recorder",
+        [str(plan.exes["fxts_recorder"]), "--ros-args", "-p", f"out:={plan.bag}",
+         "-p", f"status_file:={plan.status_path}", "-p", f"chunk_size:={RECORDER_CHUNK_BYTES}"],
+        env=env, log_dir=logs)
+    deadline = time.monotonic() + RECORDER_READY_TIMEOUT_S
+    while (_read_status(plan.status_path) or {}).get("state") not in ("ready", "recording"):
+        if recorder.returncode is not None:
+            msg = (f"the recorder exited with code {recorder.returncode} before it was ready "
+                   f"(see {recorder.log_path}): {recorder.tail(1)}")
+            raise RunFailed(msg)
+        if time.monotonic() > deadline or stop.raised:
+            msg = f"the recorder was not ready within {RECORDER_READY_TIMEOUT_S:g} s"
+            raise RunFailed(msg)
+        time.sleep(0.05)
+    graph = _Graph(recorder, started_at=time.monotonic())
+    for name in START_ORDER:
+        graph.nodes[name] = group.start(
+            name, [str(plan.exes[name]), "--ros-args", "--params-file", str(plan.params)], env=env, log_dir=logs)
+    return graph
 
-    old_int = signal.signal(signal.SIGINT, on_signal)
-    old_term = signal.signal(signal.SIGTERM, on_signal)
-    failure: str | None = None
-    wall_time_s = 0.0
-    try:
-        say(f"scenario {scenario.name} ({scenario.description or scenario.source}); "
-            f"{scenario.duration_s:g} s simulated, {scenario.params['segway_sim']['mode']}, "
-            f"controller {numbers.controller_mode}")
-        say(f"ROS domain id {domain_id} (localhost only); output in {out}")
-        env = ros_env(domain_id)
-        logs = out / "logs"
-        with Group() as group:
-            recorder = group.start(
-                "fxts_recorder",
-                [str(exes["fxts_recorder"]), "--ros-args", "-p", f"out:={bag}",
-                 "-p", f"status_file:={status_path}", "-p", f"chunk_size:={RECORDER_CHUNK_BYTES}"],
-                env=env, log_dir=logs)
-            deadline = time.monotonic() + RECORDER_READY_TIMEOUT_S
-            while (_read_status(status_path) or {}).get("state") not in ("ready", "recording"):
-                if recorder.returncode is not None:
-                    raise RunFailed(f"the recorder exited with code {recorder.returncode} before it was "
-                                    f"ready (see {recorder.log_path}): {recorder.tail(1)}")
-                if time.monotonic() > deadline or interrupted["flag"]:
-                    raise RunFailed(f"the recorder was not ready within {RECORDER_READY_TIMEOUT_S:g} s")
-                time.sleep(0.05)
-            nodes = {}
-            t_start = time.monotonic()
-            for name, exe in (("segway_sim", exes["segway_sim"]), ("fxts_planner", exes["fxts_planner"]),
-                              ("fxts_controller", exes["fxts_controller"])):
-                nodes[name] = group.start(name, [str(exe), "--ros-args", "--params-file", str(params)],
-                                          env=env, log_dir=logs)
-            plant = nodes["segway_sim"]
-            try:
-                failure = _monitor(plant, nodes, recorder, status_path, scenario.duration_s, timeout_s,
-                                   interrupted, quiet=opts.quiet)
-                if failure is not None:
-                    say(f"stopping the run: {failure}")
-            finally:
-                wall_time_s = time.monotonic() - t_start
-                for name in ("fxts_controller", "fxts_planner", "segway_sim"):
-                    nodes[name].signal(signal.SIGINT)
-                for name in ("fxts_controller", "fxts_planner", "segway_sim"):
-                    code = nodes[name].stop(STOP_TIMEOUT_S)
-                    if nodes[name].killed and failure is None:
-                        failure = f"{name} did not stop within {STOP_TIMEOUT_S:g} s of SIGINT and was killed"
-                    elif code not in (0, -signal.SIGINT) and failure is None and name != "segway_sim":
-                        failure = (f"{name} exited with code {code} at shutdown (see "
-                                   f"{nodes[name].log_path}): {nodes[name].tail(1)}")
-                code = recorder.stop(RECORDER_STOP_TIMEOUT_S)
-                if code != 0 and failure is None:
-                    failure = f"the recorder exited with code {code} (see {recorder.log_path}): {recorder.tail(1)}"
-    except RunFailed as exc:
-        failure = str(exc)
-    finally:
-        signal.signal(signal.SIGINT, old_int)
-        signal.signal(signal.SIGTERM, old_term)
-        domain_cm.__exit__(None, None, None)
 
-    rec_status = _read_status(status_path) or {}
-    aborted = None if failure is None else (INTERRUPTED if interrupted["flag"] else failure)
+def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> str | None:
+    """Wait for the plant to finish; print progress once a second. Returns a failure or None."""
+    plant = graph.plant
+    t0 = time.monotonic()
+    next_print = t0 + 1.0
+    last_sim, last_wall = 0.0, t0
+    while True:
+        code = plant.returncode
+        if code is not None:
+            if code == 0:
+                return None
+            return f"segway_sim exited with code {code} (see {plant.log_path}): {plant.tail(1)}"
+        for name, child in [*graph.nodes.items(), ("fxts_recorder", graph.recorder)]:
+            if child is not plant and child.returncode is not None:
+                return (f"{name} exited with code {child.returncode} while the run was going "
+                        f"(see {child.log_path}): {child.tail(1)}")
+        now = time.monotonic()
+        if stop.raised:
+            return "interrupted (SIGINT/SIGTERM); the recording up to now was kept"
+        if now - t0 > plan.timeout_s:
+            return f"the run did not finish within {plan.timeout_s:g} s of wall time (--timeout)"
+        if now >= next_print:
+            st = _read_status(plan.status_path) or {}
+            clock_ns = st.get("clock_ns")
+            sim = (clock_ns or 0) / 1e9
+            rtf = (sim - last_sim) / (now - last_wall) if now > last_wall else 0.0
+            if not quiet:
+                if clock_ns is None:
+                    say(f"waiting for the graph to connect ({now - t0:.0f} s)")
+                else:
+                    say(f"t = {sim:6.3f} / {plan.scenario.duration_s:g} s sim   real-time factor {rtf:5.3f}   "
+                        f"{st.get('messages', 0)} messages recorded")
+            last_sim, last_wall = sim, now
+            next_print = now + 1.0
+        time.sleep(0.05)
+
+
+def _stop(graph: _Graph, *, failure: str | None) -> str | None:
+    """SIGINT to the controller, planner and plant, then the recorder (it drains and finalises).
+
+    Returns ``failure``, or the first shutdown problem when there was none.
+    """
+    nodes = graph.nodes
+    for name in STOP_ORDER:
+        nodes[name].signal(signal.SIGINT)
+    for name in STOP_ORDER:
+        code = nodes[name].stop(STOP_TIMEOUT_S)
+        if failure is not None:
+            continue
+        if nodes[name].killed:
+            failure = f"{name} did not stop within {STOP_TIMEOUT_S:g} s of SIGINT and was killed"
+        elif code not in (0, -signal.SIGINT) and name != "segway_sim":
+            failure = (f"{name} exited with code {code} at shutdown (see {nodes[name].log_path}): "
+                       f"{nodes[name].tail(1)}")
+    recorder = graph.recorder
+    code = recorder.stop(RECORDER_STOP_TIMEOUT_S)
+    if code != 0 and failure is None:
+        failure = f"the recorder exited with code {code} (see {recorder.log_path}): {recorder.tail(1)}"
+    return failure
+
+
+def _report(plan: _Plan, *, failure: str | None, interrupted: bool, wall_time_s: float, plots: bool) -> int:
+    """Finalise (or repair) the recording, write the summary and plots; the exit code of the run."""
+    bag = plan.bag
+    rec_status = _read_status(plan.status_path) or {}
+    aborted = None if failure is None else (INTERRUPTED if interrupted else failure)
     finalised = bag.exists() and rec_status.get("state") == "done"
     if bag.exists() and not finalised:
         finalised = _repair_in_place(bag)
@@ -176,56 +301,19 @@ def run(opts: Options) -> int:
             say(f"recorded {rec_status.get('messages', 0)} messages on "
                 f"{len(rec_status.get('counts', {}))} topics")
         try:
-            _outputs(bag, out, numbers, wall_time_s, plots=opts.plots and aborted is None, aborted=aborted)
+            _outputs(plan, wall_time_s=wall_time_s, plots=plots and aborted is None, aborted=aborted)
         except Exception as exc:  # noqa: BLE001 - a broken summary must not hide the run's outcome
             if failure is None:
                 failure = aborted = f"the summary of {bag} failed: {type(exc).__name__}: {exc}"
-            _write_summary(out, {"aborted": aborted, "summary_error": f"{type(exc).__name__}: {exc}"})
+            _write_summary(plan.out, {"aborted": aborted, "summary_error": f"{type(exc).__name__}: {exc}"})
     else:
         if failure is None:
             failure = aborted = f"the recorder did not finalise {bag}"
-        _write_summary(out, {"aborted": aborted, "summary_error": f"no readable recording at {bag}"})
+        _write_summary(plan.out, {"aborted": aborted, "summary_error": f"no readable recording at {bag}"})
     if failure is not None:
         print(f"launch.py: run failed: {failure}", file=sys.stderr)
-        return 130 if interrupted["flag"] else 1
+        return 130 if interrupted else 1
     return 0
-
-
-def _monitor(plant, nodes, recorder, status_path: Path, duration_s: float, timeout_s: float,
-             interrupted: dict[str, bool], *, quiet: bool) -> str | None:
-    """Wait for the plant to finish; print progress once a second. Returns a failure or None."""
-    t0 = time.monotonic()
-    next_print = t0 + 1.0
-    last_sim, last_wall = 0.0, t0
-    while True:
-        code = plant.returncode
-        if code is not None:
-            if code == 0:
-                return None
-            return f"segway_sim exited with code {code} (see {plant.log_path}): {plant.tail(1)}"
-        for name, child in list(nodes.items()) + [("fxts_recorder", recorder)]:
-            if child is not plant and child.returncode is not None:
-                return (f"{name} exited with code {child.returncode} while the run was going "
-                        f"(see {child.log_path}): {child.tail(1)}")
-        now = time.monotonic()
-        if interrupted["flag"]:
-            return "interrupted (SIGINT/SIGTERM); the recording up to now was kept"
-        if now - t0 > timeout_s:
-            return f"the run did not finish within {timeout_s:g} s of wall time (--timeout)"
-        if now >= next_print:
-            st = _read_status(status_path) or {}
-            clock_ns = st.get("clock_ns")
-            sim = (clock_ns or 0) / 1e9
-            rtf = (sim - last_sim) / (now - last_wall) if now > last_wall else 0.0
-            if not quiet:
-                if clock_ns is None:
-                    say(f"waiting for the graph to connect ({now - t0:.0f} s)")
-                else:
-                    say(f"t = {sim:6.3f} / {duration_s:g} s sim   real-time factor {rtf:5.3f}   "
-                        f"{st.get('messages', 0)} messages recorded")
-            last_sim, last_wall = sim, now
-            next_print = now + 1.0
-        time.sleep(0.05)
 
 
 def _repair_in_place(bag: Path) -> bool:
@@ -251,10 +339,10 @@ def _write_summary(out: Path, result: dict[str, Any]) -> None:
     os.replace(tmp, out / "summary.json")
 
 
-def _outputs(bag: Path, out: Path, numbers: scenarios.Numbers, wall_time_s: float, *, plots: bool,
-             aborted: str | None = None) -> None:
+def _outputs(plan: _Plan, *, wall_time_s: float, plots: bool, aborted: str | None = None) -> None:
     from fxts_bringup import summary  # noqa: PLC0415 - rosbags/numpy only after the run
 
+    bag, out, numbers = plan.bag, plan.out, plan.numbers
     run_data = summary.load_run(bag)
     result = summary.summarize(bag, numbers, wall_time_s=wall_time_s, run=run_data, aborted=aborted)
     _write_summary(out, result)
