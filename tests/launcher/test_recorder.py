@@ -14,6 +14,7 @@ from mcap.reader import make_reader
 from fxts_bringup import summary
 
 STEPS = 15000  # 4 messages per step: 60k messages
+RESUB_STEPS = 60000
 
 
 def _wait_ready(status: Path, proc, timeout_s: float = 20.0) -> None:
@@ -73,3 +74,36 @@ def test_recorder_records_every_message(tmp_path: Path, domain_id: int, procs, p
     text = state_schema.data.decode()
     assert "\n" + "=" * 80 + "\nMSG: std_msgs/Header\n" in text
     assert "MSG: builtin_interfaces/Time\n" in text
+
+
+def test_resubscription_records_each_message_once(tmp_path: Path, domain_id: int, procs) -> None:
+    """A best-effort publisher joins a reliable stream: the recorder re-subscribes compatibly; while
+    the old and the new subscription both receive, every message is still written exactly once."""
+    from rclpy.serialization import deserialize_message
+
+    from fxts_msgs.msg import SegwayState
+
+    bag, status = tmp_path / "run.mcap", tmp_path / "status.json"
+    rec = procs.start(recorder_argv(bag, status), domain_id=domain_id)
+    _wait_ready(status, rec)
+    # Unpaced, so the recorder has a backlog while it re-subscribes.
+    steady = procs.start([PY, HERE / "resub_pub.py", "1", str(RESUB_STEPS), "0", "reliable"], domain_id=domain_id)
+    time.sleep(1.5)  # the reliable stream is being recorded
+    joiner = procs.start([PY, HERE / "resub_pub.py", "2", "500", "500", "best_effort"], domain_id=domain_id)
+    for pub in (steady, joiner):
+        _out, err = pub.communicate(timeout=60)
+        assert pub.returncode == 0, err
+    rec.send_signal(signal.SIGINT)
+    _out, err = rec.communicate(timeout=60)
+    assert rec.returncode == 0, err
+    assert "re-subscribing compatibly" in err, err
+
+    steps: dict[float, list[int]] = {1.0: [], 2.0: []}
+    with open(bag, "rb") as f:
+        for _schema, channel, message in make_reader(f).iter_messages(topics=["/segway/state"]):
+            msg = deserialize_message(message.data, SegwayState)
+            steps[msg.p].append(msg.step)
+    got = steps[1.0]
+    missing, duplicated = RESUB_STEPS - len(set(got)), len(got) - len(set(got))
+    assert got == list(range(RESUB_STEPS)), f"the reliable stream: {missing} missing, {duplicated} duplicated"
+    assert len(set(steps[2.0])) == len(steps[2.0]) > 0, "the best-effort stream: each message at most once"

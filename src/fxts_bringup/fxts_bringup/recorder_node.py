@@ -9,6 +9,12 @@ flows it polls every ``poll_s`` instead of waking once per message: a wake-up co
 taking a whole batch, and on two cores the recorder must not starve the lockstep loop. Nothing is
 decoded: the CDR bytes go straight into MCAP chunks.
 
+A topic is re-subscribed when a publisher appears that offers less than its subscription asks
+(best effort, volatile). The old subscription stays until the new one has matched every
+publisher (and ``OVERLAP_S`` more), so nothing is lost in between; while both receive, each
+message is written once, keyed by (source timestamp, publication sequence number). The new
+subscription is best effort or volatile, so it gets no history that the old one already wrote.
+
 On SIGINT/SIGTERM it keeps taking until every subscription has been idle for ``drain_idle_s``,
 then finalises the file (summary with statistics) and writes its counts to the status file.
 
@@ -37,6 +43,14 @@ from fxts_bringup import bagqos, msgdefs
 from fxts_ros import node_main, qos, topics
 
 LIBRARY = "fxts_recorder 0.1 (mcap python)"
+OVERLAP_S = 0.5
+"""After a re-subscription: how long both subscriptions receive once the new one has matched
+every publisher (a publisher may learn of the new reader a little after the reader learns of it)."""
+OVERLAP_MAX_S = 10.0
+"""The old subscription goes after this long even if the new one never matched every publisher."""
+DEDUPE_MARGIN_NS = 1_000_000_000
+"""The written keys are dropped once the new subscription delivers a message this much newer
+(source time) than the newest the old one wrote: every copy it could still hold is older."""
 
 
 def known_topics() -> dict[str, tuple[str, DurabilityPolicy]]:
@@ -73,6 +87,18 @@ class _Topic:
     channel_id: int | None = None
     count: int = 0
     retired: list[Any] = field(default_factory=list)
+    """Subscriptions replaced by ``sub`` that still receive until the new one has matched."""
+    written: set[tuple[int, int]] | None = None
+    """(source timestamp, publication sequence number) of what was written since a re-subscription;
+    None when there is nothing to de-duplicate."""
+    resubscribed_at: float = 0.0
+    matched_at: float | None = None
+    retired_newest_ns: int | None = None
+    """Once the retired subscriptions are gone: the newest source timestamp written while more than
+    one subscription received (set until then: None)."""
+
+    def subscriptions(self) -> list[Any]:
+        return [*self.retired, self.sub]
 
 
 class Recorder(Node):
@@ -130,10 +156,30 @@ class Recorder(Node):
         if old is None:
             self._topics[name] = _Topic(name, type_name, sub, reliability, durability)
         else:
-            # The new subscription exists before the old one goes, so nothing falls in between.
-            self._drain_one(old)
-            self.destroy_subscription(old.sub)
+            # Both receive until the new one has matched every publisher (see _retire); from now
+            # on every written message is keyed, so the copy the other subscription takes is skipped.
+            old.retired.append(old.sub)
             old.sub, old.reliability, old.durability = sub, reliability, durability
+            if old.written is None:
+                old.written = set()
+            old.resubscribed_at, old.matched_at, old.retired_newest_ns = time.monotonic(), None, None
+        self._waitset = None
+
+    def _retire(self, topic: _Topic, publishers: int) -> None:
+        """Drop the replaced subscriptions once the new one has matched every publisher."""
+        now = time.monotonic()
+        if topic.matched_at is None and topic.sub.get_publisher_count() >= publishers:
+            topic.matched_at = now
+        overlap_done = topic.matched_at is not None and now - topic.matched_at >= OVERLAP_S
+        if not (overlap_done or now - topic.resubscribed_at >= OVERLAP_MAX_S):
+            return
+        for old in topic.retired:
+            self._take(topic, old, 1 << 62)  # everything it still holds, before it goes
+        newest = max((key[0] for key in topic.written or ()), default=0)
+        for old in topic.retired:
+            self.destroy_subscription(old)
+        topic.retired.clear()
+        topic.retired_newest_ns = newest
         self._waitset = None
 
     def poll_graph(self) -> None:
@@ -142,13 +188,15 @@ class Recorder(Node):
             if len(types) != 1 or name in self._skipped:
                 continue
             infos = self.get_publishers_info_by_topic(name)
+            topic = self._topics.get(name)
+            if topic is not None and topic.retired:
+                self._retire(topic, len(infos))
             if not infos:
                 continue
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
             latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
             reliability = ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT
             durability = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
-            topic = self._topics.get(name)
             if topic is None:
                 self._subscribe(name, types[0], reliability, durability)
                 continue
@@ -177,27 +225,46 @@ class Recorder(Node):
         return topic.channel_id
 
     def _drain_one(self, topic: _Topic, limit: int = 2000) -> int:
-        take = topic.sub.handle.take_message
-        cls = topic.sub.msg_type
+        if topic.retired:
+            return sum(self._take(topic, sub, limit) for sub in topic.subscriptions())
+        return self._take(topic, topic.sub, limit)
+
+    def _take(self, topic: _Topic, sub: Any, limit: int) -> int:
+        """Write up to ``limit`` messages waiting on ``sub``; return how many were taken."""
+        take = sub.handle.take_message
+        cls = sub.msg_type
         add = self._writer.add_message
         channel = topic.channel_id
-        n = 0
-        while n < limit:
+        written = topic.written
+        # Only after the retired subscriptions are gone: a newer message ends the de-duplication.
+        dedupe_end = None if topic.retired_newest_ns is None else topic.retired_newest_ns + DEDUPE_MARGIN_NS
+        n = taken = 0
+        while taken < limit:
             got = take(cls, True)
             if got is None:
                 break
+            taken += 1
             data, info = got
+            source = info["source_timestamp"]
+            if written is not None and source:
+                key = (source, info["publication_sequence_number"])
+                if key in written:
+                    continue  # the other subscription's copy was written already
+                if dedupe_end is None:
+                    written.add(key)
+                elif source > dedupe_end:
+                    topic.written = written = None
             if channel is None:
                 channel = self._channel(topic)
             recv = info["received_timestamp"]
-            add(channel, log_time=recv, data=data, publish_time=info["source_timestamp"] or recv,
+            add(channel, log_time=recv, data=data, publish_time=source or recv,
                 sequence=(info["publication_sequence_number"] or 0) & 0xFFFFFFFF)
             n += 1
             if topic.name == self._clock_topic:
                 # rosgraph_msgs/Clock in CDR: 4-byte encapsulation header, int32 sec, uint32 nanosec.
                 self._latest_clock_ns = int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000 + int.from_bytes(data[8:12], "little")
         topic.count += n
-        return n
+        return taken
 
     def drain(self) -> int:
         """Take everything waiting on every subscription once round; return how many."""
@@ -216,7 +283,7 @@ class Recorder(Node):
 
     def wait(self, timeout_s: float) -> None:
         """Block until a subscription has data (or ``timeout_s``)."""
-        subs = [t.sub for t in self._topics.values()]
+        subs = [sub for t in self._topics.values() for sub in t.subscriptions()]
         if self._waitset is None:
             self._waitset = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.context.handle)
         ws = self._waitset
