@@ -100,9 +100,13 @@ def test_resubscription_records_each_message_once(tmp_path: Path, domain_id: int
 
     steps: dict[float, list[int]] = {1.0: [], 2.0: []}
     with open(bag, "rb") as f:
-        for _schema, channel, message in make_reader(f).iter_messages(topics=["/segway/state"]):
-            msg = deserialize_message(message.data, SegwayState)
-            steps[msg.p].append(msg.step)
+        # In publication order: while both subscriptions receive, the copy written is the one
+        # taken first, and its log (receive) time may be later than a newer message's.
+        records = sorted((message.publish_time, message.data)
+                         for _schema, _channel, message in make_reader(f).iter_messages(topics=["/segway/state"]))
+    for _t, data in records:
+        msg = deserialize_message(data, SegwayState)
+        steps[msg.p].append(msg.step)
     got = steps[1.0]
     missing, duplicated = RESUB_STEPS - len(set(got)), len(got) - len(set(got))
     assert got == list(range(RESUB_STEPS)), f"the reliable stream: {missing} missing, {duplicated} duplicated"

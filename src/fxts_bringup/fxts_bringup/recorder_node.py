@@ -12,8 +12,10 @@ decoded: the CDR bytes go straight into MCAP chunks.
 A topic is re-subscribed when a publisher appears that offers less than its subscription asks
 (best effort, volatile). The old subscription stays until the new one has matched every
 publisher (and ``OVERLAP_S`` more), so nothing is lost in between; while both receive, each
-message is written once, keyed by (source timestamp, publication sequence number). The new
-subscription is best effort or volatile, so it gets no history that the old one already wrote.
+message is written once, keyed by (source timestamp, publication sequence number), as the
+subscription that hands it over first took it: in that window the log (receive) times of one
+publisher's messages need not follow their publication order. The new subscription is best
+effort or volatile, so it gets no history that the old one already wrote.
 
 On SIGINT/SIGTERM it keeps taking until every subscription has been idle for ``drain_idle_s``,
 then finalises the file (summary with statistics) and writes its counts to the status file.
