@@ -12,7 +12,7 @@ Reference handling, each with its ``ControllerStatus.qp_status``:
   holding the Segway around the last target with ``u_m = 0`` (dropping a feed-forward planned
   for another period), which keeps the inverted pendulum upright where ``u = 0`` would not;
 * a non-finite state: the core returns a safe finite command, ``QP_BAD_INPUT``;
-* a non-finite or implausible (|entry| >= 1e6) reference, one older than the reference held, or
+* a non-finite or implausible (|entry| >= 1e6) reference, one not newer than the reference held, or
   one for a period beyond the next of the newest state, is rejected (counted, warned about) and
   never used;
 * a state out of sequence is ignored (counted as ``ignored_states``, warned about) and never
@@ -169,10 +169,12 @@ class ControllerNode(Node):
                 throttle_duration_sec=1.0,
             )
             return
-        if self._ref is not None and ref.period < self._ref.period:
+        if self._ref is not None and ref.period <= self._ref.period:
+            # The planner publishes one plan per period, in order: a second plan for the held
+            # period, or an older one, comes from somewhere else.
             self.diag.count("rejected_references")
             self.get_logger().warn(
-                f"rejected reference of period {ref.period} older than the held {self._ref.period}",
+                f"rejected reference of period {ref.period}: not newer than the held {self._ref.period}",
                 throttle_duration_sec=1.0,
             )
             return
