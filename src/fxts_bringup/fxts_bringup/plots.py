@@ -56,7 +56,7 @@ def fig2(run: Run, numbers: Numbers, ax_h: Any, ax_u: Any, label: str = "") -> N
     t_end = run.state_t_ns[-1] / NS_PER_S if run.state_t_ns.size else numbers.duration_s
     for i in range(1, int(t_end / T + 1e-9) + 1):
         ax_h.axvline(i * T, color="0.6", lw=0.6, ls="--")
-    ax_h.set_ylabel("h_i(x) = c²/2 − ‖x − z_i‖²/2")
+    ax_h.set_ylabel("h_i(x) = c²/2 − (x − z_i)ᵀW(x − z_i)/2")
     ax_h.set_title("Fig. 2 (top): barrier h_i; dashed: period boundaries iT")
     ax_h.set_yscale("symlog", linthresh=max(numbers.c**2 / 2, 1e-9))
     ax_h.grid(alpha=0.3)
