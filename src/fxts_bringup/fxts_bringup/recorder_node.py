@@ -9,13 +9,14 @@ flows it polls every ``poll_s`` instead of waking once per message: a wake-up co
 taking a whole batch, and on two cores the recorder must not starve the lockstep loop. Nothing is
 decoded: the CDR bytes go straight into MCAP chunks.
 
-A topic is re-subscribed when a publisher appears that offers less than its subscription asks
-(best effort, volatile). The old subscription stays until the new one has matched every
-publisher (and ``OVERLAP_S`` more), so nothing is lost in between; while both receive, each
-message is written once, keyed by (source timestamp, publication sequence number), as the
-subscription that hands it over first took it: in that window the log (receive) times of one
-publisher's messages need not follow their publication order. The new subscription is best
-effort or volatile, so it gets no history that the old one already wrote.
+A topic gets a second subscription when a publisher appears that offers less than its
+subscription asks (best effort, volatile). The stricter one is kept for as long as the topic
+lives: a best-effort reader may drop a reliable publisher's messages under load, so replacing it
+would lose data. Both receive the reliable publishers' messages; each is written once, keyed by
+(source timestamp, publication sequence number), as the subscription that hands it over first
+took it, so the log (receive) times of one publisher's messages need not follow their publication
+order. Keys are forgotten once their source time is ``DEDUPE_WINDOW_NS`` behind the newest one
+(the two copies are taken within one drain round, milliseconds apart), which bounds the memory.
 
 On SIGINT/SIGTERM it keeps taking until every subscription has been idle for ``drain_idle_s``,
 then finalises the file (summary with statistics) and writes its counts to the status file.
@@ -51,6 +52,8 @@ every publisher (a publisher may learn of the new reader a little after the read
 OVERLAP_MAX_S = 10.0
 """The old subscription goes after this long even if the new one never matched every publisher."""
 DEDUPE_MARGIN_NS = 1_000_000_000
+DEDUPE_WINDOW_NS = 5_000_000_000  # keys older than this behind the newest are forgotten
+DEDUPE_PRUNE_AT = 200_000  # prune the key set when it grows past this many keys
 """The written keys are dropped once the new subscription delivers a message this much newer
 (source time) than the newest the old one wrote: every copy it could still hold is older."""
 
@@ -168,7 +171,15 @@ class Recorder(Node):
         self._waitset = None
 
     def _retire(self, topic: _Topic, publishers: int) -> None:
-        """Drop the replaced subscriptions once the new one has matched every publisher."""
+        """Drop the replaced subscriptions once the new one has matched every publisher.
+
+        A replaced subscription that is stricter than the new one in reliability is never dropped
+        (see the module docstring): only durability-only replacements are retired.
+        """
+        if any(old.qos_profile.reliability == ReliabilityPolicy.RELIABLE for old in topic.retired) and (
+            topic.reliability != ReliabilityPolicy.RELIABLE
+        ):
+            return
         now = time.monotonic()
         if topic.matched_at is None and topic.sub.get_publisher_count() >= publishers:
             topic.matched_at = now
@@ -254,6 +265,9 @@ class Recorder(Node):
                     continue  # the other subscription's copy was written already
                 if dedupe_end is None:
                     written.add(key)
+                    if len(written) > DEDUPE_PRUNE_AT:
+                        horizon = max(k[0] for k in written) - DEDUPE_WINDOW_NS
+                        topic.written = written = {k for k in written if k[0] >= horizon}
                 elif source > dedupe_end:
                     topic.written = written = None
             if channel is None:
