@@ -35,7 +35,6 @@ import math
 import time
 
 from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, VoltageCommand
-from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
@@ -72,7 +71,6 @@ PARAMS = (
     Param("lockstep", True, "true: on boundary states wait for that period's plan; false: realtime."),
     Param("reference_timeout_s", 5.0, "Lockstep: wall time to wait for a plan before going STALE [s]."),
 )
-_ACK_TIMEOUT = Duration(seconds=2.0)
 
 
 def settings_from(values: dict[str, object]) -> ControllerSettings:
@@ -323,10 +321,7 @@ class ControllerNode(Node):
 
     def finish(self) -> None:
         """Final diagnostics, then wait until every subscriber acknowledged everything."""
-        self.diag.stop()
-        self.diag.publish()
-        for pub in (self._cmd_pub, self._status_pub, self.diag.publisher):
-            pub.wait_for_all_acked(timeout=_ACK_TIMEOUT)
+        self.diag.finish(self._cmd_pub, self._status_pub)
 
 
 def main(args: list[str] | None = None) -> int:

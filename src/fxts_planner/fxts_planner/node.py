@@ -11,7 +11,6 @@ import time
 
 import numpy as np
 from fxts_msgs.msg import PlannerReference, SegwayState
-from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -43,7 +42,6 @@ PARAMS = (
           "DEVIATION from the paper when in (0, c): the reset cone ||z_0 - x|| <= reset_radius; 0 (default) means = c, the paper."),
     Param("lockstep", True, "true: plan exactly on boundary states; false (realtime): on the first state at or after each boundary."),
 )
-_ACK_TIMEOUT = Duration(seconds=2.0)
 _PLAUSIBLE = 1e6  # a state entry beyond this is garbage (NaN is planned: INFEASIBLE, "non-finite state")
 # A SegwayState in CDR: 4-byte encapsulation header (byte 1 is 0x01 for little-endian CDR),
 # then header.stamp as int32 sec, uint32 nanosec.
@@ -182,10 +180,7 @@ class PlannerNode(Node):
 
     def finish(self) -> None:
         """Final diagnostics, then wait until every subscriber acknowledged everything."""
-        self.diag.stop()
-        self.diag.publish()
-        for pub in (self._pub, self.diag.publisher):
-            pub.wait_for_all_acked(timeout=_ACK_TIMEOUT)
+        self.diag.finish(self._pub)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -9,7 +9,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 
 from fxts_ros import qos, topics
 
@@ -58,3 +60,12 @@ class Diagnostics:
         """Stop the periodic timer (before the final publish, which is then marked ``final``)."""
         self._timer.cancel()
         self._final = True
+
+    def finish(self, *publishers: Publisher, timeout_s: float = 2.0) -> None:
+        """A node's last act: the final status, then wait until every reliable subscriber (the
+        recorder) has acknowledged everything sent on ``publishers`` and on /diagnostics."""
+        self.stop()
+        self.publish()
+        timeout = Duration(seconds=timeout_s)
+        for pub in (*publishers, self.publisher):
+            pub.wait_for_all_acked(timeout=timeout)

@@ -14,7 +14,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from rclpy.duration import Duration
 
 from fxts_ros import diagnostics, node_main, qos, topics
 from fxts_ros.fast_take import FastTake
@@ -23,7 +22,6 @@ from fxts_ros.timebase import stamp_from_ns
 from segway_sim.integrator import rk4_step
 from segway_sim.settings import PlantSettings
 
-_ACK_TIMEOUT = Duration(seconds=2.0)
 _D = PlantSettings()
 PARAMS = (
     Param("x0", list(_D.x0), "Initial state [p m, v m/s, theta rad, omega rad/s]."),
@@ -214,10 +212,7 @@ class SegwaySimNode(Node):
 
     def finish(self) -> None:
         """Final diagnostics, then wait until the recorder has every message."""
-        self.diag.stop()
-        self.diag.publish()
-        for pub in (self._state_pub, self._clock_pub, self.diag.publisher):
-            pub.wait_for_all_acked(timeout=_ACK_TIMEOUT)
+        self.diag.finish(self._state_pub, self._clock_pub)
 
 
 def main(args: list[str] | None = None) -> int:
