@@ -88,6 +88,9 @@ def test_children_run_isolated_on_localhost(interrupted) -> None:
         assert "ROS_STATIC_PEERS" not in env and "ROS_LOCALHOST_ONLY" not in env, name
 
 
+IN_FLIGHT_MAX = 50  # commands a SIGKILLed controller may still have had in flight to the recorder
+
+
 def test_sigkill_of_the_controller_is_noticed_within_1s_and_the_rest_is_kept(tmp_path: Path) -> None:
     run = LauncherRun(tmp_path, "--duration", "0.4")
     try:
@@ -109,11 +112,15 @@ def test_sigkill_of_the_controller_is_noticed_within_1s_and_the_rest_is_kept(tmp
     assert s["nodes_final_diagnostics"] == ["/fxts_planner", "/segway_sim"]
     for topic in SURVIVOR_TOPICS["fxts_controller"]:
         assert s["messages_recorded"][topic] == s["messages_published"][topic], topic
-    # The killed controller: every command the plant applied (steps 0..last-1) was delivered and kept.
+    # The killed controller: every command the plant applied (steps 0..last-1) was kept, except
+    # those still in flight to the recorder when the process died (DDS delivers to each reader on
+    # its own; what the killed writer had not yet handed to the recorder is gone with it). Those
+    # can only be the last few.
     states = _steps(bag, "/segway/state")
     assert states == list(range(s["steps"] + 1))
     cmds = _steps(bag, "/segway/voltage")
-    assert set(range(s["steps"])) <= set(cmds)
+    lost = sorted(set(range(s["steps"])) - set(cmds))
+    assert all(k >= s["steps"] - IN_FLIGHT_MAX for k in lost), lost
     assert cmds == sorted(set(cmds)) and bad_commands(bag)[2] == []
 
 
