@@ -225,6 +225,10 @@ def load(
         raise ScenarioError(msg)
     params["segway_sim"]["duration_s"] = float(duration)
     params["segway_sim"]["expected_subscribers"] = 3  # controller, planner, recorder
+    # Nothing a node sends before the recorder has matched it may depend on TRANSIENT_LOCAL alone
+    # (a node killed early would take its history along): every stream waits for its readers.
+    params["fxts_controller"]["expected_subscribers"] = [2, 1]  # voltage: plant, recorder; status: recorder
+    params["fxts_planner"]["expected_subscribers"] = 2  # controller, recorder
     params["fxts_controller"]["lockstep"] = sim_mode == "lockstep"
     params["fxts_planner"]["lockstep"] = sim_mode == "lockstep"
     scenario = Scenario(

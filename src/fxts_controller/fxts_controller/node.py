@@ -43,6 +43,7 @@ from fxts_controller.fxt_params import FxtParams
 from fxts_controller.status import BAD_INPUT, NAMES, NO_REFERENCE, STALE_REFERENCE
 from fxts_ros import diagnostics, node_main, qos, topics
 from fxts_ros.fast_take import FastTake
+from fxts_ros.gate import wait_for_subscribers
 from fxts_ros.params import Param, declare, install_validator
 from fxts_ros.timebase import ns_from_stamp, period_index, seconds_to_ns
 
@@ -70,6 +71,9 @@ PARAMS = (
     Param("solver", _C.solver, "QP solver: closed_form (exact, default) or osqp."),
     Param("lockstep", True, "true: on boundary states wait for that period's plan; false: realtime."),
     Param("reference_timeout_s", 5.0, "Lockstep: wall time to wait for a plan before going STALE [s]."),
+    Param("expected_subscribers", [0, 0],
+          "Matched subscriptions [segway/voltage, fxts/controller_status] to wait for before the first command."),
+    Param("start_timeout_s", 30.0, "Wall time to wait for expected_subscribers [s]."),
 )
 
 
@@ -88,6 +92,10 @@ def settings_from(values: dict[str, object]) -> ControllerSettings:
     weights = values["barrier_weights"]
     if len(weights) != 4:  # type: ignore[arg-type]
         msg = f"fxts_controller.barrier_weights needs 4 entries, one per Segway state (got {list(weights)})"  # type: ignore[call-overload]
+        raise ValueError(msg)
+    expected = values["expected_subscribers"]
+    if len(expected) != 2 or any(int(n) < 0 for n in expected):  # type: ignore[arg-type,union-attr]
+        msg = f"fxts_controller.expected_subscribers must be two counts >= 0 (got {list(expected)})"  # type: ignore[call-overload]
         raise ValueError(msg)
     timeout = float(values["reference_timeout_s"])  # type: ignore[arg-type]
     if not (math.isfinite(timeout) and timeout > 0):
@@ -118,6 +126,8 @@ class ControllerNode(Node):
         values = declare(self, PARAMS)
         self._lockstep = bool(values["lockstep"])
         self._ref_timeout_s = float(values["reference_timeout_s"])
+        self._expected = list(values["expected_subscribers"])
+        self._start_timeout_s = float(values["start_timeout_s"])
         self._apply(settings_from(values))
         install_validator(self, values, settings_from, self._apply)  # type: ignore[arg-type]
         self._cmd_pub = self.create_publisher(VoltageCommand, topics.VOLTAGE, qos.STREAM)
@@ -302,6 +312,14 @@ class ControllerNode(Node):
     # -- loop ------------------------------------------------------------------------------
     def run(self, stop: node_main.StopFlag) -> int:
         """Spin until asked to stop; a plan that never comes turns into STALE after the timeout."""
+        want = self._expected
+        failed = wait_for_subscribers(
+            [(self._cmd_pub, int(want[0])), (self._status_pub, int(want[1]))], stop=stop, timeout_s=self._start_timeout_s
+        )
+        if failed is not None:
+            if failed != "stopped":
+                self.get_logger().error(failed)
+            return 0 if stop.requested else 1
         spin = self._fast.spin
         while not stop.requested:
             spin(0.05)

@@ -19,6 +19,7 @@ from fxts_planner.mpc import MpcPlanner, MpcSettings
 from fxts_planner.status import OPTIMAL, SHIFTED
 from fxts_ros import diagnostics, node_main, qos, topics
 from fxts_ros.fast_take import FastTake
+from fxts_ros.gate import wait_for_subscribers
 from fxts_ros.params import Param, declare, install_validator
 from fxts_ros.timebase import ns_from_stamp, period_index, seconds_to_ns
 from segway_sim.model import linearization
@@ -41,6 +42,9 @@ PARAMS = (
     Param("reset_radius", 0.0,
           "DEVIATION from the paper when in (0, c): the reset cone ||z_0 - x|| <= reset_radius; 0 (default) means = c, the paper."),
     Param("lockstep", True, "true: plan exactly on boundary states; false (realtime): on the first state at or after each boundary."),
+    Param("expected_subscribers", 0, "Matched subscriptions of fxts/reference to wait for before the first plan.",
+          min_value=0, max_value=1000),
+    Param("start_timeout_s", 30.0, "Wall time to wait for expected_subscribers [s]."),
 )
 _PLAUSIBLE = 1e6  # a state entry beyond this is garbage (NaN is planned: INFEASIBLE, "non-finite state")
 # A SegwayState in CDR: 4-byte encapsulation header (byte 1 is 0x01 for little-endian CDR),
@@ -76,6 +80,8 @@ class PlannerNode(Node):
         super().__init__("fxts_planner")
         values = declare(self, PARAMS)
         self._lockstep = bool(values["lockstep"])
+        self._expected = int(values["expected_subscribers"])
+        self._start_timeout_s = float(values["start_timeout_s"])
         self._build(settings_from(values))
         install_validator(self, values, settings_from, lambda s: self._build(s))  # type: ignore[arg-type]
         self._pub = self.create_publisher(PlannerReference, topics.REFERENCE, qos.REFERENCE)
@@ -173,7 +179,12 @@ class PlannerNode(Node):
         return diagnostics.OK, f"{self.diag.counters['plans']} plans"
 
     def run(self, stop: node_main.StopFlag) -> int:
-        """Spin until asked to stop."""
+        """Wait for the reference's subscribers, then spin until asked to stop."""
+        failed = wait_for_subscribers([(self._pub, self._expected)], stop=stop, timeout_s=self._start_timeout_s)
+        if failed is not None:
+            if failed != "stopped":
+                self.get_logger().error(failed)
+            return 0 if stop.requested else 1
         while not stop.requested:
             self._fast.spin(0.05)
         return 0
