@@ -91,8 +91,11 @@ def test_outside_publisher_never_causes_a_bad_command_and_is_counted(injected_ru
     assert graph == s["messages_published"]["/segway/voltage"]
     b = s["bad_input"]
     assert b["bad_commands_published"] == 0 and b["controller_output_guard"] == 0
-    assert b["controller_ignored_states"] == sent["states"]
-    assert b["controller_rejected_references"] == sent["references"]
+    # What the injector sent in reaction to the plant's last states may reach the controller after
+    # it stopped (the run ends 70 steps after the last trigger; under load the injector lags): at
+    # most one trigger's worth (4 states, 4 references) can go uncounted, never more.
+    assert sent["states"] - 4 <= b["controller_ignored_states"] <= sent["states"]
+    assert sent["references"] - 4 <= b["controller_rejected_references"] <= sent["references"]
     # 5 commands per trigger (2 non-finite, 3 wrong step); those arriving after the plant's last
     # state are never read (it has stopped), which under load can be the last few triggers.
     n = sent["commands"] // 5
@@ -108,7 +111,8 @@ def test_outside_publisher_never_causes_a_bad_command_and_is_counted(injected_ru
         for st in m.status:
             msgs.setdefault(st.name, []).append(st.message)
     final = msgs["/fxts_controller"][-1]
-    assert f"ignored_states {sent['states']}" in final and f"rejected_references {sent['references']}" in final
+    assert f"ignored_states {b['controller_ignored_states']}" in final
+    assert f"rejected_references {b['controller_rejected_references']}" in final
     # While the injector and the plant both publish, the status names the second publisher.
     assert any("2 publishers on segway/state" in m for m in msgs["/fxts_controller"])
     assert "rejected commands" in msgs["/segway_sim"][-1]

@@ -55,7 +55,7 @@ DEFAULT_SUB_BOX = (0.2, 0.1, 0.8, 0.1 / math.pi)
 
 
 _PLANNER_RENAMES = {"r_weight": "r"}
-_NODE_ONLY = {"lockstep", "reference_timeout_s"}
+_NODE_ONLY = {"lockstep", "reference_timeout_s", "expected_subscribers", "start_timeout_s"}
 
 
 def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequence[float] | None = None,
