@@ -6,6 +6,7 @@ launcher's summary compares with what the recorder wrote.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -20,6 +21,10 @@ WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
 
 StatusFn = Callable[[], tuple[int, str]]
+
+ACK_TIMEOUT_S = 10.0
+"""How long a stopping node waits for its subscribers' acknowledgements (the launcher escalates
+from SIGINT only after 15 s)."""
 
 
 class Diagnostics:
@@ -61,11 +66,22 @@ class Diagnostics:
         self._timer.cancel()
         self._final = True
 
-    def finish(self, *publishers: Publisher, timeout_s: float = 2.0) -> None:
+    def finish(self, *publishers: Publisher, timeout_s: float = ACK_TIMEOUT_S, report_loss: bool = True) -> None:
         """A node's last act: the final status, then wait until every reliable subscriber (the
-        recorder) has acknowledged everything sent on ``publishers`` and on /diagnostics."""
+        recorder) has acknowledged everything sent on ``publishers`` and on /diagnostics.
+
+        What a subscriber has not acknowledged when the process exits is lost, so the wait is
+        long enough for a recorder that lags by seconds (two runs on two cores); it is said out
+        loud when it runs out (unless ``report_loss`` is False: after a failure, whose own error
+        line should stay the node's last word).
+        """
         self.stop()
         self.publish()
-        timeout = Duration(seconds=timeout_s)
+        deadline = time.monotonic() + timeout_s
         for pub in (*publishers, self.publisher):
-            pub.wait_for_all_acked(timeout=timeout)
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(timeout=Duration(seconds=left)) and report_loss:
+                self._node.get_logger().error(
+                    f"a subscriber of {pub.topic_name} did not acknowledge everything within {timeout_s:g} s: "
+                    "messages not yet delivered to it are lost"
+                )

@@ -212,7 +212,12 @@ class SegwaySimNode(Node):
 
     def finish(self) -> None:
         """Final diagnostics, then wait until the recorder has every message."""
-        self.diag.finish(self._state_pub, self._clock_pub)
+        # After a failure (a stalled controller never acknowledges) waiting long gains nothing.
+        failed = bool(self._last_error)
+        self.diag.finish(
+            self._state_pub, self._clock_pub,
+            timeout_s=2.0 if failed else diagnostics.ACK_TIMEOUT_S, report_loss=not failed,
+        )
 
 
 def main(args: list[str] | None = None) -> int:
