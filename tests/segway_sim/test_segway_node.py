@@ -123,7 +123,9 @@ def test_invalid_commands_are_rejected_counted_and_never_integrated(processes, t
 def test_lockstep_without_controller_fails_clearly_within_the_command_timeout(processes) -> None:
     timeout_s = 1.0
     start = time.monotonic()
-    plant = processes.start(PLANT, "--ros-args", "-p", f"command_timeout_s:={timeout_s}")
+    # The first command waits for the larger of the two timeouts (the graph is still connecting).
+    plant = processes.start(PLANT, "--ros-args", "-p", f"command_timeout_s:={timeout_s}",
+                            "-p", f"start_timeout_s:={timeout_s}")
     out, _ = plant.communicate(timeout=20)
     elapsed = time.monotonic() - start
     assert plant.returncode not in (0, None), out

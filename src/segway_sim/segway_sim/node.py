@@ -154,14 +154,19 @@ class SegwaySimNode(Node):
         while not stop.requested and (last == 0 or self._k < last):
             self._awaiting = self._k
             self._command = None
-            deadline = time.monotonic() + self.settings.command_timeout_s
+            # The first command also waits for the controller's own start gate (its readers
+            # matching, docs/protocol.md): the graph is still connecting.
+            wait_s = self.settings.command_timeout_s
+            if self._k == 0:
+                wait_s = max(wait_s, self.settings.start_timeout_s)
+            deadline = time.monotonic() + wait_s
             while self._command is None:
                 spin(0.05)
                 if stop.requested:
                     return 0
                 if self._command is None and time.monotonic() > deadline:
                     self._fail(
-                        f"no valid command for step {self._k} within {self.settings.command_timeout_s} s "
+                        f"no valid command for step {self._k} within {wait_s} s "
                         f"(is fxts_controller running on this domain?)"
                     )
                     return 1
