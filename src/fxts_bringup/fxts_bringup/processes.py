@@ -8,16 +8,14 @@ the graph in order), and its output in ``DIR/logs/<name>.log``.
 from __future__ import annotations
 
 import ctypes
-import os
 import signal
 import subprocess
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from fxts_ros.domain import isolated_env
-from fxts_ros.workspace import node_executable
+from fxts_ros.workspace import ament_env, node_executable
 
 PR_SET_PDEATHSIG = 1
 
@@ -34,11 +32,7 @@ def executable(pkg: str, exe: str) -> Path:
 
 def ros_env(domain_id: int) -> dict[str, str]:
     """Environment of a node on ``domain_id``: localhost discovery, our prefix for ament_index."""
-    env = isolated_env(domain_id)
-    prefixes = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    if sys.prefix not in prefixes:
-        prefixes.append(sys.prefix)
-    env["AMENT_PREFIX_PATH"] = os.pathsep.join(prefixes)
+    env = isolated_env(domain_id, ament_env())
     env["PYTHONUNBUFFERED"] = "1"
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
     return env

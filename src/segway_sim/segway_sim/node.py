@@ -17,6 +17,7 @@ from rosgraph_msgs.msg import Clock
 
 from fxts_ros import diagnostics, node_main, qos, topics
 from fxts_ros.fast_take import FastTake
+from fxts_ros.gate import wait_for_subscribers
 from fxts_ros.params import Param, declare, install_validator
 from fxts_ros.timebase import stamp_from_ns
 from segway_sim.integrator import rk4_step
@@ -132,19 +133,12 @@ class SegwaySimNode(Node):
         return self._run_realtime(stop)
 
     def _wait_for_subscribers(self, stop: node_main.StopFlag) -> bool:
-        want = self.settings.expected_subscribers
-        deadline = time.monotonic() + self.settings.start_timeout_s
-        while self._state_pub.get_subscription_count() < want:
-            if stop.requested:
-                return False
-            if time.monotonic() > deadline:
-                self._fail(
-                    f"only {self._state_pub.get_subscription_count()} of {want} expected subscribers of "
-                    f"{self._state_pub.topic_name} appeared within {self.settings.start_timeout_s} s"
-                )
-                return False
-            self._executor.spin_once(timeout_sec=0.01)
-        return True
+        failed = wait_for_subscribers(
+            [(self._state_pub, self.settings.expected_subscribers)], stop=stop, timeout_s=self.settings.start_timeout_s
+        )
+        if failed is not None and failed != "stopped":
+            self._fail(failed)
+        return failed is None
 
     def _run_lockstep(self, stop: node_main.StopFlag) -> int:
         last = self.settings.steps
