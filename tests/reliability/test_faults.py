@@ -145,6 +145,9 @@ def test_stalled_planner_goes_stale_and_a_stalled_controller_times_the_plant_out
     assert 1.0 <= noticed - t_stop < 5.0
     s = run.summary()
     assert "no valid command for step" in s["aborted"] and "within 1.0 s" in s["aborted"]
+    # The first plan may take longer than reference_timeout_s (the planner's start-up on a loaded
+    # machine): it has the start gate's timeout, so no state was answered without a plan.
+    assert s["controller_status_counts"].get("no_reference", 0) == 0, s["controller_status_counts"]
     assert s["controller_status_counts"].get("stale_reference", 0) > 0
     stale = [int(m.step) for _t, _lt, m in bag_messages(tmp_path / "run.mcap", ["/fxts/controller_status"])
              if m.qp_status == 3]

@@ -70,7 +70,10 @@ PARAMS = (
     Param("exp_rate_rule", str(_C.exp_rate_rule), "Exponential baseline rate: matched, or a number [1/s]."),
     Param("solver", _C.solver, "QP solver: closed_form (exact, default) or osqp."),
     Param("lockstep", True, "true: on boundary states wait for that period's plan; false: realtime."),
-    Param("reference_timeout_s", 5.0, "Lockstep: wall time to wait for a plan before going STALE [s]."),
+    Param(
+        "reference_timeout_s", 5.0,
+        "Lockstep: wall time to wait for a plan before going STALE [s] (the first plan: at least start_timeout_s).",
+    ),
     Param("expected_subscribers", [0, 0],
           "Matched subscriptions [segway/voltage, fxts/controller_status] to wait for before the first command."),
     Param("start_timeout_s", 30.0, "Wall time to wait for expected_subscribers [s]."),
@@ -145,7 +148,7 @@ class ControllerNode(Node):
         self._fast = FastTake(self, [ref_sub, state_sub], self._executor)
         self._ref: PlannerReference | None = None  # the newest valid reference
         self._pending: SegwayState | None = None  # lockstep: boundary state waiting for its plan
-        self._pending_since = 0.0
+        self._pending_deadline = 0.0
         self._latest: SegwayState | None = None  # realtime: newest state not answered yet
         self._out_of_sequence_run = 0
         self._last_step = -1  # the newest state taken in sequence (-1: none yet)
@@ -232,7 +235,10 @@ class ControllerNode(Node):
             i, on_boundary = period_index(t_ns, self._period_ns)
             if on_boundary and (self._ref is None or self._ref.period < i):
                 self._pending = state
-                self._pending_since = time.monotonic()
+                # The first plan also carries the planner's start-up (imports, its start gate, the
+                # first solve): it gets the start gate's timeout, as the plant's first command does.
+                wait_s = self._ref_timeout_s if self._ref is not None else max(self._ref_timeout_s, self._start_timeout_s)
+                self._pending_deadline = time.monotonic() + wait_s
                 return
             self._answer(state)
             return
@@ -328,11 +334,11 @@ class ControllerNode(Node):
                 self._latest = None
                 self._answer(latest)
             pending = self._pending
-            if pending is not None and time.monotonic() - self._pending_since > self._ref_timeout_s:
+            if pending is not None and time.monotonic() > self._pending_deadline:
                 self._pending = None
                 self.get_logger().error(
-                    f"no plan for period {self._period_of(pending)} within {self._ref_timeout_s} s: "
-                    "answering with the stale reference"
+                    f"no plan for period {self._period_of(pending)} in time: answering with "
+                    + ("the stale reference" if self._ref is not None else "u = 0 (no plan yet)")
                 )
                 self._answer(pending, waited_out=True)
         return 0
