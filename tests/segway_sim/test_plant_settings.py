@@ -39,6 +39,8 @@ BAD = [
     ("start_timeout_s", {"start_timeout_s": -0.5}),
     ("start_timeout_s", {"start_timeout_s": math.inf}),
     ("expected_subscribers", {"expected_subscribers": -1}),
+    ("expected_readers", {"expected_readers": ("fxts_planner", "")}),
+    ("expected_readers", {"expected_readers": ("/",)}),
 ]
 
 
@@ -56,6 +58,7 @@ GOOD = [
     {"dt": 3e-4, "duration_s": 0.9},  # 3000.000...04 steps: a multiple within float round-off
     {"mode": "realtime", "u_max": 0.5, "x0": (0.0, 0.0, 0.0, 0.0)},
     {"command_timeout_s": 0.01, "start_timeout_s": 1e3, "expected_subscribers": 3},
+    {"expected_readers": ("fxts_planner", "/ns/fxts_controller")},
 ]
 
 

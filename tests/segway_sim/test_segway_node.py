@@ -184,3 +184,18 @@ def test_plant_starts_only_when_expected_subscribers_match(processes, tmp_path: 
         pytest.fail("plant did not give up waiting for subscribers")
     assert plant.returncode == 1, out
     assert "only 0 of 1 expected subscribers" in out
+
+
+def test_named_readers_are_waited_for_and_an_outsider_does_not_stand_in(processes, tmp_path: Path) -> None:
+    # One subscription matches (the scripted controller), but it is not the node the plant names.
+    ctl = processes.start(sys.executable, CONTROLLER, "--out", tmp_path / "unused.json", "--timeout", "15")
+    plant = processes.start(PLANT, "--ros-args", "-p", "expected_subscribers:=1",
+                            "-p", "expected_readers:=[fxts_planner]", "-p", "start_timeout_s:=2.0")
+    out, _ = plant.communicate(timeout=30)
+    ctl.kill()
+    assert plant.returncode == 1, out
+    assert "not subscribed: fxts_planner" in out
+    # Named correctly (by plain name and by full name), the same reader lets the plant start.
+    record, _ = _lockstep(processes, tmp_path / "named.json", "sine",
+                          "expected_readers:=[scripted_controller, /scripted_controller]")
+    assert [s[0] for s in record["states"]] == list(range(STEPS + 1))

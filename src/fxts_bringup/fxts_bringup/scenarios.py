@@ -224,7 +224,10 @@ def load(
         msg = f"duration must be a positive number of simulated seconds, got {duration!r}"
         raise ScenarioError(msg)
     params["segway_sim"]["duration_s"] = float(duration)
-    params["segway_sim"]["expected_subscribers"] = 3  # controller, planner, recorder
+    params["segway_sim"]["expected_subscribers"] = 3
+    # By name too: the controller and planner read the state VOLATILE, so one that matched after
+    # state 0 would never see it; an outside subscriber must not be counted in its place.
+    params["segway_sim"]["expected_readers"] = ["fxts_controller", "fxts_planner", "fxts_recorder"]
     # Nothing a node sends before the recorder has matched it may depend on TRANSIENT_LOCAL alone
     # (a node killed early would take its history along): every stream waits for its readers.
     params["fxts_controller"]["expected_subscribers"] = [2, 1]  # voltage: plant, recorder; status: recorder

@@ -33,6 +33,8 @@ class Param:
     read_only: bool = True
     min_value: float | None = None
     max_value: float | None = None
+    type: Parameter.Type | None = None
+    """For a parameter with no default (``default`` None): its type, e.g. STRING_ARRAY."""
 
 
 def _descriptor(p: Param) -> ParameterDescriptor:
@@ -57,7 +59,8 @@ def declare(node: Node, table: Sequence[Param]) -> dict[str, Any]:
     values: dict[str, Any] = {}
     for p in table:
         try:
-            param = node.declare_parameter(p.name, p.default, _descriptor(p))
+            initial = p.type if p.default is None and p.type is not None else p.default
+            param = node.declare_parameter(p.name, initial, _descriptor(p))
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
             # rclpy rejects out-of-range or mistyped overrides before any validate() sees them;
             # raise them as configuration errors so node_main reports one line and exits 2.

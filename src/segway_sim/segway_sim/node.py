@@ -12,12 +12,13 @@ import time
 from fxts_msgs.msg import SegwayState, VoltageCommand
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 
 from fxts_ros import diagnostics, node_main, qos, topics
 from fxts_ros.fast_take import FastTake
-from fxts_ros.gate import wait_for_subscribers
+from fxts_ros.gate import Readers, wait_for_subscribers
 from fxts_ros.params import Param, declare, install_validator
 from fxts_ros.timebase import stamp_from_ns
 from segway_sim.integrator import rk4_step
@@ -32,6 +33,8 @@ PARAMS = (
     Param("duration_s", _D.duration_s, "Simulated time after which the plant stops by itself [s]; 0: never."),
     Param("command_timeout_s", _D.command_timeout_s, "Lockstep: wall time to wait for a command [s].", read_only=False),
     Param("expected_subscribers", _D.expected_subscribers, "State subscriptions to wait for before step 0."),
+    Param("expected_readers", None, "Node names that must be among those subscriptions (default: any).",
+          type=Parameter.Type.STRING_ARRAY),
     Param("start_timeout_s", _D.start_timeout_s, "Wall time to wait for the subscribers [s]."),
 )
 
@@ -133,8 +136,10 @@ class SegwaySimNode(Node):
         return self._run_realtime(stop)
 
     def _wait_for_subscribers(self, stop: node_main.StopFlag) -> bool:
+        s = self.settings
         failed = wait_for_subscribers(
-            [(self._state_pub, self.settings.expected_subscribers)], stop=stop, timeout_s=self.settings.start_timeout_s
+            [Readers(self._state_pub, s.expected_subscribers, s.expected_readers)],
+            stop=stop, timeout_s=s.start_timeout_s, node=self,
         )
         if failed is not None and failed != "stopped":
             self._fail(failed)

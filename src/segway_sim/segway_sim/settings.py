@@ -30,6 +30,8 @@ class PlantSettings:
     """Lockstep: wall time to wait for a valid command before giving up with an error [s]."""
     expected_subscribers: int = 0
     """Number of /segway/state subscriptions to wait for (by discovery) before step 0."""
+    expected_readers: tuple[str, ...] = ()
+    """Nodes that must be among those subscriptions (a foreign subscriber must not stand in for one)."""
     start_timeout_s: float = 30.0
     """Wall time to wait for ``expected_subscribers`` before giving up [s]."""
 
@@ -74,11 +76,15 @@ class PlantSettings:
         if self.expected_subscribers < 0:
             msg = f"segway_sim.expected_subscribers must be >= 0 (got {self.expected_subscribers})"
             raise ValueError(msg)
+        if not all(isinstance(n, str) and n.strip("/") for n in self.expected_readers):
+            msg = f"segway_sim.expected_readers must be node names (got {list(self.expected_readers)})"
+            raise ValueError(msg)
         return self
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> PlantSettings:
         """Build and validate from ROS parameter values (unknown keys are ignored)."""
         x0: Sequence[float] = values.get("x0", cls.x0)
-        kwargs = {k: values[k] for k in cls.__dataclass_fields__ if k in values and k != "x0"}
-        return cls(x0=tuple(float(v) for v in x0), **kwargs).validate()  # type: ignore[arg-type]
+        kwargs = {k: values[k] for k in cls.__dataclass_fields__ if k in values and k not in ("x0", "expected_readers")}
+        readers = tuple(values.get("expected_readers") or ())  # None: declared, never set
+        return cls(x0=tuple(float(v) for v in x0), expected_readers=readers, **kwargs).validate()  # type: ignore[arg-type]
