@@ -145,19 +145,25 @@ def test_reset_radius_is_a_planner_parameter_validated_before_start(tmp_path: Pa
 def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
     d, _cp = runs["b"]
     dom = str(domain_id)
-    rep = procs.start([PY, LAUNCH, "replay", d / "run.mcap", "--rate", "1", "--domain-id", dom,
-                       "--topics", "/segway/state", "/clock", "/fxts/reference"], domain_id=domain_id)
+    # The replay starts once echo and hz have subscribed, at a quarter of the recorded speed, so it
+    # is still publishing when `topics list` looks, however long the processes took to start.
+    rep = procs.start([PY, LAUNCH, "replay", d / "run.mcap", "--rate", "0.25", "--domain-id", dom,
+                       "--topics", "/segway/state", "/clock", "--wait-subscribers", "1"], domain_id=domain_id)
     tools = {
-        "list": procs.start([PY, LAUNCH, "topics", "list", "-v", "--wait", "3", "--domain-id", dom],
-                            domain_id=domain_id),
-        "echo": procs.start([PY, LAUNCH, "echo", "/segway/state", "--count", "2", "--timeout", "30",
+        "echo": procs.start([PY, LAUNCH, "echo", "/segway/state", "--count", "2", "--timeout", "60",
                              "--domain-id", dom], domain_id=domain_id),
         "hz": procs.start([PY, LAUNCH, "hz", "/clock", "--duration", "4", "--domain-id", dom],
                           domain_id=domain_id),
     }
     out = {}
-    for name, p in tools.items():
-        stdout, stderr = p.communicate(timeout=60)
+    stdout, stderr = tools["echo"].communicate(timeout=90)
+    assert tools["echo"].returncode == 0, stderr
+    out["echo"] = stdout  # the replay is publishing now
+    tools["list"] = procs.start([PY, LAUNCH, "topics", "list", "-v", "--wait", "3", "--domain-id", dom],
+                                domain_id=domain_id)
+    for name in ("hz", "list"):
+        p = tools[name]
+        stdout, stderr = p.communicate(timeout=90)
         assert p.returncode == 0, (name, stderr)
         out[name] = stdout
     assert "/segway/state [fxts_msgs/msg/SegwayState]" in out["list"]
@@ -165,7 +171,7 @@ def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
     assert out["echo"].count("---") == 2 and "theta:" in out["echo"] and "step: " in out["echo"]
     rates = [float(m) for m in re.findall(r"average rate: ([\d.]+) Hz", out["hz"])]
     assert rates and max(rates) > 10.0, out["hz"]
-    rep.communicate(timeout=60)
+    rep.communicate(timeout=120)
     assert rep.returncode == 0
 
 
