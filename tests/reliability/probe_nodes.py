@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
 
 import rclpy
@@ -26,6 +27,8 @@ from fxts_ros import qos, topics
 
 DT_NS = 100_000  # 1e-4 s
 VOLATILE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# The controller offers TRANSIENT_LOCAL: its answers reach the probe even if matching is late.
+LATE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 # (label, step, stamp step, values): states fed after the valid step 0, in this order.
 STATES = [
@@ -55,8 +58,8 @@ class Probe(Node):
         self.statuses: list[dict] = []
         self.diag: dict[str, str] = {}
         self.diag_message = ""
-        self.create_subscription(VoltageCommand, topics.VOLTAGE, self._on_cmd, VOLATILE)
-        self.create_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self._on_status, VOLATILE)
+        self.create_subscription(VoltageCommand, topics.VOLTAGE, self._on_cmd, LATE)
+        self.create_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self._on_status, LATE)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag, qos.DIAGNOSTICS)
 
     def _on_cmd(self, m: VoltageCommand) -> None:
@@ -119,9 +122,12 @@ def main() -> None:
     rclpy.init()
     node = Probe()
     try:
-        deadline = time.monotonic() + 20.0
+        deadline = time.monotonic() + 60.0
         while (node.state_pub.get_subscription_count() < 1 or node.ref_pub.get_subscription_count() < 1
-               or node.count_subscribers(topics.VOLTAGE) < 1) and time.monotonic() < deadline:
+               or node.count_publishers(topics.VOLTAGE) < 1 or node.count_publishers(topics.CONTROLLER_STATUS) < 1):
+            if time.monotonic() > deadline:
+                print("probe: the controller did not appear within 60 s", file=sys.stderr)
+                sys.exit(1)
             node.spin_for(0.05)
         node.spin_for(0.5)
         node.reference(0, [0.0, 0.0, 0.0, 0.0], 0.0)

@@ -66,7 +66,8 @@ def injected_run(tmp_path_factory) -> tuple[LauncherRun, int, dict]:
     out = tmp_path_factory.mktemp("bad_input")
     domain = free_domain_id()
     run = LauncherRun(out, "--duration", "0.25", "--domain-id", str(domain), "--quiet")
-    inj = subprocess.Popen([PY, str(HERE / "injector.py"), "250", "90"], env=ros_env(domain),
+    # Triggers at steps 250, 500, ..., 2000 of the 2500.
+    inj = subprocess.Popen([PY, str(HERE / "injector.py"), "250", "90", "2000"], env=ros_env(domain),
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         code = run.wait(120)
@@ -91,9 +92,9 @@ def test_outside_publisher_never_causes_a_bad_command_and_is_counted(injected_ru
     assert graph == s["messages_published"]["/segway/voltage"]
     b = s["bad_input"]
     assert b["bad_commands_published"] == 0 and b["controller_output_guard"] == 0
-    # What the injector sent in reaction to the plant's last states may reach the controller after
-    # it stopped (the run ends 70 steps after the last trigger; under load the injector lags): at
-    # most one trigger's worth (4 states, 4 references) can go uncounted, never more.
+    # The last trigger is 500 steps before the end, but the injector lags behind the plant under
+    # load: at most one trigger's worth (4 states, 4 references) may reach the controller after it
+    # stopped and go uncounted, never more.
     assert sent["states"] - 4 <= b["controller_ignored_states"] <= sent["states"]
     assert sent["references"] - 4 <= b["controller_rejected_references"] <= sent["references"]
     # 5 commands per trigger (2 non-finite, 3 wrong step); those arriving after the plant's last

@@ -142,7 +142,7 @@ def test_stalled_planner_goes_stale_and_a_stalled_controller_times_the_plant_out
     assert noticed is not None, run.stdout
     # command_timeout_s = 1 s, then the plant's final acknowledgements wait (2 s) for the stopped
     # controller before it exits; the launcher notices that exit within its 0.05 s poll.
-    assert 1.0 <= noticed - t_stop < 5.0
+    assert 1.0 <= noticed - t_stop < 10.0  # < the 10 s default command timeout
     s = run.summary()
     assert "no valid command for step" in s["aborted"] and "within 1.0 s" in s["aborted"]
     # The first plan may take longer than reference_timeout_s (the planner's start-up on a loaded

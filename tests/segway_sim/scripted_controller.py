@@ -125,8 +125,13 @@ def main() -> int:
     try:
         while not node.finished and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
-        # Drain what is still queued (states published just before the final diagnostics).
-        end = time.monotonic() + 0.2
+        # Drain what is still queued (states published before the final diagnostics), up to the
+        # plant's last step: under load hundreds of realtime states can still be waiting.
+        last = int(node.diagnostics.get("steps", -1)) if node.finished else -1
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end and not (node.states and node.states[-1][0] >= last):
+            rclpy.spin_once(node, timeout_sec=0.02)
+        end = time.monotonic() + 0.1
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.02)
         with open(args.out, "w", encoding="utf-8") as fh:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 import time
@@ -122,18 +123,19 @@ def test_invalid_commands_are_rejected_counted_and_never_integrated(processes, t
 
 def test_lockstep_without_controller_fails_clearly_within_the_command_timeout(processes) -> None:
     timeout_s = 1.0
-    start = time.monotonic()
     # The first command waits for the larger of the two timeouts (the graph is still connecting).
+    # rcl's debug log stamps the node's creation, so the process start (rclpy import: 0.5 s, 5 s on
+    # a loaded machine) is not counted.
     plant = processes.start(PLANT, "--ros-args", "-p", f"command_timeout_s:={timeout_s}",
-                            "-p", f"start_timeout_s:={timeout_s}")
-    out, _ = plant.communicate(timeout=20)
-    elapsed = time.monotonic() - start
+                            "-p", f"start_timeout_s:={timeout_s}", "--log-level", "rcl:=debug")
+    out, _ = plant.communicate(timeout=30)
     assert plant.returncode not in (0, None), out
     assert "no valid command for step 0 within 1.0 s" in out
     assert "Traceback" not in out
-    # The slack covers the process start (rclpy import and init: 0.5 s, 2 s on a loaded machine),
-    # and still tells a 1 s timeout from the 10 s default.
-    assert timeout_s <= elapsed < timeout_s + 5.0, elapsed
+    stamps = {level: float(t) for level, t in reversed(re.findall(r"^\[(DEBUG|ERROR)\] \[([\d.]+)\]", out, re.M))}
+    elapsed = stamps["ERROR"] - stamps["DEBUG"]  # the first DEBUG line, the (only) ERROR line
+    # Tells a 1 s timeout from the 10 s default, with room for a slow node set-up.
+    assert timeout_s <= elapsed < timeout_s + 3.0, elapsed
 
 
 @pytest.mark.parametrize(
