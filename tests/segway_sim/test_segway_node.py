@@ -38,18 +38,22 @@ def _run(processes, out: Path, *, profile: str, last: int, params: list[str], ti
 
 
 def _lockstep(processes, out: Path, profile: str, *extra: str):
+    # The controller answers every state, the last (STEPS) included: the plant waits for it.
     params = ["duration_s:=0.05", "expected_subscribers:=1", "command_timeout_s:=10.0", *extra]
-    return _run(processes, out, profile=profile, last=STEPS, params=params)
+    return _run(processes, out, profile=profile, last=STEPS + 1, params=params)
 
 
 def _valid_inputs(sent: list[list[object]], steps: int) -> list[float]:
-    """The protocol's oracle: the first finite command for step k sent in answer to state k."""
+    """The protocol's oracle: the first finite command for step k sent in answer to state k.
+
+    Every state 0..steps was answered; the commands of 0..steps-1 are the applied inputs (the
+    last state's is checked, never applied)."""
     valid: dict[int, float] = {}
     for state_k, step, u_hex in sent:
         u = float.fromhex(u_hex)
         if state_k == step and math.isfinite(u) and step not in valid:
             valid[step] = u
-    assert sorted(valid) == list(range(steps))
+    assert sorted(valid) == list(range(steps + 1))
     return [valid[k] for k in range(steps)]
 
 
@@ -111,7 +115,7 @@ def test_invalid_commands_are_rejected_counted_and_never_integrated(processes, t
     _assert_matches_offline(record, inputs, u_max=25.0)
 
     nonfinite = sum(not math.isfinite(float.fromhex(u)) for _, _, u in sent)
-    wrong_step = len(sent) - nonfinite - STEPS
+    wrong_step = len(sent) - nonfinite - (STEPS + 1)  # one valid command per state 0..STEPS
     assert nonfinite > 50 and wrong_step > 150  # every kind occurred many times
     assert {s[1] - s[0] for s in sent} == {-1, 0, 1}  # stale, this step, a future step
     assert _counter(record, "rejected_nonfinite") == nonfinite
@@ -201,3 +205,15 @@ def test_named_readers_are_waited_for_and_an_outsider_does_not_stand_in(processe
     record, _ = _lockstep(processes, tmp_path / "named.json", "sine",
                           "expected_readers:=[scripted_controller, /scripted_controller]")
     assert [s[0] for s in record["states"]] == list(range(STEPS + 1))
+
+
+def test_lockstep_waits_for_the_answer_to_the_last_state(processes, tmp_path: Path) -> None:
+    # A controller that stops answering before the last state: the run does not end as finished.
+    ctl = processes.start(sys.executable, CONTROLLER, "--out", tmp_path / "short.json", "--last", str(STEPS),
+                          "--timeout", "20")
+    plant = processes.start(PLANT, "--ros-args", "-p", "duration_s:=0.05", "-p", "expected_subscribers:=1",
+                            "-p", "command_timeout_s:=1.0")
+    out, _ = plant.communicate(timeout=40)
+    ctl.kill()
+    assert plant.returncode == 1, out
+    assert f"no valid command for step {STEPS} within 1.0 s" in out

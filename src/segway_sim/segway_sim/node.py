@@ -147,32 +147,44 @@ class SegwaySimNode(Node):
 
     def _run_lockstep(self, stop: node_main.StopFlag) -> int:
         last = self.settings.steps
-        spin = self._fast.spin
         self._t_first = time.monotonic()
         self._publish_state()
-        while not stop.requested and (last == 0 or self._k < last):
-            self._awaiting = self._k
-            self._command = None
-            # The first command also waits for the controller's own start gate (its readers
-            # matching, docs/protocol.md): the graph is still connecting.
-            wait_s = self.settings.command_timeout_s
-            if self._k == 0:
-                wait_s = max(wait_s, self.settings.start_timeout_s)
-            deadline = time.monotonic() + wait_s
-            while self._command is None:
-                spin(0.05)
-                if stop.requested:
-                    return 0
-                if self._command is None and time.monotonic() > deadline:
-                    self._fail(
-                        f"no valid command for step {self._k} within {wait_s} s "
-                        f"(is fxts_controller running on this domain?)"
-                    )
-                    return 1
-            self._advance(self._command)
+        while True:
+            u = self._await_command(stop)
+            if u is None:
+                return 0 if stop.requested else 1
+            if last and self._k >= last:
+                # The last state is answered too (its command is checked, never applied): the run
+                # ends only when the controller, and on a boundary the planner, have acted on it,
+                # so the final plan and command are in every recording, not only in a won race.
+                break
+            self._advance(u)
             self._publish_state()
         self._finished()
         return 0
+
+    def _await_command(self, stop: node_main.StopFlag) -> float | None:
+        """The valid command for step ``_k``; None on a stop request or after the timeout (logged)."""
+        self._awaiting = self._k
+        self._command = None
+        # The first command also waits for the controller's own start gate (its readers
+        # matching, docs/protocol.md): the graph is still connecting.
+        wait_s = self.settings.command_timeout_s
+        if self._k == 0:
+            wait_s = max(wait_s, self.settings.start_timeout_s)
+        deadline = time.monotonic() + wait_s
+        spin = self._fast.spin
+        while self._command is None:
+            spin(0.05)
+            if stop.requested:
+                return None
+            if self._command is None and time.monotonic() > deadline:
+                self._fail(
+                    f"no valid command for step {self._k} within {wait_s} s "
+                    f"(is fxts_controller running on this domain?)"
+                )
+                return None
+        return self._command
 
     def _run_realtime(self, stop: node_main.StopFlag) -> int:
         last = self.settings.steps
