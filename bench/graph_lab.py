@@ -47,7 +47,13 @@ def run_variant(v: Variant, *, duration_s: float, scenario: str = "paper1") -> d
     """Run ``v`` once; return the plant's steps/s and the wall time."""
     sc = scenarios.load(scenario, overrides=v.overrides, duration_s=duration_s)
     # Launcher-owned settings, adjusted to the processes this variant starts.
-    sc.params["segway_sim"]["expected_subscribers"] = 1 + int(v.recorder) + int(v.planner)
+    rec, plan = int(v.recorder), int(v.planner)
+    sc.params["segway_sim"]["expected_subscribers"] = 1 + rec + plan
+    sc.params["segway_sim"]["expected_readers"] = [
+        "fxts_controller", *(["fxts_planner"] * plan), *(["fxts_recorder"] * rec)
+    ]
+    sc.params["fxts_controller"]["expected_subscribers"] = [1 + rec, rec]  # voltage, status
+    sc.params["fxts_planner"]["expected_subscribers"] = 1 + rec  # reference
     if not v.planner:
         sc.params["fxts_controller"]["lockstep"] = False
     with reserve_domain_id() as domain_id, tempfile.TemporaryDirectory() as tmp:
