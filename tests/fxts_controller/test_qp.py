@@ -11,7 +11,6 @@ import math
 import random
 
 import cvxpy as cp
-import numpy as np
 import pytest
 
 from fxts_controller.fxt_qp import max_constraint_value, solve_closed_form
