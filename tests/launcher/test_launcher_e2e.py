@@ -144,10 +144,12 @@ def test_reset_radius_is_a_planner_parameter_validated_before_start(tmp_path: Pa
 def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
     d, _cp = runs["b"]
     dom = str(domain_id)
-    # The replay starts once echo and hz have subscribed, at a quarter of the recorded speed, so it
-    # is still publishing when `topics list` looks, however long the processes took to start.
-    rep = procs.start([PY, LAUNCH, "replay", d / "run.mcap", "--rate", "0.25", "--domain-id", dom,
-                       "--topics", "/segway/state", "/clock", "--wait-subscribers", "1"], domain_id=domain_id)
+    # The replay starts once echo and hz have subscribed, paced by simulated time (the recording's
+    # wall-clock gaps, e.g. the planner's start-up before step 1, vary with the machine's load) and
+    # slowed to 10 s of replay, so it is still publishing when `topics list` looks.
+    rep = procs.start([PY, LAUNCH, "replay", d / "run.mcap", "--clock", "sim", "--rate", "0.03",
+                       "--domain-id", dom, "--topics", "/segway/state", "/clock", "--wait-subscribers", "1"],
+                      domain_id=domain_id)
     tools = {
         "echo": procs.start([PY, LAUNCH, "echo", "/segway/state", "--count", "2", "--timeout", "60",
                              "--domain-id", dom], domain_id=domain_id),
