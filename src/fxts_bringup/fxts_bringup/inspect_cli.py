@@ -25,12 +25,30 @@ def _qos_text(q: Any) -> str:
     return f"{q.reliability.name.lower()}, {q.durability.name.lower()}, {q.history.name.lower()}{depth}"
 
 
+_UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+_NAME_GRACE_S = 5.0
+
+
+def _unnamed_endpoints(node: Any) -> int:
+    """Endpoints discovered before the node that owns them (rmw_fastrtps learns node names from
+    its own discovery topic, which can arrive later than the DDS endpoints)."""
+    n = 0
+    for name, _types in node.get_topic_names_and_types():
+        for info in (*node.get_publishers_info_by_topic(name), *node.get_subscriptions_info_by_topic(name)):
+            n += info.node_name == _UNKNOWN_NODE
+    return n
+
+
 def topics_list(*, domain_id: int, verbose: bool = False, wait_s: float = 1.0) -> int:
     rclpy, node, stop = _start(domain_id, "fxts_topics")
     try:
         deadline = time.monotonic() + wait_s
         while time.monotonic() < deadline and not stop.requested:
             time.sleep(0.05)
+        if verbose:  # give endpoints seen without their node a moment to be named
+            deadline = time.monotonic() + _NAME_GRACE_S
+            while _unnamed_endpoints(node) and time.monotonic() < deadline and not stop.requested:
+                time.sleep(0.05)
         for name, types in sorted(node.get_topic_names_and_types()):
             if not verbose:
                 print(f"{name} [{', '.join(types)}]")
