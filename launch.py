@@ -74,7 +74,9 @@ def parser() -> argparse.ArgumentParser:
     top = sub.add_parser("topics", help="list the topics of a running graph")
     top.add_argument("action", choices=["list"])
     top.add_argument("-v", "--verbose", action="store_true", help="publishers, subscribers and QoS")
-    top.add_argument("--wait", type=float, default=1.0, help="discovery time before listing [s]; with -v, up to 5 s more for endpoints whose node is not named yet")
+    top.add_argument("--wait", type=float, default=1.0,
+                     help="discovery time before listing [s]; with -v, up to 5 s more for endpoints whose node "
+                          "is not named yet")
     _add_domain(top, default=_domain_default())
 
     echo = sub.add_parser("echo", help="print a topic's messages as YAML")
