@@ -111,3 +111,31 @@ def test_resubscription_records_each_message_once(tmp_path: Path, domain_id: int
     missing, duplicated = RESUB_STEPS - len(set(got)), len(got) - len(set(got))
     assert got == list(range(RESUB_STEPS)), f"the reliable stream: {missing} missing, {duplicated} duplicated"
     assert len(set(steps[2.0])) == len(steps[2.0]) > 0, "the best-effort stream: each message at most once"
+
+
+@pytest.mark.parametrize("publisher_alive", [True, False], ids=["publisher_alive", "publisher_gone"])
+def test_stopping_recorder_waits_for_what_final_diagnostics_promise(
+    tmp_path: Path, domain_id: int, procs, publisher_alive: bool
+) -> None:
+    # 10 states sent, 15 promised: 5 can never come. While their publisher lives the recorder
+    # waits for them (up to owed_wait_s) and then names them; once it is gone, it does not wait.
+    bag, status = tmp_path / "run.mcap", tmp_path / "status.json"
+    rec = procs.start([*recorder_argv(bag, status), "-p", "owed_wait_s:=2.0"], domain_id=domain_id)
+    _wait_ready(status, rec)
+    pub = procs.start([PY, HERE / "promise_pub.py", "10", "15", "60" if publisher_alive else "0"],
+                      domain_id=domain_id)
+    assert pub.stdout.readline().strip() == "sent"
+    if not publisher_alive:
+        pub.communicate(timeout=30)
+    t_stop = time.monotonic()
+    rec.send_signal(signal.SIGINT)
+    _out, err = rec.communicate(timeout=60)
+    waited = time.monotonic() - t_stop
+    assert rec.returncode == 0, err
+    if publisher_alive:
+        assert "messages still owed after 2 s: /segway/state 5" in err, err
+        assert waited >= 2.0
+    else:
+        assert "still owed" not in err, err
+    recorded, _span = summary.recorded_counts(bag)  # from the summary section: finalised
+    assert recorded["/segway/state"] == 10

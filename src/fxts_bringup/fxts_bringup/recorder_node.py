@@ -20,9 +20,15 @@ order. Keys are forgotten once their source time is ``DEDUPE_WINDOW_NS`` behind 
 
 On SIGINT/SIGTERM it keeps taking until every subscription has been idle for ``drain_idle_s``,
 then finalises the file (summary with statistics) and writes its counts to the status file.
+Idle is not enough while a node's final ``/diagnostics`` (``published:<topic>`` counts) promise
+more than was recorded and that topic still has a publisher: a reliable writer resends what a
+lagging reader missed only at its next heartbeat, which can leave the reader idle for longer than
+``drain_idle_s`` (all processes get SIGTERM together when the launcher dies). Then it waits up to
+``owed_wait_s``, as long as the nodes wait for acknowledgements, and says what stayed missing.
 
 Parameters: ``out`` (MCAP path, required), ``status_file`` (JSON progress, optional),
-``graph_poll_s`` (0.25), ``drain_idle_s`` (0.5), ``chunk_size`` (bytes, 4 MiB), ``poll_s`` (0.001).
+``graph_poll_s`` (0.25), ``drain_idle_s`` (0.5), ``owed_wait_s`` (10), ``chunk_size`` (bytes,
+4 MiB), ``poll_s`` (0.001).
 """
 
 from __future__ import annotations
@@ -40,9 +46,10 @@ from mcap.writer import CompressionType, Writer
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 
 from fxts_bringup import bagqos, msgdefs
-from fxts_ros import node_main, qos, topics
+from fxts_ros import diagnostics, node_main, qos, topics
 
 LIBRARY = "fxts_recorder 0.1 (mcap python)"
 OVERLAP_S = 0.5
@@ -117,6 +124,8 @@ class Recorder(Node):
         self._status_path = self.declare_parameter("status_file", "").value
         self._graph_poll_s = float(self.declare_parameter("graph_poll_s", 0.25).value)
         self._drain_idle_s = float(self.declare_parameter("drain_idle_s", 0.5).value)
+        self._owed_wait_s = float(self.declare_parameter("owed_wait_s", diagnostics.ACK_TIMEOUT_S).value)
+        self._promised: dict[str, dict[str, int]] = {}  # node status name -> its final publish counts
         chunk_size = int(self.declare_parameter("chunk_size", 4 << 20).value)
         self._poll_s = float(self.declare_parameter("poll_s", 0.001).value)
         self._depth = int(self.declare_parameter("depth", 0).value)
@@ -275,11 +284,43 @@ class Recorder(Node):
             add(channel, log_time=recv, data=data, publish_time=source or recv,
                 sequence=(info["publication_sequence_number"] or 0) & 0xFFFFFFFF)
             n += 1
-            if topic.name == self._clock_topic:
+            if topic.name == topics.DIAGNOSTICS:
+                self._note_final_counts(data, cls)
+            elif topic.name == self._clock_topic:
                 # rosgraph_msgs/Clock in CDR: 4-byte encapsulation header, int32 sec, uint32 nanosec.
                 self._latest_clock_ns = int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000 + int.from_bytes(data[8:12], "little")
         topic.count += n
         return taken
+
+    def _note_final_counts(self, data: bytes, cls: Any) -> None:
+        """Keep the publish counts of a node's final /diagnostics (about 1 Hz: decoding is cheap)."""
+        try:
+            msg = deserialize_message(data, cls)
+        except Exception:  # noqa: BLE001 - a foreign, malformed message must not stop the recording
+            return
+        for st in msg.status:
+            values = {kv.key: kv.value for kv in st.values}
+            if "final" not in values:
+                continue
+            counts = {}
+            for key, value in values.items():
+                if key.startswith("published:"):
+                    name = key.split(":", 1)[1]
+                    try:
+                        counts[name if name.startswith("/") else "/" + name] = int(float(value))
+                    except ValueError:
+                        continue
+            self._promised[st.name] = counts
+
+    def owed(self) -> dict[str, int]:
+        """Messages the nodes' final diagnostics say they published on a recorded topic, beyond
+        what was recorded (foreign publishers only add to the recorded side)."""
+        promised: dict[str, int] = {}
+        for counts in self._promised.values():
+            for name, n in counts.items():
+                promised[name] = promised.get(name, 0) + n
+        return {name: n - self._topics[name].count for name, n in promised.items()
+                if name in self._topics and n > self._topics[name].count}
 
     def drain(self) -> int:
         """Take everything waiting on every subscription once round; return how many."""
@@ -349,12 +390,23 @@ class Recorder(Node):
                 self.idle()
         # Stop requested: publishers that are shutting down may still be delivering.
         idle_since = time.monotonic()
-        while time.monotonic() - idle_since < self._drain_idle_s:
+        give_up = idle_since + self._owed_wait_s
+        while True:
             if self.drain():
                 idle_since = time.monotonic()
-            else:
-                self.poll_graph()
-                self.wait(0.05)
+                continue
+            now = time.monotonic()
+            if now - idle_since >= self._drain_idle_s:
+                # Owed by a publisher that is still there (one that exited can send nothing more).
+                owed = {t: n for t, n in self.owed().items() if self.count_publishers(t) > 0}
+                if not owed:
+                    break
+                if now > give_up:
+                    print(f"fxts_recorder: stopped with messages still owed after {self._owed_wait_s:g} s: "
+                          + ", ".join(f"{t} {n}" for t, n in sorted(owed.items())), file=sys.stderr)
+                    break
+            self.poll_graph()
+            self.wait(0.05)
         return 0
 
     def finish(self) -> None:
