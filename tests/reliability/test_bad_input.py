@@ -92,11 +92,19 @@ def test_outside_publisher_never_causes_a_bad_command_and_is_counted(injected_ru
     assert graph == s["messages_published"]["/segway/voltage"]
     b = s["bad_input"]
     assert b["bad_commands_published"] == 0 and b["controller_output_guard"] == 0
-    # The last trigger is 500 steps before the end, but the injector lags behind the plant under
-    # load: at most one trigger's worth (4 states, 4 references) may reach the controller after it
-    # stopped and go uncounted, never more.
-    assert sent["states"] - 4 <= b["controller_ignored_states"] <= sent["states"]
-    assert sent["references"] - 4 <= b["controller_rejected_references"] <= sent["references"]
+    # Under load the injector can lag so far behind that its last triggers reach the graph after
+    # the controller stopped. What reached it before is what the recorder received before the
+    # controller's final diagnostics; of that, at most one trigger's worth (4 states, 4
+    # references, sent in one burst) can have been still queued when it stopped, never more.
+    t_final = max(lt for _topic, lt, m in bag_messages(bag, ["/diagnostics"])
+                  if any(st.name == "/fxts_controller" and any(kv.key == "final" for kv in st.values)
+                         for st in m.status))
+    before = {topic: sum(m.header.frame_id == "injector" and lt < t_final
+                         for _t, lt, m in bag_messages(bag, [topic]))
+              for topic in ("/segway/state", "/fxts/reference")}
+    assert before["/segway/state"] > 0 and before["/fxts/reference"] > 0, before
+    assert before["/segway/state"] - 4 <= b["controller_ignored_states"] <= sent["states"]
+    assert before["/fxts/reference"] - 4 <= b["controller_rejected_references"] <= sent["references"]
     # 5 commands per trigger (2 non-finite, 3 wrong step); those arriving after the plant's last
     # state are never read (it has stopped), which under load can be the last few triggers.
     n = sent["commands"] // 5
