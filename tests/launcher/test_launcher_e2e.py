@@ -13,6 +13,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
+from fxts_bringup.processes import ros_env
 
 
 def read_ros2_messages(path: str, topics: list[str] | None = None):
@@ -146,8 +147,8 @@ def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
     dom = str(domain_id)
     # The replay starts once echo and hz have subscribed, paced by simulated time (the recording's
     # wall-clock gaps, e.g. the planner's start-up before step 1, vary with the machine's load) and
-    # slowed to 10 s of replay, so it is still publishing when `topics list` looks.
-    rep = procs.start([PY, LAUNCH, "replay", d / "run.mcap", "--clock", "sim", "--rate", "0.03",
+    # slowed to 20 s of replay, so it is still publishing while `topics list` looks.
+    rep = procs.start([PY, LAUNCH, "replay", d / "run.mcap", "--clock", "sim", "--rate", "0.015",
                        "--domain-id", dom, "--topics", "/segway/state", "/clock", "--wait-subscribers", "1"],
                       domain_id=domain_id)
     tools = {
@@ -157,21 +158,24 @@ def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
                           domain_id=domain_id),
     }
     out = {}
-    stdout, stderr = tools["echo"].communicate(timeout=90)
-    assert tools["echo"].returncode == 0, stderr
-    out["echo"] = stdout  # the replay is publishing now
-    tools["list"] = procs.start([PY, LAUNCH, "topics", "list", "-v", "--wait", "3", "--domain-id", dom],
-                                domain_id=domain_id)
-    for name in ("hz", "list"):
-        p = tools[name]
+    for name, p in tools.items():
         stdout, stderr = p.communicate(timeout=90)
         assert p.returncode == 0, (name, stderr)
         out[name] = stdout
-    assert "/segway/state [fxts_msgs/msg/SegwayState]" in out["list"]
-    assert "pub /fxts_replay: reliable, transient_local" in out["list"]
     assert out["echo"].count("---") == 2 and "theta:" in out["echo"] and "step: " in out["echo"]
     rates = [float(m) for m in re.findall(r"average rate: ([\d.]+) Hz", out["hz"])]
     assert rates and max(rates) > 10.0, out["hz"]
+    # The replay is publishing. `topics list` is a snapshot after --wait seconds of discovery; a
+    # fresh participant has (rarely, seen once in CI) discovered nothing within 3 s: look again.
+    for _attempt in range(3):
+        cp = subprocess.run([PY, LAUNCH, "topics", "list", "-v", "--wait", "3", "--domain-id", dom],
+                            env=ros_env(domain_id), capture_output=True, text=True, timeout=60)
+        assert cp.returncode == 0, cp.stderr
+        if "/segway/state [" in cp.stdout:
+            break
+    assert rep.poll() is None, "the replay ended before the listing"
+    assert "/segway/state [fxts_msgs/msg/SegwayState]" in cp.stdout
+    assert "pub /fxts_replay: reliable, transient_local" in cp.stdout
     rep.communicate(timeout=120)
     assert rep.returncode == 0
 
