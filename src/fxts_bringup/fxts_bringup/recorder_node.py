@@ -50,6 +50,7 @@ from rclpy.serialization import deserialize_message
 
 from fxts_bringup import bagqos, msgdefs
 from fxts_ros import diagnostics, node_main, qos, topics
+from fxts_ros.diagnostic_keys import FINAL, published_counts
 
 LIBRARY = "fxts_recorder 0.1 (mcap python)"
 OVERLAP_S = 0.5
@@ -259,6 +260,7 @@ class Recorder(Node):
         written = topic.written
         # Only after the retired subscriptions are gone: a newer message ends the de-duplication.
         dedupe_end = None if topic.retired_newest_ns is None else topic.retired_newest_ns + DEDUPE_MARGIN_NS
+        is_diagnostics, is_clock = topic.name == topics.DIAGNOSTICS, topic.name == self._clock_topic
         n = taken = 0
         while taken < limit:
             got = take(cls, True)
@@ -284,9 +286,9 @@ class Recorder(Node):
             add(channel, log_time=recv, data=data, publish_time=source or recv,
                 sequence=(info["publication_sequence_number"] or 0) & 0xFFFFFFFF)
             n += 1
-            if topic.name == topics.DIAGNOSTICS:
+            if is_diagnostics:
                 self._note_final_counts(data, cls)
-            elif topic.name == self._clock_topic:
+            elif is_clock:
                 # rosgraph_msgs/Clock in CDR: 4-byte encapsulation header, int32 sec, uint32 nanosec.
                 self._latest_clock_ns = int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000 + int.from_bytes(data[8:12], "little")
         topic.count += n
@@ -300,17 +302,8 @@ class Recorder(Node):
             return
         for st in msg.status:
             values = {kv.key: kv.value for kv in st.values}
-            if "final" not in values:
-                continue
-            counts = {}
-            for key, value in values.items():
-                if key.startswith("published:"):
-                    name = key.split(":", 1)[1]
-                    try:
-                        counts[name if name.startswith("/") else "/" + name] = int(float(value))
-                    except ValueError:
-                        continue
-            self._promised[st.name] = counts
+            if FINAL in values:
+                self._promised[st.name] = published_counts(values)
 
     def owed(self) -> dict[str, int]:
         """Messages the nodes' final diagnostics say they published on a recorded topic, beyond

@@ -22,6 +22,7 @@ from rosbags.highlevel import AnyReader
 
 from fxts_bringup.safety import U_TOL, distance_to_box
 from fxts_bringup.scenarios import Numbers
+from fxts_ros.diagnostic_keys import FINAL, published_counts
 
 __all__ = ["Run", "load_run", "summarize"]
 
@@ -101,10 +102,6 @@ def recorded_counts(path: Path) -> tuple[dict[str, int], float]:
     return counts, span
 
 
-def _topic_name(name: str) -> str:
-    return name if name.startswith("/") else "/" + name
-
-
 def _decode_mcap_ros2(cache: dict[str, Any], conn: Any, raw: bytes) -> Any:
     """Decode with mcap_ros2 instead (rosbags refuses e.g. a trailing empty float64[] that
     Fast CDR pads differently)."""
@@ -182,15 +179,12 @@ def load_run(path: str | Path) -> Run:
                 }
             else:  # /diagnostics: each node's last message holds its final publish counts
                 for st in m.status:
-                    run.diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
-                    if any(kv.key == "final" for kv in st.values):
+                    values = run.diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
+                    if FINAL in values:
                         run.final_nodes.append(st.name)
-                    counts = {kv.key.split(":", 1)[1]: kv.value for kv in st.values
-                              if kv.key.startswith("published:")}
+                    counts = published_counts(values)
                     if counts:
-                        last_diag[st.name] = {
-                            _topic_name(k): int(float(v)) for k, v in counts.items()
-                        }
+                        last_diag[st.name] = counts
     for counts in last_diag.values():
         for topic, n in counts.items():
             run.published[topic] = run.published.get(topic, 0) + n

@@ -15,6 +15,7 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 
 from fxts_ros import qos, topics
+from fxts_ros.diagnostic_keys import FINAL, published_key
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -49,11 +50,11 @@ class Diagnostics:
         level, message = self._status()
         self.published[topics.DIAGNOSTICS] = self.published.get(topics.DIAGNOSTICS, 0) + 1
         values = [KeyValue(key=k, value=str(v)) for k, v in self.counters.items()]
-        values += [KeyValue(key=f"published:{t}", value=str(n)) for t, n in self.published.items()]
+        values += [KeyValue(key=published_key(t), value=str(n)) for t, n in self.published.items()]
         if self._final:
             # Marks the node's last message: its published counts are complete (a node that was
             # killed never sends one, and the summary then knows its counts are not final).
-            values.append(KeyValue(key="final", value="1"))
+            values.append(KeyValue(key=FINAL, value="1"))
         status = DiagnosticStatus(
             level=level, name=self._name, message=message, hardware_id="fxts", values=values
         )
