@@ -43,7 +43,7 @@ from fxts_controller.fxt_params import FxtParams
 from fxts_controller.status import BAD_INPUT, NAMES, NO_REFERENCE, STALE_REFERENCE
 from fxts_ros import diagnostics, node_main, qos, topics
 from fxts_ros.fast_take import FastTake
-from fxts_ros.gate import wait_for_subscribers
+from fxts_ros.gate import gate_open
 from fxts_ros.params import Param, declare, install_validator
 from fxts_ros.timebase import ns_from_stamp, period_index, seconds_to_ns
 
@@ -319,12 +319,8 @@ class ControllerNode(Node):
     def run(self, stop: node_main.StopFlag) -> int:
         """Spin until asked to stop; a plan that never comes turns into STALE after the timeout."""
         want = self._expected
-        failed = wait_for_subscribers(
-            [(self._cmd_pub, int(want[0])), (self._status_pub, int(want[1]))], stop=stop, timeout_s=self._start_timeout_s
-        )
-        if failed is not None:
-            if failed != "stopped":
-                self.get_logger().error(failed)
+        readers = [(self._cmd_pub, int(want[0])), (self._status_pub, int(want[1]))]
+        if not gate_open(self, readers, stop=stop, timeout_s=self._start_timeout_s):
             return 0 if stop.requested else 1
         spin = self._fast.spin
         while not stop.requested:

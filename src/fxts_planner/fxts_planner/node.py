@@ -19,7 +19,7 @@ from fxts_planner.mpc import MpcPlanner, MpcSettings
 from fxts_planner.status import OPTIMAL, SHIFTED
 from fxts_ros import diagnostics, node_main, qos, topics
 from fxts_ros.fast_take import FastTake
-from fxts_ros.gate import wait_for_subscribers
+from fxts_ros.gate import gate_open
 from fxts_ros.params import Param, declare, install_validator
 from fxts_ros.timebase import ns_from_stamp, period_index, seconds_to_ns
 from segway_sim.model import linearization
@@ -180,10 +180,7 @@ class PlannerNode(Node):
 
     def run(self, stop: node_main.StopFlag) -> int:
         """Wait for the reference's subscribers, then spin until asked to stop."""
-        failed = wait_for_subscribers([(self._pub, self._expected)], stop=stop, timeout_s=self._start_timeout_s)
-        if failed is not None:
-            if failed != "stopped":
-                self.get_logger().error(failed)
+        if not gate_open(self, [(self._pub, self._expected)], stop=stop, timeout_s=self._start_timeout_s):
             return 0 if stop.requested else 1
         while not stop.requested:
             self._fast.spin(0.05)

@@ -13,7 +13,7 @@ stream can also name the nodes that must be among its readers.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 from rclpy.node import Node
@@ -58,7 +58,7 @@ def wait_for_subscribers(
 
     def short() -> tuple[Readers, list[str]] | None:
         for r in entries:
-            absent = missing_readers(node, r) if r.names else []  # type: ignore[arg-type]
+            absent = missing_readers(node, r)  # type: ignore[arg-type]
             if absent or r.publisher.get_subscription_count() < r.count:
                 return r, absent
         return None
@@ -78,3 +78,15 @@ def wait_for_subscribers(
                 text += f"(not subscribed: {', '.join(absent)}) "
             return text + f"appeared within {timeout_s} s"
         time.sleep(0.005)
+
+
+def gate_open(
+    node: Node, wanted: Sequence[Readers | tuple[Publisher, int]], *, stop: StopFlag, timeout_s: float,
+    report: Callable[[str], object] | None = None,
+) -> bool:
+    """:func:`wait_for_subscribers` for a node's ``run()``: True when the readers are there;
+    on a timeout the message goes to ``report`` (default: the node's error log)."""
+    failed = wait_for_subscribers(wanted, stop=stop, timeout_s=timeout_s, node=node)
+    if failed is not None and failed != "stopped":
+        (report or node.get_logger().error)(failed)
+    return failed is None

@@ -15,10 +15,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
-
 from fxts_ros import diagnostics, node_main, qos, topics
 from fxts_ros.fast_take import FastTake
-from fxts_ros.gate import Readers, wait_for_subscribers
+from fxts_ros.gate import Readers, gate_open
 from fxts_ros.params import Param, declare, install_validator
 from fxts_ros.timebase import stamp_from_ns
 from segway_sim.integrator import rk4_step
@@ -129,21 +128,13 @@ class SegwaySimNode(Node):
     # -- loops -----------------------------------------------------------------------------
     def run(self, stop: node_main.StopFlag) -> int:
         """Wait for the graph, then integrate until the duration or a stop request."""
-        if not self._wait_for_subscribers(stop):
+        s = self.settings
+        readers = [Readers(self._state_pub, s.expected_subscribers, s.expected_readers)]
+        if not gate_open(self, readers, stop=stop, timeout_s=s.start_timeout_s, report=self._fail):
             return 0 if stop.requested else 1
-        if self.settings.mode == "lockstep":
+        if s.mode == "lockstep":
             return self._run_lockstep(stop)
         return self._run_realtime(stop)
-
-    def _wait_for_subscribers(self, stop: node_main.StopFlag) -> bool:
-        s = self.settings
-        failed = wait_for_subscribers(
-            [Readers(self._state_pub, s.expected_subscribers, s.expected_readers)],
-            stop=stop, timeout_s=s.start_timeout_s, node=self,
-        )
-        if failed is not None and failed != "stopped":
-            self._fail(failed)
-        return failed is None
 
     def _run_lockstep(self, stop: node_main.StopFlag) -> int:
         last = self.settings.steps
