@@ -9,7 +9,7 @@ or finite for the wrong step (k-5, k+10**6) and duplicated (k-1). Prints its cou
 The jump is far beyond any step of the run: the injector lags behind the plant under load, and a
 finite command for exactly the step the plant waits for would be applied (rclpy gives no publisher
 identity, docs/reliability.md); that known limit is not what this injector tests. For the same
-reason it reads the state with a short history (it skips states rather than falling far behind)
+reason it reads the state with a short history (it skips states rather than falling far behind) and
 triggers only up to the step given as its third argument, well before the end of the run, so that
 what it sends reaches the graph while it still runs. Arguments: every, seconds, last trigger step.
 """
