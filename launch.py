@@ -3,6 +3,7 @@
 
     launch.py run --scenario paper1|paper2|FILE.yaml --out DIR [--set NODE.PARAM=VALUE]...
                   [--duration S] [--mode lockstep|realtime] [--domain-id N]
+                  [--isolated | --group NODE,NODE... ...] [--component NODE=MODULE:CLASS]
     launch.py compare DIR1 DIR2 [--out DIR]
     launch.py replay DIR/run.mcap [--rate X] [--clock log|sim] [--domain-id N]
     launch.py topics list [--domain-id N]
@@ -53,6 +54,17 @@ def parser() -> argparse.ArgumentParser:
                      help="wall-clock limit of the run [s] (default 60 + 60 x duration)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures and report.md")
     run.add_argument("--quiet", action="store_true", help="no progress lines")
+    comp = run.add_argument_group(
+        "composition", "by default one container process hosts the recorder, segway_sim, fxts_planner and "
+        "fxts_controller; they exchange messages in-process and stay visible on their topics")
+    comp.add_argument("--isolated", action="store_true", help="one process per node instead")
+    comp.add_argument("--group", dest="groups", action="append", default=[], metavar="NODE,NODE...",
+                      type=lambda text: [n.strip() for n in text.split(",") if n.strip()],
+                      help="one process hosting these nodes; repeat for each process, naming every node once "
+                           "(e.g. --group fxts_recorder,segway_sim,fxts_controller --group fxts_planner)")
+    comp.add_argument("--component", dest="components", action="append", default=[], metavar="NODE=MODULE:CLASS",
+                      help="host a Component subclass of your own in NODE's place (importable by the node's "
+                           "process, e.g. on PYTHONPATH)")
     _add_domain(run, default=None)
 
     cmp_ = sub.add_parser("compare", help="plot runs side by side (e.g. FxT vs exponential)")
@@ -113,9 +125,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "run":
         from fxts_bringup.launcher import Options, run
 
+        components = {}
+        for item in args.components:
+            role, sep, target = item.partition("=")
+            if not sep or ":" not in target:
+                ap.error(f"--component takes NODE=MODULE:CLASS, got {item!r}")
+            components[role] = target
         return run(Options(scenario=args.scenario, out=args.out, overrides=args.overrides,
                            duration_s=args.duration, mode=args.mode, domain_id=args.domain_id,
-                           timeout_s=args.timeout, plots=not args.no_plots, quiet=args.quiet))
+                           timeout_s=args.timeout, plots=not args.no_plots, quiet=args.quiet,
+                           isolated=args.isolated, groups=args.groups, components=components))
     if args.command == "compare":
         from fxts_bringup.plots import compare
 

@@ -22,6 +22,7 @@ setup(
     entry_points={
         "console_scripts": [
             "fxts_recorder = fxts_bringup.recorder_node:main",
+            "fxts_container = fxts_bringup.container_main:main",
         ],
     },
 )

@@ -1,10 +1,16 @@
 """``launch.py run``: the graph on a fresh ROS domain, recorded to MCAP, then summarised and plotted.
 
-Order (docs/protocol.md): recorder first (its subscriptions exist before any publisher), then
-``segway_sim``, ``fxts_planner`` and ``fxts_controller``; the plant waits by discovery for its
-three state subscribers. The run ends when the plant stops by itself after ``duration_s`` of
-simulated time; then the controller and planner get SIGINT (each publishes its final
-/diagnostics and waits for acknowledgements), then the recorder (it drains and finalises).
+Composition: by default one container process hosts the recorder, ``segway_sim``,
+``fxts_planner`` and ``fxts_controller`` (``fxts_container``, :mod:`fxts_ros.container`): they
+exchange messages in-process and stay visible on their topics to outside tools. ``--isolated``
+starts one process per node (each node's own entry point); ``--group`` asks for any grouping.
+
+Order (docs/protocol.md): the recorder's process first (its subscriptions exist before any
+publisher), then the others, the plant's first; the plant waits for its three state subscribers
+(in-process ones count at once, others by discovery). The run ends when the plant stops by
+itself after ``duration_s`` of simulated time; its container then finishes every node it hosts.
+Processes that remain get SIGINT (each node publishes its final /diagnostics and waits for
+acknowledgements), the recorder's last (it drains and finalises).
 
 Faults (docs/reliability.md): a child that dies, a plant timeout or SIGINT/SIGTERM to the
 launcher stop the run the same ordered way; the recording so far is finalised (or, when the
@@ -24,15 +30,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from fxts_bringup import scenarios
 from fxts_bringup.processes import Child, Group, executable, ros_env
 from fxts_ros.domain import reserve_domain_id
 
-NODE_EXES = {"segway_sim": ("segway_sim", "segway_sim"),
+NODE_EXES = {"fxts_recorder": ("fxts_bringup", "fxts_recorder"),
+             "segway_sim": ("segway_sim", "segway_sim"),
              "fxts_planner": ("fxts_planner", "fxts_planner"),
              "fxts_controller": ("fxts_controller", "fxts_controller")}
-START_ORDER = ("segway_sim", "fxts_planner", "fxts_controller")
-STOP_ORDER = ("fxts_controller", "fxts_planner", "segway_sim")
+CONTAINER_EXE = ("fxts_bringup", "fxts_container")
+NODES = tuple(NODE_EXES)
+"""Every node of a run, in start order (the recorder first)."""
+STOP_ORDER = ("fxts_controller", "fxts_planner", "segway_sim", "fxts_recorder")
+COMPOSED = "fxts_container"
+"""The process name of the default composition (all nodes in one container)."""
 RECORDER_READY_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 15.0
 RECORDER_STOP_TIMEOUT_S = 120.0
@@ -76,14 +89,56 @@ class Options:
     quiet: bool = False
     """No progress lines while the run goes (the start and result lines stay)."""
 
+    isolated: bool = False
+    """One process per node (as ``ros2 run`` each); default: all in one container."""
+
+    groups: list[list[str]] = field(default_factory=list)
+    """Explicit processes (``--group``): each a list of node names; every node exactly once."""
+
+    components: dict[str, str] = field(default_factory=dict)
+    """``{node: MODULE:CLASS}`` (``--component``): a class of your own hosted in that role."""
+
+
+def composition(opts: Options) -> dict[str, list[str]]:
+    """``{process name: [node names]}`` asked for by ``opts`` (raises ValueError when invalid)."""
+    for role in opts.components:
+        if role not in NODES:
+            msg = f"--component {role}=...: unknown node {role!r} (choose from {', '.join(NODES)})"
+            raise ValueError(msg)
+    if opts.groups:
+        if opts.isolated:
+            msg = "--isolated and --group exclude each other"
+            raise ValueError(msg)
+        named = [n for g in opts.groups for n in g]
+        unknown = sorted(set(named) - set(NODES))
+        if unknown:
+            msg = f"--group: unknown node {', '.join(unknown)} (choose from {', '.join(NODES)})"
+            raise ValueError(msg)
+        twice = sorted({n for n in named if named.count(n) > 1})
+        missing = [n for n in NODES if n not in named]
+        if twice or missing:
+            msg = ("--group must name every node exactly once: "
+                   + (f"named twice: {', '.join(twice)}; " if twice else "")
+                   + (f"missing: {', '.join(missing)}" if missing else "")).rstrip("; ")
+            raise ValueError(msg)
+        ordered = [sorted(g, key=NODES.index) for g in opts.groups]
+        ordered.sort(key=lambda g: NODES.index(g[0]))
+        return {(g[0] if len(g) == 1 else f"{COMPOSED}_{k}"): g for k, g in enumerate(ordered, 1)}
+    if opts.isolated:
+        return {n: [n] for n in NODES}
+    return {COMPOSED: list(NODES)}
+
 
 @dataclass(frozen=True)
 class _Plan:
-    """A validated run: its scenario and every path it will write."""
+    """A validated run: its scenario, its processes and every path it will write."""
 
     scenario: scenarios.Scenario
     numbers: scenarios.Numbers
-    exes: dict[str, Path]
+    processes: dict[str, list[str]]
+    """``{process name: node names}``, in start order."""
+    argv: dict[str, list[str]]
+    """The command line of each process."""
     out: Path
     bag: Path
     params: Path
@@ -93,16 +148,20 @@ class _Plan:
 
 @dataclass
 class _Graph:
-    """The started children: the recorder and the three nodes by name."""
+    """The started processes by name, and which one hosts each node."""
 
-    recorder: Child
-    nodes: dict[str, Child] = field(default_factory=dict)
+    processes: dict[str, Child] = field(default_factory=dict)
+    host: dict[str, str] = field(default_factory=dict)
+    """``{node name: process name}``."""
     started_at: float = 0.0
     """``time.monotonic()`` just before the nodes were started (the run's wall time counts from it)."""
 
+    def of(self, node: str) -> Child:
+        return self.processes[self.host[node]]
+
     @property
     def plant(self) -> Child:
-        return self.nodes["segway_sim"]
+        return self.of("segway_sim")
 
 
 class _StopSignals:
@@ -182,8 +241,7 @@ def _prepare(opts: Options) -> _Plan:
     """
     scenario = scenarios.load(opts.scenario, overrides=opts.overrides, duration_s=opts.duration_s,
                               mode=opts.mode)
-    exes = {n: executable(*NODE_EXES[n]) for n in NODE_EXES}
-    exes["fxts_recorder"] = executable("fxts_bringup", "fxts_recorder")
+    processes = composition(opts)
     if opts.domain_id is not None and not 0 <= opts.domain_id <= 232:
         msg = f"--domain-id must be in 0..232, got {opts.domain_id}"
         raise ValueError(msg)
@@ -192,37 +250,50 @@ def _prepare(opts: Options) -> _Plan:
     bag = out / "run.mcap"
     bag.unlink(missing_ok=True)
     params = out / "params.yaml"
-    params.write_text(f"# generated by launch.py from {scenario.source}\n" + scenario.params_yaml())
     status_path = out / ".recorder_status.json"
     status_path.unlink(missing_ok=True)
+    recorder = {"fxts_recorder": {"ros__parameters": {
+        "out": str(bag), "status_file": str(status_path), "chunk_size": RECORDER_CHUNK_BYTES}}}
+    params.write_text(f"# generated by launch.py from {scenario.source}\n" + scenario.params_yaml()
+                      + yaml.safe_dump(recorder, sort_keys=False))
+    argv: dict[str, list[str]] = {}
+    for name, nodes in processes.items():
+        if len(nodes) == 1 and nodes[0] not in opts.components:
+            cmd = [str(executable(*NODE_EXES[nodes[0]]))]
+        else:
+            cmd = [str(executable(*CONTAINER_EXE))]
+            cmd += [f"{n}={opts.components[n]}" if n in opts.components else n for n in nodes]
+        argv[name] = [*cmd, "--ros-args", "--params-file", str(params)]
     timeout_s = opts.timeout_s if opts.timeout_s is not None else 60.0 + 60.0 * scenario.duration_s
-    return _Plan(scenario=scenario, numbers=scenario.numbers(), exes=exes, out=out, bag=bag, params=params,
-                 status_path=status_path, timeout_s=timeout_s)
+    return _Plan(scenario=scenario, numbers=scenario.numbers(), processes=processes, argv=argv, out=out, bag=bag,
+                 params=params, status_path=status_path, timeout_s=timeout_s)
 
 
 def _start(group: Group, plan: _Plan, *, env: dict[str, str], stop: _StopSignals) -> _Graph:
-    """The recorder, then (once it is ready) the plant, planner and controller. Raises RunFailed."""
+    """The recorder's process, then (once it is ready) the others. Raises RunFailed."""
     logs = plan.out / "logs"
-    recorder = group.start(
-        "fxts_recorder",
-        [str(plan.exes["fxts_recorder"]), "--ros-args", "-p", f"out:={plan.bag}",
-         "-p", f"status_file:={plan.status_path}", "-p", f"chunk_size:={RECORDER_CHUNK_BYTES}"],
-        env=env, log_dir=logs)
+    graph = _Graph(host={n: p for p, nodes in plan.processes.items() for n in nodes})
+    first = graph.host["fxts_recorder"]
+    recorder = graph.processes[first] = group.start(first, plan.argv[first], env=env, log_dir=logs)
     deadline = time.monotonic() + RECORDER_READY_TIMEOUT_S
-    while (_read_status(plan.status_path) or {}).get("state") not in ("ready", "recording"):
+    while (_read_status(plan.status_path) or {}).get("state") not in ("ready", "recording", "done"):
         if recorder.returncode is not None:
-            msg = (f"the recorder exited with code {recorder.returncode} before it was ready "
+            msg = (f"{first} exited with code {recorder.returncode} before the recorder was ready "
                    f"(see {recorder.log_path}): {recorder.tail(1)}")
             raise RunFailed(msg)
         if time.monotonic() > deadline or stop.raised:
             msg = f"the recorder was not ready within {RECORDER_READY_TIMEOUT_S:g} s"
             raise RunFailed(msg)
-        time.sleep(0.05)
-    graph = _Graph(recorder, started_at=time.monotonic())
-    for name in START_ORDER:
-        graph.nodes[name] = group.start(
-            name, [str(plan.exes[name]), "--ros-args", "--params-file", str(plan.params)], env=env, log_dir=logs)
+        time.sleep(0.02)
+    graph.started_at = time.monotonic()
+    for name in sorted(plan.processes, key=lambda p: _START_RANK[plan.processes[p][0]]):
+        if name != first:
+            graph.processes[name] = group.start(name, plan.argv[name], env=env, log_dir=logs)
     return graph
+
+
+# The plant's process right after the recorder's: its start gate then waits for the others.
+_START_RANK = {"fxts_recorder": 0, "segway_sim": 1, "fxts_planner": 2, "fxts_controller": 3}
 
 
 def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> str | None:
@@ -236,8 +307,8 @@ def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> 
         if code is not None:
             if code == 0:
                 return None
-            return f"segway_sim exited with code {code} (see {plant.log_path}): {plant.tail(1)}"
-        for name, child in [*graph.nodes.items(), ("fxts_recorder", graph.recorder)]:
+            return f"{graph.host['segway_sim']} exited with code {code} (see {plant.log_path}): {plant.tail(1)}"
+        for name, child in graph.processes.items():
             if child is not plant and child.returncode is not None:
                 return (f"{name} exited with code {child.returncode} while the run was going "
                         f"(see {child.log_path}): {child.tail(1)}")
@@ -263,26 +334,27 @@ def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> 
 
 
 def _stop(graph: _Graph, *, failure: str | None) -> str | None:
-    """SIGINT to the controller, planner and plant, then the recorder (it drains and finalises).
+    """SIGINT to every process still running, the recorder's last (it drains and finalises).
 
     Returns ``failure``, or the first shutdown problem when there was none.
     """
-    nodes = graph.nodes
-    for name in STOP_ORDER:
-        nodes[name].signal(signal.SIGINT)
-    for name in STOP_ORDER:
-        code = nodes[name].stop(STOP_TIMEOUT_S)
+    order: list[str] = []
+    for node in STOP_ORDER:
+        name = graph.host[node]
+        if name not in order:
+            order.append(name)
+    recorder = order.pop(order.index(graph.host["fxts_recorder"]))
+    for name in order:
+        graph.processes[name].signal(signal.SIGINT)
+    for name in [*order, recorder]:
+        child = graph.processes[name]
+        code = child.stop(RECORDER_STOP_TIMEOUT_S if name == recorder else STOP_TIMEOUT_S)
         if failure is not None:
             continue
-        if nodes[name].killed:
+        if child.killed:
             failure = f"{name} did not stop within {STOP_TIMEOUT_S:g} s of SIGINT and was killed"
-        elif code not in (0, -signal.SIGINT) and name != "segway_sim":
-            failure = (f"{name} exited with code {code} at shutdown (see {nodes[name].log_path}): "
-                       f"{nodes[name].tail(1)}")
-    recorder = graph.recorder
-    code = recorder.stop(RECORDER_STOP_TIMEOUT_S)
-    if code != 0 and failure is None:
-        failure = f"the recorder exited with code {code} (see {recorder.log_path}): {recorder.tail(1)}"
+        elif code not in (0, -signal.SIGINT) and child is not graph.plant:
+            failure = f"{name} exited with code {code} at shutdown (see {child.log_path}): {child.tail(1)}"
     return failure
 
 
@@ -344,7 +416,8 @@ def _outputs(plan: _Plan, *, wall_time_s: float, plots: bool, aborted: str | Non
 
     bag, out, numbers = plan.bag, plan.out, plan.numbers
     run_data = summary.load_run(bag)
-    result = summary.summarize(bag, numbers, wall_time_s=wall_time_s, run=run_data, aborted=aborted)
+    result = summary.summarize(bag, numbers, wall_time_s=wall_time_s, run=run_data, aborted=aborted,
+                               composition=plan.processes)
     _write_summary(out, result)
     say(f"bag:     {bag}")
     say(f"summary: {out / 'summary.json'}")

@@ -1,5 +1,9 @@
 """The recorder: every topic of the graph, as raw CDR, into one MCAP file in rosbag2's convention.
 
+In a container with other nodes it taps the in-process bus: every message a node of its process
+publishes reaches it already serialised, with its publish time, and nothing of it goes through
+DDS (:mod:`fxts_ros.intra`). Everything else comes through DDS subscriptions, as described here.
+
 Known topics are subscribed before anything else starts (reliable, KEEP_ALL, the durability
 their publishers offer per ``fxts_ros.qos``); any other topic is picked up by polling the graph
 a few times a second, with a QoS compatible with what its publishers offer. The receive loop
@@ -43,14 +47,15 @@ from pathlib import Path
 from typing import Any
 
 from mcap.writer import CompressionType, Writer
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from fxts_bringup import bagqos, msgdefs
-from fxts_ros import diagnostics, node_main, qos, topics
+from fxts_ros import container, diagnostics, qos, topics
+from fxts_ros.component import Component
+from fxts_ros.container import Container
 from fxts_ros.diagnostic_keys import FINAL, published_counts
+from fxts_ros.intra import Outlet, Tap
 
 LIBRARY = "fxts_recorder 0.1 (mcap python)"
 OVERLAP_S = 0.5
@@ -96,7 +101,6 @@ class _Topic:
     sub: Any
     reliability: ReliabilityPolicy
     durability: DurabilityPolicy
-    channel_id: int | None = None
     count: int = 0
     retired: list[Any] = field(default_factory=list)
     """Subscriptions replaced by ``sub`` that still receive until the new one has matched."""
@@ -113,11 +117,24 @@ class _Topic:
         return [*self.retired, self.sub]
 
 
-class Recorder(Node):
-    """Subscribes raw to everything and appends to an MCAP writer."""
+@dataclass
+class _LocalTopic:
+    """A topic published in this process: its messages come from the bus, serialised once."""
 
-    def __init__(self) -> None:
-        super().__init__("fxts_recorder", start_parameter_services=False)
+    name: str
+    type_name: str
+    count: int = 0
+    kind: str = ""
+    """``diagnostics``, ``clock`` or empty: what else the recorder reads from it."""
+
+
+class Recorder(Component):
+    """Subscribes raw to everything (or taps the bus in a container) and appends to an MCAP writer."""
+
+    serves_executor = False  # no timers, no parameter services: nothing for the executor
+
+    def __init__(self, *, host: Container) -> None:
+        super().__init__("fxts_recorder", host=host, start_parameter_services=False)
         out = self.declare_parameter("out", "").value
         if not out:
             msg = "parameter 'out' (path of the MCAP file to write) is required"
@@ -137,16 +154,47 @@ class Recorder(Node):
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library=LIBRARY)
         self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
+        self._local: dict[str, _LocalTopic] = {}
         self._skipped: dict[str, str] = {}
-        self._waitset: Any = None
         self._latest_clock_ns: int | None = None
         self._clock_topic = topics.CLOCK
         self._t_start = time.monotonic()
         self._finished = False
+        self._bus = host.bus
+        self._add = self._writer.add_message
+        self._bus.taps.append(Tap(self._on_local, self.full_name))
+        self._wiring_done = False
+        now = time.monotonic()
+        self._next_drain = self._next_graph = self._next_status = now
+        self._waiting = False
+
+    def on_wired(self) -> None:
+        """Subscribe the known topics that no node in this process publishes (the bus has the
+        others), then say ready: the launcher starts the other processes only after that."""
         for name, (type_name, durability) in known_topics().items():
-            self._subscribe(name, type_name, ReliabilityPolicy.RELIABLE, durability)
+            if not self._bus.outlets(name):
+                self._subscribe(name, type_name, ReliabilityPolicy.RELIABLE, durability)
+        self._wiring_done = True
         self._write_status(state="ready")
+
+    # --- in-process messages -----------------------------------------------------------------
+
+    def _on_local(self, item: tuple[Outlet, bytes, int]) -> None:
+        """A message published in this process (the bus serialised it once for every reader)."""
+        outlet, data, t_ns = item
+        topic = self._local.get(outlet.topic)
+        if topic is None:
+            topic = self._local[outlet.topic] = _LocalTopic(outlet.topic, outlet.type_name)
+            topic.kind = {topics.DIAGNOSTICS: "diagnostics", self._clock_topic: "clock"}.get(outlet.topic, "")
+        channel = self._channels.get(topic.name)
+        if channel is None:
+            channel = self._channel(topic.name, topic.type_name)
+        self._add(channel, log_time=t_ns, data=data, publish_time=t_ns, sequence=outlet.count & 0xFFFFFFFF)
+        topic.count += 1
+        if topic.kind:
+            self._note(topic.kind, data, outlet.msg_type)
 
     # --- subscriptions ---------------------------------------------------------------------
 
@@ -177,7 +225,8 @@ class Recorder(Node):
             if old.written is None:
                 old.written = set()
             old.resubscribed_at, old.matched_at, old.retired_newest_ns = time.monotonic(), None, None
-        self._waitset = None
+        if self._bus.outlets(name):
+            self.host.local_dds_subscription(name)
 
     def _retire(self, topic: _Topic, publishers: int) -> None:
         """Drop the replaced subscriptions once the new one has matched every publisher.
@@ -202,13 +251,14 @@ class Recorder(Node):
             self.destroy_subscription(old)
         topic.retired.clear()
         topic.retired_newest_ns = newest
-        self._waitset = None
 
     def poll_graph(self) -> None:
         """Subscribe to new topics; re-subscribe where a publisher's offer is incompatible."""
         for name, types in self.get_topic_names_and_types():
             if len(types) != 1 or name in self._skipped:
                 continue
+            if name not in self._topics and self._bus.outlets(name) and not self.host.foreign_publishers(self, name):
+                continue  # published in this process only: the bus delivers it
             infos = self.get_publishers_info_by_topic(name)
             topic = self._topics.get(name)
             if topic is not None and topic.retired:
@@ -231,20 +281,23 @@ class Recorder(Node):
 
     # --- writing ----------------------------------------------------------------------------
 
-    def _channel(self, topic: _Topic) -> int:
-        schema_id = self._schemas.get(topic.type_name)
+    def _channel(self, name: str, type_name: str) -> int:
+        """The MCAP channel of topic ``name`` (one per topic, whoever delivers its messages)."""
+        schema_id = self._schemas.get(type_name)
         if schema_id is None:
-            text = msgdefs.schema_text(topic.type_name)
-            schema_id = self._writer.register_schema(topic.type_name, "ros2msg", text.encode())
-            self._schemas[topic.type_name] = schema_id
-        offered = bagqos.dump(i.qos_profile for i in self.get_publishers_info_by_topic(topic.name))
-        topic.channel_id = self._writer.register_channel(
-            topic=topic.name,
+            text = msgdefs.schema_text(type_name)
+            schema_id = self._writer.register_schema(type_name, "ros2msg", text.encode())
+            self._schemas[type_name] = schema_id
+        profiles = [i.qos_profile for i in self.get_publishers_info_by_topic(name)]
+        if not profiles:  # in-process publishers the graph cache does not list yet
+            profiles = [o.qos for o in self._bus.outlets(name)]
+        channel = self._channels[name] = self._writer.register_channel(
+            topic=name,
             message_encoding="cdr",
             schema_id=schema_id,
-            metadata={"offered_qos_profiles": offered},
+            metadata={"offered_qos_profiles": bagqos.dump(profiles)},
         )
-        return topic.channel_id
+        return channel
 
     def _drain_one(self, topic: _Topic, limit: int = 2000) -> int:
         if topic.retired:
@@ -255,9 +308,10 @@ class Recorder(Node):
         """Write up to ``limit`` messages waiting on ``sub``; return how many were taken."""
         take = sub.handle.take_message
         cls = sub.msg_type
-        add = self._writer.add_message
-        channel = topic.channel_id
+        add = self._add
+        channel = self._channels.get(topic.name)
         written = topic.written
+        is_echo = self._bus.is_echo if self._bus.outlets(topic.name) else None
         # Only after the retired subscriptions are gone: a newer message ends the de-duplication.
         dedupe_end = None if topic.retired_newest_ns is None else topic.retired_newest_ns + DEDUPE_MARGIN_NS
         is_diagnostics, is_clock = topic.name == topics.DIAGNOSTICS, topic.name == self._clock_topic
@@ -268,6 +322,8 @@ class Recorder(Node):
                 break
             taken += 1
             data, info = got
+            if is_echo is not None and is_echo(topic.name, data):
+                continue  # this process's own message, recorded from the bus already
             source = info["source_timestamp"]
             if written is not None and source:
                 key = (source, info["publication_sequence_number"])
@@ -281,18 +337,25 @@ class Recorder(Node):
                 elif source > dedupe_end:
                     topic.written = written = None
             if channel is None:
-                channel = self._channel(topic)
+                channel = self._channel(topic.name, topic.type_name)
             recv = info["received_timestamp"]
             add(channel, log_time=recv, data=data, publish_time=source or recv,
                 sequence=(info["publication_sequence_number"] or 0) & 0xFFFFFFFF)
             n += 1
             if is_diagnostics:
-                self._note_final_counts(data, cls)
+                self._note("diagnostics", data, cls)
             elif is_clock:
-                # rosgraph_msgs/Clock in CDR: 4-byte encapsulation header, int32 sec, uint32 nanosec.
-                self._latest_clock_ns = int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000 + int.from_bytes(data[8:12], "little")
+                self._note("clock", data, cls)
         topic.count += n
         return taken
+
+    def _note(self, kind: str, data: bytes, cls: Any) -> None:
+        if kind == "clock":
+            # rosgraph_msgs/Clock in CDR: 4-byte encapsulation header, int32 sec, uint32 nanosec.
+            self._latest_clock_ns = (int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000
+                                     + int.from_bytes(data[8:12], "little"))
+        else:
+            self._note_final_counts(data, cls)
 
     def _note_final_counts(self, data: bytes, cls: Any) -> None:
         """Keep the publish counts of a node's final /diagnostics (about 1 Hz: decoding is cheap)."""
@@ -312,45 +375,28 @@ class Recorder(Node):
         for counts in self._promised.values():
             for name, n in counts.items():
                 promised[name] = promised.get(name, 0) + n
-        return {name: n - self._topics[name].count for name, n in promised.items()
-                if name in self._topics and n > self._topics[name].count}
+        counts = self.counts()
+        return {name: n - counts.get(name, 0) for name, n in promised.items()
+                if (name in self._topics or name in self._local) and n > counts.get(name, 0)}
 
     def drain(self) -> int:
-        """Take everything waiting on every subscription once round; return how many."""
-        n = sum(self._drain_one(t) for t in list(self._topics.values()))
-        if n:
-            self._idle_polls = 0
-        return n
-
-    def idle(self) -> None:
-        """Nothing was waiting: let a batch accumulate (cheaper than waking per message)."""
-        self._idle_polls += 1
-        if self._idle_polls > 100:  # idle for about 0.1 s: block until something arrives
-            self.wait(0.05)
-        else:
-            time.sleep(self._poll_s)
-
-    def wait(self, timeout_s: float) -> None:
-        """Block until a subscription has data (or ``timeout_s``)."""
-        subs = [sub for t in self._topics.values() for sub in t.subscriptions()]
-        if self._waitset is None:
-            self._waitset = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.context.handle)
-        ws = self._waitset
-        ws.clear_entities()
-        for s in subs:
-            ws.add_subscription(s.handle)
-        ws.wait(int(timeout_s * 1e9))
+        """Take everything waiting on every DDS subscription once round; return how many."""
+        return sum(self._drain_one(t) for t in list(self._topics.values()))
 
     # --- status -----------------------------------------------------------------------------
 
     def counts(self) -> dict[str, int]:
-        return {t.name: t.count for t in self._topics.values() if t.count}
+        out: dict[str, int] = {}
+        for t in (*self._topics.values(), *self._local.values()):
+            if t.count:
+                out[t.name] = out.get(t.name, 0) + t.count
+        return out
 
     def _write_status(self, state: str) -> None:
         if not self._status_path:
             return
         elapsed = time.monotonic() - self._t_start
-        total = sum(t.count for t in self._topics.values())
+        total = sum(self.counts().values())
         status = {
             "state": state,
             "pid": os.getpid(),
@@ -358,7 +404,7 @@ class Recorder(Node):
             "clock_ns": self._latest_clock_ns,
             "messages": total,
             "counts": self.counts(),
-            "subscribed": sorted(self._topics),
+            "subscribed": sorted({*self._topics, *self._local}),
             "skipped": self._skipped,
         }
         tmp = f"{self._status_path}.tmp"
@@ -366,22 +412,34 @@ class Recorder(Node):
             json.dump(status, f)
         os.replace(tmp, self._status_path)
 
-    # --- FxtsNode ---------------------------------------------------------------------------
+    # --- work (driven by the container) -----------------------------------------------------
 
-    def run(self, stop: node_main.StopFlag) -> int:
-        next_poll = next_status = time.monotonic()
-        while not stop.requested:
-            got = self.drain()
-            now = time.monotonic()
-            if now >= next_poll:
-                self.poll_graph()
-                next_poll = now + self._graph_poll_s
-            if now >= next_status:
-                self._write_status(state="recording")
-                next_status = now + 0.5
-            if not got:
-                self.idle()
-        # Stop requested: publishers that are shutting down may still be delivering.
+    def poll(self, now: float) -> float:
+        """Take what DDS delivered (in batches, every ``poll_s`` while traffic flows: a wake-up
+        costs more than taking a whole batch), look for new topics, write the status file."""
+        if now >= self._next_graph:
+            self.poll_graph()
+            self._next_graph = now + self._graph_poll_s
+        if now >= self._next_status:
+            self._write_status(state="recording")
+            self._next_status = now + 0.5
+        if now >= self._next_drain:
+            if self.drain():
+                self._idle_polls, self._waiting = 0, False
+            else:
+                self._idle_polls += 1
+                # Idle for about 0.1 s: let the container block on the subscriptions instead.
+                self._waiting = self._idle_polls > 100
+            self._next_drain = now + self._poll_s
+        return min(self._next_drain, self._next_graph, self._next_status)
+
+    def wait_handles(self) -> list[Any]:
+        if not self._waiting:
+            return []
+        return [sub for t in self._topics.values() for sub in t.subscriptions()]
+
+    def _drain_to_the_end(self) -> None:
+        """After the stop: publishers that are shutting down may still be delivering."""
         idle_since = time.monotonic()
         give_up = idle_since + self._owed_wait_s
         while True:
@@ -399,24 +457,27 @@ class Recorder(Node):
                           + ", ".join(f"{t} {n}" for t, n in sorted(owed.items())), file=sys.stderr)
                     break
             self.poll_graph()
-            self.wait(0.05)
-        return 0
+            time.sleep(0.005)
 
     def finish(self) -> None:
+        """Drain what is still coming, then finalise the file (summary section, statistics)."""
         if self._finished:
             return
         self._finished = True
+        if self._wiring_done:
+            self._drain_to_the_end()
         self._writer.finish()
         self._file.close()
         elapsed = time.monotonic() - self._t_start
         self._write_status(state="done")
-        total = sum(t.count for t in self._topics.values())
+        total = sum(self.counts().values())
         print(f"fxts_recorder: {total} messages on {len(self.counts())} topics in {elapsed:.1f} s -> {self._path}",
               file=sys.stderr)
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(node_main.run(Recorder, args))
+    """Entry point ``fxts_recorder``: the recorder alone in its process."""
+    sys.exit(container.run([Recorder], args))
 
 
 if __name__ == "__main__":

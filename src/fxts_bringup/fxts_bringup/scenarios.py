@@ -62,6 +62,8 @@ class Numbers:
     u_max: float
     um_max: float
     duration_s: float
+    mode: str = "lockstep"
+    """The plant's pacing: ``lockstep`` or ``realtime``."""
 
 
 @dataclass
@@ -94,6 +96,7 @@ class Scenario:
             u_max=float(sim["u_max"]),
             um_max=float(plan["um_max"]),
             duration_s=self.duration_s,
+            mode=str(sim.get("mode", "lockstep")),
         )
 
     def params_yaml(self) -> str:

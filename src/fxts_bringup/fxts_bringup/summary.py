@@ -249,13 +249,29 @@ def bad_input(run: Run) -> dict[str, Any]:
     }
 
 
+def loop_speed(run: Run) -> tuple[float | None, float | None]:
+    """``(loop_real_time_factor, exchanges_per_s)`` from the plant's final diagnostics: simulated
+    time, and state -> command -> state exchanges, over the wall time from state 0 to the last
+    state (the loop's own speed, without start-up and shutdown)."""
+    plant = next((v for name, v in run.diagnostics.items() if name.rsplit("/", 1)[-1] == "segway_sim"), {})
+    try:
+        wall_s, steps = float(plant["wall_s"]), int(float(plant["steps"]))
+    except (KeyError, ValueError):
+        return None, None
+    if not wall_s > 0 or not run.state_t_ns.size:
+        return None, None
+    sim_s = (int(run.state_t_ns[-1]) - int(run.state_t_ns[0])) / NS_PER_S
+    return sim_s / wall_s, steps / wall_s
+
+
 def summarize(
     path: str | Path, numbers: Numbers, *, wall_time_s: float | None = None, run: Run | None = None,
-    aborted: str | None = None,
+    aborted: str | None = None, composition: dict[str, list[str]] | None = None,
 ) -> dict[str, Any]:
-    """The summary of the run recorded at ``path`` (see the module docstring and INTERFACES.md).
+    """The summary of the run recorded at ``path`` (see the module docstring and docs/interfaces.md).
 
-    ``aborted`` is the reason the run was stopped early (None: it completed).
+    ``aborted`` is the reason the run was stopped early (None: it completed); ``composition`` is
+    ``{process name: node names}`` as the launcher started them.
     """
     run = run if run is not None else load_run(path)
     period_ns = round(numbers.period_s * NS_PER_S)
@@ -301,10 +317,15 @@ def summarize(
     mode_counts = _counts(run.ctl_mode, run.mode_names) if run.ctl_mode.size else {}
     plan_status = np.array([r["status"] for r in run.references.values()], dtype=np.int64)
     plan_solve = np.array([r["solve_time_s"] for r in run.references.values()], dtype=float)
+    loop_rtf, exchanges = loop_speed(run)
 
     return json_safe({
         "scenario": numbers.name,
         "controller_mode": numbers.controller_mode,
+        "mode": numbers.mode,
+        "composition": composition,
+        "loop_real_time_factor": loop_rtf,
+        "exchanges_per_s": exchanges,
         "sim_time_s": sim_time_s,
         "wall_time_s": wall_time_s if wall_time_s is not None else run.log_span_s,
         "real_time_factor": (sim_time_s / wall_time_s) if wall_time_s else None,

@@ -1,7 +1,8 @@
 """fxts_controller: the fixed-time barrier QP answering every Segway state with a voltage.
 
-A thin adapter around :class:`fxts_controller.controller.LowLevelController`; the lockstep
-protocol (wait for the plan of period i on the boundary state of iT) is in docs/protocol.md.
+A thin adapter around :class:`fxts_controller.controller.LowLevelController`, hosted by a
+container (alone, or composed with the plant in one process); the lockstep protocol (wait for
+the plan of period i on the boundary state of iT) is in docs/protocol.md.
 
 Reference handling, each with its ``ControllerStatus.qp_status``:
 
@@ -35,15 +36,14 @@ import math
 import time
 
 from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, VoltageCommand
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 
 from fxts_controller.controller import ControllerSettings, LowLevelController
 from fxts_controller.fxt_params import FxtParams
 from fxts_controller.status import BAD_INPUT, NAMES, NO_REFERENCE, STALE_REFERENCE
-from fxts_ros import diagnostics, node_main, qos, topics
-from fxts_ros.fast_take import FastTake
-from fxts_ros.gate import gate_open
+from fxts_ros import container, diagnostics, qos, topics
+from fxts_ros.component import Component
+from fxts_ros.container import Container
+from fxts_ros.gate import Readers, StartGate
 from fxts_ros.params import Param, declare, install_validator
 from fxts_ros.timebase import ns_from_stamp, period_index, seconds_to_ns
 
@@ -121,11 +121,11 @@ def _valid_reference(ref: PlannerReference) -> bool:
     return len(ref.z_target) == 4 and all(math.isfinite(v) and abs(v) < _PLAUSIBLE for v in values)
 
 
-class ControllerNode(Node):
+class ControllerNode(Component):
     """Answers each SegwayState with a VoltageCommand and a ControllerStatus."""
 
-    def __init__(self) -> None:
-        super().__init__("fxts_controller")
+    def __init__(self, *, host: Container) -> None:
+        super().__init__("fxts_controller", host=host)
         values = declare(self, PARAMS)
         self._lockstep = bool(values["lockstep"])
         self._ref_timeout_s = float(values["reference_timeout_s"])
@@ -133,19 +133,20 @@ class ControllerNode(Node):
         self._start_timeout_s = float(values["start_timeout_s"])
         self._apply(settings_from(values))
         install_validator(self, values, settings_from, self._apply)  # type: ignore[arg-type]
-        self._cmd_pub = self.create_publisher(VoltageCommand, topics.VOLTAGE, qos.STREAM)
-        self._status_pub = self.create_publisher(ControllerStatus, topics.CONTROLLER_STATUS, qos.STREAM)
-        state_sub = self.create_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB)
-        ref_sub = self.create_subscription(PlannerReference, topics.REFERENCE, self._on_reference, qos.REFERENCE)
+        self._cmd_pub = self.stream_publisher(VoltageCommand, topics.VOLTAGE, qos.STREAM)
+        self._status_pub = self.stream_publisher(ControllerStatus, topics.CONTROLLER_STATUS, qos.STREAM)
+        self.stream_subscription(PlannerReference, topics.REFERENCE, self._on_reference, qos.REFERENCE)
+        self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB)
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published.update({topics.VOLTAGE: 0, topics.CONTROLLER_STATUS: 0})
         self.diag.counters.update({f"status_{name.lower()}": 0 for name in NAMES.values()})
         self.diag.counters.update(
             rejected_references=0, ignored_states=0, superseded_states=0, output_guard=0, max_solve_us=0.0
         )
-        self._executor = SingleThreadedExecutor()
-        self._executor.add_node(self)
-        self._fast = FastTake(self, [ref_sub, state_sub], self._executor)
+        want = self._expected
+        self._gate = StartGate(self, [Readers(self._cmd_pub, int(want[0])), Readers(self._status_pub, int(want[1]))],
+                               timeout_s=self._start_timeout_s)
+        self._early: list[SegwayState] = []  # states that came before the gate opened, answered then
         self._ref: PlannerReference | None = None  # the newest valid reference
         self._pending: SegwayState | None = None  # lockstep: boundary state waiting for its plan
         self._pending_deadline = 0.0
@@ -153,8 +154,6 @@ class ControllerNode(Node):
         self._out_of_sequence_run = 0
         self._last_step = -1  # the newest state taken in sequence (-1: none yet)
         self._last_t_ns = -1
-        self._cmd = VoltageCommand()
-        self._st = ControllerStatus()
 
     def _apply(self, settings: ControllerSettings) -> None:
         self.settings = settings
@@ -221,6 +220,9 @@ class ControllerNode(Node):
         return False
 
     def _on_state(self, state: SegwayState) -> None:
+        if not self._gate.is_open:
+            self._early.append(state)
+            return
         t_ns = ns_from_stamp(state.header.stamp)
         if not self._in_sequence(state.step, t_ns):
             self.diag.count("ignored_states")
@@ -242,7 +244,7 @@ class ControllerNode(Node):
                 return
             self._answer(state)
             return
-        # Realtime: answer only the newest state of what arrived together (run() does it after
+        # Realtime: answer only the newest state of what arrived together (poll() does it after
         # the batch); answering a backlog one by one would only add latency.
         if self._latest is not None:
             self.diag.count("superseded_states")
@@ -275,27 +277,17 @@ class ControllerNode(Node):
             self.diag.count("output_guard")
             u = min(u_max, max(-u_max, u)) if math.isfinite(u) else 0.0
             status = BAD_INPUT
-        cmd = self._cmd
-        cmd.header = state.header
-        cmd.step = state.step
-        cmd.u = u
-        cmd.u_l = u_l
-        cmd.u_m = u_m if math.isfinite(u_m) else 0.0
-        self._cmd_pub.publish(cmd)
-        st = self._st
-        st.header = state.header
-        st.step = state.step
-        st.period = period
-        st.mode = self._mode_code
-        st.h = h
-        st.dist_to_target = dist
-        st.slack = slack
-        st.u_l = u_l
-        st.u_m = cmd.u_m
-        st.u = u
-        st.qp_status = status
-        st.solve_time_s = solve_s
-        self._status_pub.publish(st)
+        # Fresh messages: ownership passes to the subscribers in this process (the header is the
+        # state's own, which nobody modifies either). Every value is a float or int computed
+        # here, so rosidl's per-field checks are skipped.
+        u_m = float(u_m) if math.isfinite(u_m) else 0.0
+        header, step = state.header, state.step
+        self._cmd_pub.publish(VoltageCommand(header=header, step=step, u=float(u), u_l=float(u_l), u_m=u_m,
+                                             check_fields=False))
+        self._status_pub.publish(ControllerStatus(
+            header=header, step=step, period=period, mode=self._mode_code, h=float(h), dist_to_target=float(dist),
+            slack=float(slack), u_l=float(u_l), u_m=u_m, u=float(u), qp_status=status, solve_time_s=float(solve_s),
+            check_fields=False))
         d = self.diag
         d.published[topics.VOLTAGE] += 1
         d.published[topics.CONTROLLER_STATUS] += 1
@@ -315,29 +307,35 @@ class ControllerNode(Node):
             return diagnostics.WARN, "; ".join(problems)
         return diagnostics.OK, f"mode {self.settings.mode}"
 
-    # -- loop ------------------------------------------------------------------------------
-    def run(self, stop: node_main.StopFlag) -> int:
-        """Spin until asked to stop; a plan that never comes turns into STALE after the timeout."""
-        want = self._expected
-        readers = [(self._cmd_pub, int(want[0])), (self._status_pub, int(want[1]))]
-        if not gate_open(self, readers, stop=stop, timeout_s=self._start_timeout_s):
-            return 0 if stop.requested else 1
-        spin = self._fast.spin
-        while not stop.requested:
-            spin(0.05)
-            latest = self._latest
-            if latest is not None:
-                self._latest = None
-                self._answer(latest)
-            pending = self._pending
-            if pending is not None and time.monotonic() > self._pending_deadline:
-                self._pending = None
-                self.get_logger().error(
-                    f"no plan for period {self._period_of(pending)} in time: answering with "
-                    + ("the stale reference" if self._ref is not None else "u = 0 (no plan yet)")
-                )
-                self._answer(pending, waited_out=True)
-        return 0
+    # -- work (driven by the container) -----------------------------------------------------
+    def poll(self, now: float) -> float:
+        """Open the start gate; answer the newest state (realtime); time out a missing plan."""
+        if not self._gate.is_open:
+            failed = self._gate.check(now)
+            if failed is not None:
+                self.end(1, failed)
+                return math.inf
+            if not self._gate.is_open:
+                return self._gate.next_check
+            early, self._early = self._early, []
+            for state in early:
+                self._on_state(state)
+        latest = self._latest
+        if latest is not None:
+            self._latest = None
+            self._answer(latest)
+        pending = self._pending
+        if pending is None:
+            return math.inf
+        if now <= self._pending_deadline:
+            return self._pending_deadline
+        self._pending = None
+        self.get_logger().error(
+            f"no plan for period {self._period_of(pending)} in time: answering with "
+            + ("the stale reference" if self._ref is not None else "u = 0 (no plan yet)")
+        )
+        self._answer(pending, waited_out=True)
+        return math.inf
 
     def finish(self) -> None:
         """Final diagnostics, then wait until every subscriber acknowledged everything."""
@@ -345,8 +343,8 @@ class ControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point ``fxts_controller``."""
-    return node_main.run(ControllerNode, args)
+    """Entry point ``fxts_controller``: the controller alone in its process."""
+    return container.run([ControllerNode], args)
 
 
 if __name__ == "__main__":

@@ -1,25 +1,25 @@
 """fxts_planner: the paper's MPC solved at every period boundary of simulated time.
 
-A thin adapter around :class:`fxts_planner.mpc.MpcPlanner`: it converts the boundary state to an
-array, solves, and publishes the plan as a ``PlannerReference`` (docs/protocol.md).
+A thin adapter around :class:`fxts_planner.mpc.MpcPlanner`, hosted by a container: it converts
+the boundary state to an array, solves, and publishes the plan as a ``PlannerReference``
+(docs/protocol.md).
 """
 
 from __future__ import annotations
 
+import math
 import struct
 import time
 
 import numpy as np
 from fxts_msgs.msg import PlannerReference, SegwayState
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 
 from fxts_planner.mpc import MpcPlanner, MpcSettings
 from fxts_planner.status import OPTIMAL, SHIFTED
-from fxts_ros import diagnostics, node_main, qos, topics
-from fxts_ros.fast_take import FastTake
-from fxts_ros.gate import gate_open
+from fxts_ros import container, diagnostics, qos, topics
+from fxts_ros.component import Component
+from fxts_ros.container import Container
+from fxts_ros.gate import Readers, StartGate
 from fxts_ros.params import Param, declare, install_validator
 from fxts_ros.timebase import ns_from_stamp, period_index, seconds_to_ns
 from segway_sim.model import linearization
@@ -73,28 +73,26 @@ def settings_from(values: dict[str, object]) -> MpcSettings:
     )
 
 
-class PlannerNode(Node):
+class PlannerNode(Component):
     """Solves the MPC on period-boundary states and publishes PlannerReference."""
 
-    def __init__(self) -> None:
-        super().__init__("fxts_planner")
+    def __init__(self, *, host: Container) -> None:
+        super().__init__("fxts_planner", host=host)
         values = declare(self, PARAMS)
         self._lockstep = bool(values["lockstep"])
         self._expected = int(values["expected_subscribers"])
         self._start_timeout_s = float(values["start_timeout_s"])
         self._build(settings_from(values))
         install_validator(self, values, settings_from, lambda s: self._build(s))  # type: ignore[arg-type]
-        self._pub = self.create_publisher(PlannerReference, topics.REFERENCE, qos.REFERENCE)
-        # raw=True: the planner needs 1 state in T/dt (2000 at 10 kHz); see _on_state_cdr.
-        state_sub = self.create_subscription(SegwayState, topics.STATE, self._on_state_cdr, qos.STREAM_SUB, raw=True)
+        self._pub = self.stream_publisher(PlannerReference, topics.REFERENCE, qos.REFERENCE, keep_history=True)
+        self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, wanted_cdr=self._wanted_cdr)
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published[topics.REFERENCE] = 0
         self.diag.counters.update(
             plans=0, optimal=0, shifted=0, infeasible=0, max_solve_ms=0.0, late_periods=0, ignored_states=0
         )
-        self._executor = SingleThreadedExecutor()
-        self._executor.add_node(self)
-        self._fast = FastTake(self, [state_sub], self._executor)
+        self._gate = StartGate(self, [Readers(self._pub, self._expected)], timeout_s=self._start_timeout_s)
+        self._early: list[SegwayState] = []  # states that came before the gate opened, planned then
         self._last_period = -1
         self._last_reason = ""
 
@@ -104,21 +102,23 @@ class PlannerNode(Node):
         self._period_ns = seconds_to_ns(settings.period_s)
         self.planner.reset()
 
-    def _on_state_cdr(self, data: bytes) -> None:
-        # Hot path, called for every state (10 kHz nominal) of which only the boundary states
-        # matter: the stamp is read straight from the CDR bytes and only those are deserialised.
+    def _wanted_cdr(self, data: bytes) -> bool:
+        # Through DDS only 1 state in T/dt (2000 at 10 kHz) matters: the stamp is read straight
+        # from the CDR bytes and only those states are deserialised (in-process there is nothing
+        # to deserialise).
         if data[1] != _CDR_LE:
-            self._on_state(deserialize_message(data, SegwayState))
-            return
+            return True
         sec, nanosec = _STAMP.unpack_from(data, 4)
         i, on_boundary = period_index(sec * 1_000_000_000 + nanosec, self._period_ns)
-        if i <= self._last_period or (self._lockstep and not on_boundary):
-            return
-        self._on_state(deserialize_message(data, SegwayState))
+        return i > self._last_period and (on_boundary or not self._lockstep)
 
     def _on_state(self, msg: SegwayState) -> None:
+        # Called for every state (10 kHz nominal), of which only the boundary states matter.
         i, on_boundary = period_index(ns_from_stamp(msg.header.stamp), self._period_ns)
         if i <= self._last_period or (self._lockstep and not on_boundary):
+            return
+        if not self._gate.is_open:
+            self._early.append(msg)
             return
         x = (msg.p, msg.v, msg.theta, msg.omega)
         skipped = self._lockstep and self._last_period >= 0 and i != self._last_period + 1
@@ -178,13 +178,20 @@ class PlannerNode(Node):
             return diagnostics.WARN, self._last_reason
         return diagnostics.OK, f"{self.diag.counters['plans']} plans"
 
-    def run(self, stop: node_main.StopFlag) -> int:
-        """Wait for the reference's subscribers, then spin until asked to stop."""
-        if not gate_open(self, [(self._pub, self._expected)], stop=stop, timeout_s=self._start_timeout_s):
-            return 0 if stop.requested else 1
-        while not stop.requested:
-            self._fast.spin(0.05)
-        return 0
+    def poll(self, now: float) -> float:
+        """Open the start gate (then plan what came before it); the rest is driven by states."""
+        if self._gate.is_open:
+            return math.inf
+        failed = self._gate.check(now)
+        if failed is not None:
+            self.end(1, failed)
+            return math.inf
+        if not self._gate.is_open:
+            return self._gate.next_check
+        early, self._early = self._early, []
+        for msg in early:
+            self._on_state(msg)
+        return math.inf
 
     def finish(self) -> None:
         """Final diagnostics, then wait until every subscriber acknowledged everything."""
@@ -192,8 +199,8 @@ class PlannerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point ``fxts_planner``."""
-    return node_main.run(PlannerNode, args)
+    """Entry point ``fxts_planner``: the planner alone in its process."""
+    return container.run([PlannerNode], args)
 
 
 if __name__ == "__main__":

@@ -9,13 +9,16 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from typing import TYPE_CHECKING
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.duration import Duration
-from rclpy.node import Node
-from rclpy.publisher import Publisher
 
 from fxts_ros import qos, topics
 from fxts_ros.diagnostic_keys import FINAL, published_key
+
+if TYPE_CHECKING:
+    from fxts_ros.component import Component
+    from fxts_ros.intra import Outlet
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -31,13 +34,13 @@ from SIGINT only after 15 s)."""
 class Diagnostics:
     """Counters of one node, published on /diagnostics at ``period_s`` of wall time."""
 
-    def __init__(self, node: Node, *, status: StatusFn, period_s: float = 1.0) -> None:
+    def __init__(self, node: Component, *, status: StatusFn, period_s: float = 1.0) -> None:
         self._node = node
         self._status = status
         self.counters: dict[str, int | float | str] = {}
         self.published: dict[str, int] = {}
-        self.publisher = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
-        self._name = f"{node.get_namespace().rstrip('/')}/{node.get_name()}"
+        self.publisher = node.stream_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS, keep_history=True)
+        self._name = node.full_name
         self._final = False
         self._timer = node.create_timer(period_s, self.publish)
 
@@ -67,9 +70,10 @@ class Diagnostics:
         self._timer.cancel()
         self._final = True
 
-    def finish(self, *publishers: Publisher, timeout_s: float = ACK_TIMEOUT_S, report_loss: bool = True) -> None:
-        """A node's last act: the final status, then wait until every reliable subscriber (the
-        recorder) has acknowledged everything sent on ``publishers`` and on /diagnostics.
+    def finish(self, *publishers: Outlet, timeout_s: float = ACK_TIMEOUT_S, report_loss: bool = True) -> None:
+        """A node's last act: the final status, then wait until every reliable subscriber outside
+        the process (the recorder, when it runs in a process of its own) has acknowledged
+        everything sent on ``publishers`` and on /diagnostics (in-process readers have it all).
 
         What a subscriber has not acknowledged when the process exits is lost, so the wait is
         long enough for a recorder that lags by seconds (two runs on two cores); it is said out
@@ -81,7 +85,7 @@ class Diagnostics:
         deadline = time.monotonic() + timeout_s
         for pub in (*publishers, self.publisher):
             left = max(0.0, deadline - time.monotonic())
-            if not pub.wait_for_all_acked(timeout=Duration(seconds=left)) and report_loss:
+            if not pub.wait_for_all_acked(left) and report_loss:
                 self._node.get_logger().error(
                     f"a subscriber of {pub.topic_name} did not acknowledge everything within {timeout_s:g} s: "
                     "messages not yet delivered to it are lost"

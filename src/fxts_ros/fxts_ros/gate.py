@@ -1,92 +1,95 @@
-"""Start gate: wait, by discovery, until a node's publishers are matched to their subscribers.
+"""Start gate: a node sends its first message only once its streams have their readers.
 
 A message published before a reliable subscriber has matched is still delivered to it later when
 both ends are TRANSIENT_LOCAL, but only while the publisher lives: a node that dies before the
 recorder has matched it would take its history along. So every node of the graph waits, before
-its first message, until each of its streams has the subscribers the launcher expects.
+its first message, until each of its streams has the subscribers the launcher expects: readers in
+the same process (the container's routes and its recorder) count at once, outside ones when DDS
+discovery has matched them.
 
 A count alone can be met by an outsider: a foreign node subscribing early made the plant start
 before the planner (a VOLATILE reader) had matched, and the planner never saw state 0. So a
 stream can also name the nodes that must be among its readers.
+
+The gate never blocks: the node's ``poll`` asks it, and it looks at the graph at most every
+``check_period_s``.
 """
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable, Sequence
-from typing import NamedTuple
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, NamedTuple
 
 from rclpy.node import Node
-from rclpy.publisher import Publisher
 
-from fxts_ros.node_main import StopFlag
+if TYPE_CHECKING:
+    from fxts_ros.intra import Outlet
+
+__all__ = ["Readers", "StartGate"]
 
 
 class Readers(NamedTuple):
-    """What one publisher waits for: ``count`` matched subscriptions, ``names`` among them."""
+    """What one stream waits for: ``count`` subscribers, ``names`` among them."""
 
-    publisher: Publisher
+    outlet: Outlet
     count: int
     names: Sequence[str] = ()
     """Node names (``name`` in any namespace, or ``/ns/name``) that must subscribe."""
 
 
-def missing_readers(node: Node, readers: Readers) -> list[str]:
-    """The named readers of ``readers.publisher``'s topic that discovery has not shown yet."""
-    if not readers.names:
-        return []
+def reader_names(node: Node, outlet: Outlet) -> set[str]:
+    """Names (plain and fully qualified) of the nodes that read ``outlet``'s topic."""
     present: set[str] = set()
-    for info in node.get_subscriptions_info_by_topic(readers.publisher.topic_name):
+    for owner in outlet.local_reader_names():
+        present.add(owner.rsplit("/", 1)[-1])
+        present.add(owner)
+    for info in node.get_subscriptions_info_by_topic(outlet.topic):
         present.add(info.node_name)
         present.add(f"{info.node_namespace.rstrip('/')}/{info.node_name}")
-    return [name for name in readers.names if name not in present]
+    return present
 
 
-def wait_for_subscribers(
-    wanted: Sequence[Readers | tuple[Publisher, int]], *, stop: StopFlag, timeout_s: float, node: Node | None = None
-) -> str | None:
-    """Block until every publisher has its matched subscriptions (and its named readers).
+class StartGate:
+    """Opens once every stream of ``wanted`` has its readers, or fails after ``timeout_s``."""
 
-    ``node`` (the publishers' node) is needed only when some entry names readers. Returns None
-    when all are there, ``"stopped"`` on a stop request, else a message naming the topic that is
-    short after ``timeout_s`` of wall time.
-    """
-    entries = [w if isinstance(w, Readers) else Readers(*w) for w in wanted]
-    if node is None and any(r.names for r in entries):
-        msg = "wait_for_subscribers: named readers need the publishers' node"
-        raise ValueError(msg)
+    def __init__(
+        self, node: Node, wanted: Sequence[Readers], *, timeout_s: float, check_period_s: float = 0.005
+    ) -> None:
+        self._node = node
+        self._wanted = [w for w in wanted if w.count > 0 or w.names]
+        self._timeout_s = timeout_s
+        self._check_period_s = check_period_s
+        self._deadline: float | None = None
+        self._next_check = 0.0
+        self.is_open = not self._wanted
 
-    def short() -> tuple[Readers, list[str]] | None:
-        for r in entries:
-            absent = missing_readers(node, r)  # type: ignore[arg-type]
-            if absent or r.publisher.get_subscription_count() < r.count:
+    def _short(self) -> tuple[Readers, list[str]] | None:
+        for r in self._wanted:
+            absent = [n for n in r.names if n not in reader_names(self._node, r.outlet)] if r.names else []
+            if absent or r.outlet.subscriber_count() < r.count:
                 return r, absent
         return None
 
-    deadline = time.monotonic() + timeout_s
-    while True:
-        lacking = short()
-        if lacking is None:
+    def check(self, now: float) -> str | None:
+        """Look again (at most every ``check_period_s``); a message naming what is short once
+        ``timeout_s`` has passed since the first check, else None (see :attr:`is_open`)."""
+        if self.is_open or now < self._next_check:
             return None
-        if stop.requested:
-            return "stopped"
-        if time.monotonic() > deadline:
-            r, absent = lacking
-            p = r.publisher
-            text = f"only {p.get_subscription_count()} of {r.count} expected subscribers of {p.topic_name} "
-            if absent:
-                text += f"(not subscribed: {', '.join(absent)}) "
-            return text + f"appeared within {timeout_s} s"
-        time.sleep(0.005)
+        if self._deadline is None:
+            self._deadline = now + self._timeout_s
+        self._next_check = now + self._check_period_s
+        lacking = self._short()
+        if lacking is None:
+            self.is_open = True
+            return None
+        if now <= self._deadline:
+            return None
+        r, absent = lacking
+        text = f"only {r.outlet.subscriber_count()} of {r.count} expected subscribers of {r.outlet.topic} "
+        if absent:
+            text += f"(not subscribed: {', '.join(absent)}) "
+        return text + f"appeared within {self._timeout_s} s"
 
-
-def gate_open(
-    node: Node, wanted: Sequence[Readers | tuple[Publisher, int]], *, stop: StopFlag, timeout_s: float,
-    report: Callable[[str], object] | None = None,
-) -> bool:
-    """:func:`wait_for_subscribers` for a node's ``run()``: True when the readers are there;
-    on a timeout the message goes to ``report`` (default: the node's error log)."""
-    failed = wait_for_subscribers(wanted, stop=stop, timeout_s=timeout_s, node=node)
-    if failed is not None and failed != "stopped":
-        (report or node.get_logger().error)(failed)
-    return failed is None
+    @property
+    def next_check(self) -> float:
+        return self._next_check

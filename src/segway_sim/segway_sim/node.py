@@ -1,7 +1,9 @@
 """segway_sim: the nonlinear Segway integrated at a fixed step and published as a ROS 2 node.
 
 The node only moves numbers between messages and :mod:`segway_sim.integrator`; the pacing
-(lockstep or realtime) is described in docs/protocol.md.
+(lockstep or realtime) is described in docs/protocol.md. It is a component: whatever hosts it
+(its own process, or a container with the rest of the graph) calls :meth:`SegwaySimNode.poll`,
+where it steps.
 """
 
 from __future__ import annotations
@@ -9,17 +11,18 @@ from __future__ import annotations
 import math
 import time
 
+from builtin_interfaces.msg import Time
 from fxts_msgs.msg import SegwayState, VoltageCommand
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header
 
-from fxts_ros import diagnostics, node_main, qos, topics
-from fxts_ros.fast_take import FastTake
-from fxts_ros.gate import Readers, gate_open
+from fxts_ros import container, diagnostics, qos, topics
+from fxts_ros.component import Component
+from fxts_ros.container import Container
+from fxts_ros.gate import Readers, StartGate
 from fxts_ros.params import Param, declare, install_validator
-from fxts_ros.timebase import stamp_from_ns
+from fxts_ros.timebase import NS_PER_S
 from segway_sim.integrator import rk4_step
 from segway_sim.settings import PlantSettings
 
@@ -38,35 +41,36 @@ PARAMS = (
 )
 
 
-class SegwaySimNode(Node):
+class SegwaySimNode(Component):
     """Publishes SegwayState and /clock every step; applies VoltageCommand (saturated)."""
 
-    def __init__(self) -> None:
-        super().__init__("segway_sim")
+    ends_run = True
+
+    def __init__(self, *, host: Container) -> None:
+        super().__init__("segway_sim", host=host)
         values = declare(self, PARAMS)
         self.settings = PlantSettings.from_mapping(values)
         install_validator(self, values, PlantSettings.from_mapping, self._apply_settings)
-        self._state_pub = self.create_publisher(SegwayState, topics.STATE, qos.STREAM)
-        self._clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.STREAM)
-        cmd_sub = self.create_subscription(VoltageCommand, topics.VOLTAGE, self._on_command, qos.STREAM_SUB_LATE)
+        self._state_pub = self.stream_publisher(SegwayState, topics.STATE, qos.STREAM)
+        self._clock_pub = self.stream_publisher(Clock, topics.CLOCK, qos.STREAM)
+        self.stream_subscription(VoltageCommand, topics.VOLTAGE, self._on_command, qos.STREAM_SUB_LATE)
         self.diag = diagnostics.Diagnostics(self, status=self._status)
-        self._executor = SingleThreadedExecutor()
-        self._executor.add_node(self)
-        self._fast = FastTake(self, [cmd_sub], self._executor)
 
         s = self.settings
+        self._lockstep = s.mode == "lockstep"
+        self._gate = StartGate(self, [Readers(self._state_pub, s.expected_subscribers, s.expected_readers)],
+                               timeout_s=s.start_timeout_s)
+        self._started = False
         self._x = tuple(float(v) for v in s.x0)
         self._k = 0
         self._u_applied = 0.0
         self._awaiting = 0  # lockstep: the step whose command is awaited
         self._command: float | None = None  # lockstep: valid command for step _awaiting
+        self._deadline = math.inf  # lockstep: wall time by which that command must have come
+        self._wait_s = 0.0
         self._latest_u = 0.0  # realtime: latest valid command, held
         self._lag_s = 0.0
         self._t_first = time.monotonic()  # wall time of state 0, for the achieved rate
-        self._msg = SegwayState()
-        self._msg.header.frame_id = "base_link"
-        self._msg.lockstep = s.mode == "lockstep"
-        self._clock_msg = Clock()
         self.diag.published.update({topics.STATE: 0, topics.CLOCK: 0})
         self.diag.counters.update(
             steps=0, rejected_nonfinite=0, rejected_wrong_step=0, saturated=0, lag_s=0.0, finished=0
@@ -77,19 +81,20 @@ class SegwaySimNode(Node):
     def _apply_settings(self, settings: object) -> None:
         assert isinstance(settings, PlantSettings)
         self.settings = settings
+        self._lockstep = settings.mode == "lockstep"
 
     # -- messages --------------------------------------------------------------------------
     def _publish_state(self) -> None:
-        t_ns = self._k * self.settings.dt_ns
-        stamp = stamp_from_ns(t_ns)
-        m = self._msg
-        m.header.stamp = stamp
-        m.step = self._k
-        m.p, m.v, m.theta, m.omega = self._x
-        m.u_applied = self._u_applied
+        # A fresh message each step: ownership passes to the subscribers in this process. The
+        # values are ours and of the right types, so rosidl's per-field checks are skipped.
+        sec, nanosec = divmod(self._k * self.settings.dt_ns, NS_PER_S)
+        stamp = Time(sec=sec, nanosec=nanosec, check_fields=False)
+        p, v, theta, omega = self._x
+        m = SegwayState(header=Header(stamp=stamp, frame_id="base_link", check_fields=False), step=self._k,
+                        p=p, v=v, theta=theta, omega=omega, u_applied=self._u_applied, lockstep=self._lockstep,
+                        check_fields=False)
         self._state_pub.publish(m)
-        self._clock_msg.clock = stamp
-        self._clock_pub.publish(self._clock_msg)
+        self._clock_pub.publish(Clock(clock=stamp, check_fields=False))
         pub = self.diag.published
         pub[topics.STATE] += 1
         pub[topics.CLOCK] += 1
@@ -125,77 +130,70 @@ class SegwaySimNode(Node):
         self._k += 1
         self.diag.counters["steps"] = self._k
 
-    # -- loops -----------------------------------------------------------------------------
-    def run(self, stop: node_main.StopFlag) -> int:
-        """Wait for the graph, then integrate until the duration or a stop request."""
-        s = self.settings
-        readers = [Readers(self._state_pub, s.expected_subscribers, s.expected_readers)]
-        if not gate_open(self, readers, stop=stop, timeout_s=s.start_timeout_s, report=self._fail):
-            return 0 if stop.requested else 1
-        if s.mode == "lockstep":
-            return self._run_lockstep(stop)
-        return self._run_realtime(stop)
+    # -- work (driven by the container) -----------------------------------------------------
+    def poll(self, now: float) -> float:
+        """Open the start gate, then step: on each command (lockstep) or on the wall clock."""
+        if not self._started:
+            if not self._gate.is_open:
+                failed = self._gate.check(now)
+                if failed is not None:
+                    self._fail(failed)
+                return self._gate.next_check
+            self._start(now)
+        if self.settings.mode == "lockstep":
+            return self._step_lockstep(now)
+        return self._step_realtime(now)
 
-    def _run_lockstep(self, stop: node_main.StopFlag) -> int:
-        last = self.settings.steps
-        self._t_first = time.monotonic()
+    def _start(self, now: float) -> None:
+        self._started = True
+        self._t_first = now
         self._publish_state()
-        while True:
-            u = self._await_command(stop)
-            if u is None:
-                return 0 if stop.requested else 1
-            if last and self._k >= last:
-                # The last state is answered too (its command is checked, never applied): the run
-                # ends only when the controller, and on a boundary the planner, have acted on it,
-                # so the final plan and command are in every recording, not only in a won race.
-                break
-            self._advance(u)
-            self._publish_state()
-        self._finished()
-        return 0
-
-    def _await_command(self, stop: node_main.StopFlag) -> float | None:
-        """The valid command for step ``_k``; None on a stop request or after the timeout (logged)."""
-        self._awaiting = self._k
-        self._command = None
         # The first command also waits for the controller's own start gate (its readers
         # matching, docs/protocol.md): the graph is still connecting.
-        wait_s = self.settings.command_timeout_s
-        if self._k == 0:
-            wait_s = max(wait_s, self.settings.start_timeout_s)
-        deadline = time.monotonic() + wait_s
-        spin = self._fast.spin
-        while self._command is None:
-            spin(0.05)
-            if stop.requested:
-                return None
-            if self._command is None and time.monotonic() > deadline:
-                self._fail(
-                    f"no valid command for step {self._k} within {wait_s} s "
-                    f"(is fxts_controller running on this domain?)"
-                )
-                return None
-        return self._command
+        s = self.settings
+        self._expect(now, max(s.command_timeout_s, s.start_timeout_s))
 
-    def _run_realtime(self, stop: node_main.StopFlag) -> int:
+    def _expect(self, now: float, wait_s: float) -> None:
+        self._awaiting = self._k
+        self._command = None
+        self._wait_s = wait_s
+        self._deadline = now + wait_s
+
+    def _step_lockstep(self, now: float) -> float:
+        u = self._command
+        if u is None:
+            if now > self._deadline:
+                self._fail(f"no valid command for step {self._k} within {self._wait_s} s "
+                           f"(is fxts_controller running on this domain?)")
+            return self._deadline
         last = self.settings.steps
-        dt = self.settings.dt
-        spin = self._fast.spin
-        t0 = self._t_first = time.monotonic()
+        if last and self._k >= last:
+            # The last state is answered too (its command is checked, never applied): the run
+            # ends only when the controller, and on a boundary the planner, have acted on it,
+            # so the final plan and command are in every recording, not only in a won race.
+            self._finished()
+            self.end(0)
+            return math.inf
+        self._advance(u)
         self._publish_state()
-        while not stop.requested and (last == 0 or self._k < last):
-            spin(0.0)
-            now = time.monotonic() - t0
-            due = (self._k + 1) * dt
-            if now < due:
-                spin(due - now)
-                continue
-            self._advance(self._latest_u)
-            self._publish_state()
-            self._lag_s = max(0.0, now - due)
-            self.diag.counters["lag_s"] = round(self._lag_s, 6)
-        self._finished()
-        return 0
+        self._expect(now, self.settings.command_timeout_s)
+        return self._deadline
+
+    def _step_realtime(self, now: float) -> float:
+        last = self.settings.steps
+        if last and self._k >= last:
+            self._finished()
+            self.end(0)
+            return math.inf
+        dt = self.settings.dt
+        due = self._t_first + (self._k + 1) * dt
+        if now < due:
+            return due
+        self._advance(self._latest_u)
+        self._publish_state()
+        self._lag_s = max(0.0, now - due)
+        self.diag.counters["lag_s"] = round(self._lag_s, 6)
+        return self._t_first + (self._k + 1) * dt
 
     def _finished(self) -> None:
         wall_s = time.monotonic() - self._t_first
@@ -207,8 +205,9 @@ class SegwaySimNode(Node):
         )
 
     def _fail(self, message: str) -> None:
+        """End the run as failed (the container stops, the launcher reports ``message``)."""
         self._last_error = message
-        self.get_logger().error(message)
+        self.end(1, message)
 
     def _status(self) -> tuple[int, str]:
         if self._last_error:
@@ -228,8 +227,8 @@ class SegwaySimNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point ``segway_sim``."""
-    return node_main.run(SegwaySimNode, args)
+    """Entry point ``segway_sim``: the plant alone in its process."""
+    return container.run([SegwaySimNode], args)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,95 @@
+"""A composable node: it never owns the process's loop; the container that hosts it drives it.
+
+As with rclcpp_components, the same class runs alone (its entry point hosts it in a container of
+one) or composed with others in one process. A component
+
+* creates its streams with :meth:`Component.stream_publisher` and
+  :meth:`Component.stream_subscription` (the container routes them in-process or through DDS,
+  see :mod:`fxts_ros.intra`); timers and parameter services are plain rclpy and are served by
+  the container's executor;
+* does its time-driven work in :meth:`Component.poll`, which must return promptly and says
+  when it wants to be polled again;
+* ends itself with :meth:`Component.end` (the plant after its duration, or a fatal error), and
+  publishes its last words in :meth:`Component.finish`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+
+if TYPE_CHECKING:
+    from fxts_ros.container import Container
+    from fxts_ros.intra import Outlet
+
+__all__ = ["Component"]
+
+
+class Component(Node):
+    """Base class of the fxts nodes."""
+
+    ends_run: bool = False
+    """True for the node whose end is the end of the run (the plant): the host then stops."""
+
+    def __init__(self, name: str, *, host: Container, **kwargs: Any) -> None:
+        super().__init__(name, context=host.context, **kwargs)
+        self.host = host
+        self.done = False
+        self.exit_code = 0
+        self.failure = ""
+        """Why the node ended with a non-zero code (one line for the user)."""
+
+    @property
+    def full_name(self) -> str:
+        """``/namespace/name``, as the node appears in the ROS graph and in /diagnostics."""
+        return f"{self.get_namespace().rstrip('/')}/{self.get_name()}"
+
+    def stream_publisher(self, msg_type: Any, topic: str, qos: QoSProfile, *, keep_history: bool = False) -> Outlet:
+        """A publisher of ``topic`` that delivers in-process where it can.
+
+        ``keep_history``: also publish to DDS while nobody outside listens, so that a late
+        TRANSIENT_LOCAL subscriber finds the history (for low-rate topics; see fxts_ros.intra).
+        """
+        return self.host.outlet(self, msg_type, topic, qos, keep_history=keep_history)
+
+    def stream_subscription(
+        self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile, *,
+        wanted_cdr: Callable[[bytes], bool] | None = None,
+    ) -> None:
+        """Receive ``topic`` in ``callback`` (message objects), in-process or through DDS.
+
+        ``wanted_cdr``: through DDS, take the serialised message first and deserialise only
+        those it accepts (a subscriber that needs few of many messages).
+        """
+        self.host.subscribe(self, msg_type, topic, callback, qos, wanted_cdr=wanted_cdr)
+
+    def on_wired(self) -> None:
+        """Called once every node of the container exists and its streams are routed."""
+
+    def poll(self, now: float) -> float:
+        """Do due work at ``now`` (``time.monotonic()``); return when to be polled again.
+
+        Every message delivery is also followed by a poll, so a node whose work is driven by
+        messages returns ``math.inf``.
+        """
+        del now
+        return math.inf
+
+    def wait_handles(self) -> list[Any]:
+        """Subscriptions the node takes from itself in :meth:`poll` (the host only waits on them)."""
+        return []
+
+    def end(self, code: int = 0, failure: str = "") -> None:
+        """Mark the node as done; a non-zero ``code`` with ``failure`` ends the run as failed."""
+        self.done = True
+        self.exit_code = code
+        if failure:
+            self.failure = failure
+            self.get_logger().error(failure)
+
+    def finish(self) -> None:
+        """The node's last act before it is destroyed (final diagnostics, flushing files)."""

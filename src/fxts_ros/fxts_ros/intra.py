@@ -1,0 +1,210 @@
+"""Intra-process delivery between nodes composed in one process, in the spirit of rclcpp's.
+
+rclpy has no intra-process manager: two nodes in one process exchange messages through DDS,
+which serialises, copies and wakes a listener thread for every message. Here a composed node
+publishes through an :class:`Outlet` instead:
+
+* every in-process subscriber of the topic gets **the message object itself**, queued on the
+  :class:`Bus` and delivered when the host dispatches (never inside ``publish``, so a callback
+  that publishes cannot recurse). Ownership passes with it: a publisher never modifies a message
+  after publishing it (the nodes build a fresh one each time);
+* the recorder in the same process (a *tap*) gets the message serialised once, with its publish
+  time;
+* DDS gets those same bytes when a subscriber outside the process is matched, so outside tools
+  (echo, a second recorder, ``ros2 topic echo``) see every message while they are there, and
+  the loop pays nothing for them while they are not (rclcpp's intra-process publish decides the
+  same way). A late joiner therefore finds no TRANSIENT_LOCAL history of what was published
+  before it came (the in-process recorder has all of it), except on outlets that keep their
+  history (``keep_history``: the low-rate ones, diagnostics and plans, whose cost is nil) and on
+  outlets with no reader in the process at all, which publish like any rclpy publisher.
+
+A topic with an in-process publisher is delivered to in-process subscribers by the bus only. A
+publisher outside the process (a foreign node, a replay) must still reach them, so the host
+subscribes them through DDS as well once it sees such a publisher. Those DDS subscriptions then
+also receive this process's own publications whenever an outside subscriber makes the outlet
+publish to DDS (rclpy cannot set ``ignore_local_publications``): the bus remembers the bytes it
+sent to DDS on such topics and :meth:`Bus.is_echo` tells those copies from foreign messages.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from rclpy.duration import Duration
+from rclpy.publisher import Publisher
+from rclpy.qos import QoSProfile
+
+from fxts_ros.cdr import serializer
+from fxts_ros.qos import STREAM_DEPTH
+
+__all__ = ["Bus", "ComponentError", "Outlet", "Route", "Tap"]
+
+ECHO_MEMORY = STREAM_DEPTH
+"""Messages remembered per topic to recognise this process's own coming back through DDS: as deep
+as the writers' history (about 2 MB per topic, filled only while an outside subscriber listens)."""
+
+
+class ComponentError(RuntimeError):
+    """A hosted node raised while handling a message or doing its work; names the node."""
+
+    def __init__(self, node: str, exc: BaseException) -> None:
+        super().__init__(f"{node} raised {type(exc).__name__}: {exc}")
+        self.node = node
+        self.exc = exc
+
+
+@dataclass(frozen=True)
+class Route:
+    """An in-process subscriber: the callback of node ``owner`` for messages on ``topic``."""
+
+    topic: str
+    callback: Callable[[Any], None]
+    owner: str
+    msg_type: Any
+    qos: QoSProfile
+
+
+@dataclass(frozen=True)
+class Tap:
+    """An in-process recorder: ``callback((outlet, data, publish_time_ns))`` for every publication."""
+
+    callback: Callable[[tuple[Outlet, bytes, int]], None]
+    owner: str
+
+
+class Bus:
+    """The queue of in-process deliveries and the routing table of one process."""
+
+    def __init__(self) -> None:
+        self._queue: deque[tuple[Callable[[Any], None], Any, str]] = deque()
+        self._routes: dict[str, list[Route]] = {}
+        self._outlets: dict[str, list[Outlet]] = {}
+        self.taps: list[Tap] = []
+        self.local_dds: dict[str, int] = {}
+        """DDS subscriptions of hosted nodes per topic (matched to our own publishers too)."""
+        self._echo: dict[str, tuple[deque[bytes], set[bytes]]] = {}
+
+    # -- wiring ------------------------------------------------------------------------------
+    def add_outlet(self, outlet: Outlet) -> None:
+        self._outlets.setdefault(outlet.topic, []).append(outlet)
+
+    def add_route(self, route: Route) -> None:
+        self._routes.setdefault(route.topic, []).append(route)
+
+    def routes(self, topic: str) -> list[Route]:
+        """The in-process subscribers of ``topic`` (the list the outlets deliver to: it grows)."""
+        return self._routes.setdefault(topic, [])
+
+    def outlets(self, topic: str) -> list[Outlet]:
+        return self._outlets.get(topic, [])
+
+    def topics(self) -> list[str]:
+        """Topics with an in-process publisher."""
+        return [t for t, outs in self._outlets.items() if outs]
+
+    # -- delivery ----------------------------------------------------------------------------
+    def enqueue(self, callback: Callable[[Any], None], item: Any, owner: str) -> None:
+        self._queue.append((callback, item, owner))
+
+    @property
+    def pending(self) -> bool:
+        return bool(self._queue)
+
+    def dispatch(self) -> int:
+        """Deliver everything queued, including what the callbacks publish; return how many.
+
+        Raises :class:`ComponentError` naming the node whose callback raised.
+        """
+        q = self._queue
+        pop = q.popleft
+        n = 0
+        while q:
+            callback, item, owner = pop()
+            try:
+                callback(item)
+            except Exception as exc:
+                raise ComponentError(owner, exc) from exc
+            n += 1
+        return n
+
+    def sent_to_dds(self, topic: str, data: bytes) -> None:
+        """Remember ``data`` as this process's own (a DDS subscription created later still gets
+        it from the writer's TRANSIENT_LOCAL history, so the memory is kept from the start)."""
+        memory = self._echo.get(topic)
+        if memory is None:
+            memory = self._echo[topic] = (deque(maxlen=ECHO_MEMORY), set())
+        order, seen = memory
+        if len(order) == order.maxlen:
+            seen.discard(order[0])
+        order.append(data)
+        seen.add(data)
+
+    def is_echo(self, topic: str, data: bytes) -> bool:
+        """Whether ``data`` taken from DDS on ``topic`` is one of this process's own messages."""
+        memory = self._echo.get(topic)
+        return memory is not None and data in memory[1]
+
+
+class Outlet:
+    """A composed node's publisher: in-process subscribers, the in-process recorder, and DDS."""
+
+    def __init__(self, bus: Bus, publisher: Publisher, *, owner: str, keep_history: bool = False) -> None:
+        self._bus = bus
+        self.publisher = publisher
+        self.owner = owner
+        self.topic: str = publisher.topic_name
+        self.msg_type = publisher.msg_type
+        self.qos: QoSProfile = publisher.qos_profile
+        self.type_name = _type_name(publisher.msg_type)
+        self.count = 0
+        """Messages published (the sequence number of the last one)."""
+        self._routes = bus.routes(self.topic)
+        self._handle = publisher.handle
+        self._serialize = serializer(publisher.msg_type)
+        self._keep_history = keep_history
+        bus.add_outlet(self)
+
+    def outside_subscribers(self) -> int:
+        """Matched DDS subscriptions that are not this process's own."""
+        return self._handle.get_subscription_count() - self._bus.local_dds.get(self.topic, 0)
+
+    def local_reader_names(self) -> list[str]:
+        """Full names of the in-process readers (subscribers and the recorder)."""
+        return [r.owner for r in self._routes] + [t.owner for t in self._bus.taps]
+
+    def subscriber_count(self) -> int:
+        """In-process subscribers (the recorder counted once) and outside ones."""
+        return len(self._routes) + (1 if self._bus.taps else 0) + max(0, self.outside_subscribers())
+
+    def publish(self, msg: Any) -> None:
+        """Hand ``msg`` to every subscriber; the caller must not modify it afterwards."""
+        bus = self._bus
+        self.count += 1
+        for route in self._routes:
+            bus.enqueue(route.callback, msg, route.owner)
+        taps = bus.taps
+        outside = self._keep_history or self.outside_subscribers() > 0 or not (taps or self._routes)
+        if not (taps or outside):
+            return
+        data = self._serialize(msg)
+        if taps:
+            t_ns = time.time_ns()
+            for tap in taps:
+                bus.enqueue(tap.callback, (self, data, t_ns), tap.owner)
+        if outside:
+            self.publisher.publish(data)
+            bus.sent_to_dds(self.topic, data)
+
+    def wait_for_all_acked(self, timeout_s: float) -> bool:
+        """Wait until outside reliable subscribers acknowledged everything (in-process ones have it)."""
+        return self.publisher.wait_for_all_acked(timeout=Duration(seconds=timeout_s))
+
+
+def _type_name(msg_type: Any) -> str:
+    """``pkg/msg/Type`` of an rclpy message class."""
+    module = msg_type.__module__.split(".")
+    return f"{module[0]}/{module[1]}/{msg_type.__name__}"
