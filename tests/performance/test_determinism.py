@@ -1,8 +1,10 @@
 """The optimised graph loses nothing: lockstep runs of scenario 1 through the launcher record the
-single-process loop's trajectory bit for bit, and two graph runs are bit-identical.
+single-process loop's trajectory bit for bit, composed in one container (twice: the runs are
+bit-identical) and with one process per node.
 
-The hot paths of the nodes (raw CDR in the planner, the FastTake receive loop, docs/performance.md)
-only change how messages move; every number must still be the one the ROS-free core computes
+The hot paths (the container's in-process delivery and its own CDR layouts, the planner's raw
+CDR through DDS, docs/performance.md) only change how messages move; every number must still be
+the one the ROS-free core computes
 (``fxts_bringup.closed_loop``, the same cores as function calls). The graph's controller also
 answers the final state, so the single-process loop runs one step more and its extra state is
 ignored.
@@ -26,13 +28,16 @@ DURATION = 0.4  # two periods of scenario 1
 STEPS = 4000  # DURATION / dt
 
 
+RUNS = ((), (), ("--isolated",))  # composed, composed again, one process per node
+
+
 @pytest.fixture(scope="module")
 def graph_runs(tmp_path_factory: pytest.TempPathFactory) -> list[tuple[dict, object]]:
     base = tmp_path_factory.mktemp("determinism")
     procs = []
-    for i in range(2):
+    for i, options in enumerate(RUNS):
         argv = [sys.executable, str(ROOT / "launch.py"), "run", "--scenario", "paper1", "--duration", str(DURATION),
-                "--out", str(base / f"run{i}"), "--no-plots", "--quiet", "--timeout", "120"]
+                "--out", str(base / f"run{i}"), "--no-plots", "--quiet", "--timeout", "120", *options]
         procs.append(subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                       start_new_session=True))
     out = []
@@ -61,7 +66,9 @@ def _series(run) -> dict[str, np.ndarray]:
             "cmd_step": run.cmd_step[c], "u": run.u[c], "u_l": run.u_l[c], "h": run.h, "qp_status": run.qp_status}
 
 
-def test_every_message_recorded(graph_runs) -> None:
+def test_every_message_recorded_in_each_composition(graph_runs) -> None:
+    assert [list(summary["composition"]) for summary, _run in graph_runs] == [
+        ["fxts_container"], ["fxts_container"], ["fxts_recorder", "segway_sim", "fxts_planner", "fxts_controller"]]
     for summary, _run in graph_runs:
         assert summary["steps"] == STEPS
         assert summary["messages_missing"] == {}
@@ -70,8 +77,9 @@ def test_every_message_recorded(graph_runs) -> None:
             assert summary["messages_recorded"][topic] == n, topic
 
 
-def test_graph_trajectory_is_the_single_process_trajectory(graph_runs, core) -> None:
-    _summary, run = graph_runs[0]
+@pytest.mark.parametrize("which", [0, 2], ids=["composed", "isolated"])
+def test_graph_trajectory_is_the_single_process_trajectory(graph_runs, core, which: int) -> None:
+    _summary, run = graph_runs[which]
     g = _series(run)
     assert np.array_equal(g["state_step"], np.arange(STEPS + 1))
     assert np.array_equal(g["cmd_step"], np.arange(STEPS + 1))
@@ -85,11 +93,12 @@ def test_graph_trajectory_is_the_single_process_trajectory(graph_runs, core) -> 
     assert np.array_equal(g["qp_status"], core.qp_status)
 
 
-def test_two_graph_runs_are_bit_identical(graph_runs) -> None:
-    a, b = (_series(run) for _summary, run in graph_runs)
+@pytest.mark.parametrize("other", [1, 2], ids=["composed_again", "isolated"])
+def test_graph_runs_are_bit_identical(graph_runs, other: int) -> None:
+    a, b = (_series(graph_runs[i][1]) for i in (0, other))
     for key in a:
         assert np.array_equal(a[key], b[key]), key
-    ref_a, ref_b = graph_runs[0][1].references, graph_runs[1][1].references
+    ref_a, ref_b = graph_runs[0][1].references, graph_runs[other][1].references
     assert ref_a.keys() == ref_b.keys() == {0, 1, 2}
     for i in ref_a:
         for key in ("z_reset", "z_target", "u_m", "feasible", "status"):

@@ -83,7 +83,7 @@ class LauncherRun:
             time.sleep(0.02)
 
     def children(self) -> dict[str, int]:
-        """``{node name: pid}`` of the launcher's children."""
+        """``{node name: pid}`` of the launcher's children (a container's pid for each node it hosts)."""
         out: dict[str, int] = {}
         for tid in os.listdir(f"/proc/{self.proc.pid}/task"):
             try:
@@ -94,6 +94,10 @@ class LauncherRun:
                 try:
                     cmd = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
                 except OSError:
+                    continue
+                if any(part.endswith(b"/fxts_container") for part in cmd[:2]):
+                    hosted = [a.decode().split("=", 1)[0] for a in cmd[2:cmd.index(b"--ros-args")]]
+                    out.update({name: int(pid) for name in hosted if name in NODES})
                     continue
                 for name in NODES:
                     if any(part.endswith(f"/{name}".encode()) for part in cmd[:2]):

@@ -1,7 +1,10 @@
 """Faults: a killed node, recorder or launcher, SIGINT/SIGTERM, a stalled planner or controller.
 
-Each run is short (the graph runs at about 0.05 real-time); what is checked is the launcher's
-reaction, what the MCAP holds afterwards and that nothing published and delivered was lost.
+What is checked is the launcher's reaction, what the MCAP holds afterwards and that nothing
+published and delivered was lost. Faults of the whole run are tried in both compositions (one
+container, the default; one process per node, ``--isolated``); faults of one node's process
+(killed, stopped) exist only where that node has a process of its own. The composed graph runs
+about ten times faster, so its runs are longer in simulated time to leave room for the fault.
 """
 
 from __future__ import annotations
@@ -24,6 +27,9 @@ from fxts_bringup.repair import is_finalised, repair
 
 SURVIVOR_TOPICS = {"fxts_controller": ("/segway/state", "/clock", "/fxts/reference"),
                    "fxts_recorder": ()}
+# composition -> (launcher options, simulated seconds of a run that a fault interrupts)
+COMPOSITIONS = {"composed": ((), 6.0), "isolated": (("--isolated",), 0.4)}
+ISOLATED = COMPOSITIONS["isolated"][0]
 
 
 def _alive(pid: int) -> bool:
@@ -41,13 +47,14 @@ def _steps(bag: Path, topic: str) -> list[int]:
     return sorted(int(m.step) for _t, _lt, m in bag_messages(bag, [topic]) if m.header.frame_id == "base_link")
 
 
-@pytest.fixture(scope="module")
-def interrupted(tmp_path_factory):
+@pytest.fixture(scope="module", params=list(COMPOSITIONS))
+def interrupted(request, tmp_path_factory):
     """SIGINT to a launcher started with a leaky environment; the children's environment kept."""
-    out = tmp_path_factory.mktemp("sigint")
+    options, duration = COMPOSITIONS[request.param]
+    out = tmp_path_factory.mktemp(f"sigint_{request.param}")
     env = dict(os.environ, ROS_DOMAIN_ID="0", ROS_STATIC_PEERS="192.0.2.1", ROS_LOCALHOST_ONLY="1",
                ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET")
-    run = LauncherRun(out, "--duration", "0.4", env=env)
+    run = LauncherRun(out, "--duration", str(duration), *options, env=env)
     try:
         run.wait_sim(0.1)
         envs = {}
@@ -57,20 +64,20 @@ def interrupted(tmp_path_factory):
         t_sig = time.monotonic()
         run.proc.send_signal(signal.SIGINT)
         code = run.wait(60)
-        return run, code, envs, time.monotonic() - t_sig
+        return run, code, envs, time.monotonic() - t_sig, duration
     finally:
         run.kill()
 
 
 def test_sigint_to_the_launcher_stops_cleanly_and_keeps_everything(interrupted) -> None:
-    run, code, _envs, stop_s = interrupted
+    run, code, _envs, stop_s, duration = interrupted
     assert code == 130, f"{run.stdout}\n{run.stderr}"
     assert "interrupted" in run.stderr
     bag = run.out / "run.mcap"
     assert is_finalised(bag)
     s = run.summary()
     assert s["aborted"] == "interrupted"
-    assert 0.1 <= s["sim_time_s"] < 0.4
+    assert 0.1 <= s["sim_time_s"] < duration
     # Every node stopped cleanly (final diagnostics) and every message it published is in the bag.
     assert s["nodes_final_diagnostics"] == ["/fxts_controller", "/fxts_planner", "/segway_sim"]
     assert s["messages_missing"] == {} and s["messages_extra"] == {}
@@ -80,7 +87,7 @@ def test_sigint_to_the_launcher_stops_cleanly_and_keeps_everything(interrupted) 
 
 
 def test_children_run_isolated_on_localhost(interrupted) -> None:
-    run, _code, envs, _ = interrupted
+    run, _code, envs, _, _ = interrupted
     assert set(envs) == {"segway_sim", "fxts_planner", "fxts_controller", "fxts_recorder"}
     for name, env in envs.items():
         assert env["ROS_DOMAIN_ID"] == str(run.domain_id()) != "0", name
@@ -92,7 +99,7 @@ IN_FLIGHT_MAX = 50  # commands a SIGKILLed controller may still have had in flig
 
 
 def test_sigkill_of_the_controller_is_noticed_within_1s_and_the_rest_is_kept(tmp_path: Path) -> None:
-    run = LauncherRun(tmp_path, "--duration", "0.4")
+    run = LauncherRun(tmp_path, "--duration", "0.4", *ISOLATED)
     try:
         run.wait_sim(0.08)
         pid = run.children()["fxts_controller"]
@@ -126,7 +133,7 @@ def test_sigkill_of_the_controller_is_noticed_within_1s_and_the_rest_is_kept(tmp
 
 def test_stalled_planner_goes_stale_and_a_stalled_controller_times_the_plant_out(tmp_path: Path) -> None:
     run = LauncherRun(tmp_path, "--duration", "0.45", "--set", "fxts_controller.reference_timeout_s=0.5",
-                      "--set", "segway_sim.command_timeout_s=1.0")
+                      "--set", "segway_sim.command_timeout_s=1.0", *ISOLATED)
     try:
         run.wait_sim(0.05)
         kids = run.children()
@@ -159,8 +166,12 @@ def test_stalled_planner_goes_stale_and_a_stalled_controller_times_the_plant_out
     assert "no valid command for step" in (tmp_path / "logs" / "segway_sim.log").read_text()
 
 
-def test_sigkill_of_the_recorder_is_repaired_and_summarised(tmp_path: Path) -> None:
-    run = LauncherRun(tmp_path, "--duration", "0.4")
+@pytest.mark.parametrize("composition", list(COMPOSITIONS))
+def test_sigkill_of_the_recorder_is_repaired_and_summarised(tmp_path: Path, composition: str) -> None:
+    """Composed, the recorder's process is the container: everything dies with it."""
+    options, duration = COMPOSITIONS[composition]
+    process = "fxts_container" if composition == "composed" else "fxts_recorder"
+    run = LauncherRun(tmp_path, "--duration", str(duration), *options)
     try:
         run.wait_sim(0.15)
         os.kill(run.children()["fxts_recorder"], signal.SIGKILL)
@@ -169,20 +180,24 @@ def test_sigkill_of_the_recorder_is_repaired_and_summarised(tmp_path: Path) -> N
     finally:
         run.kill()
     assert code == 1
-    noticed = run.line_time("stopping the run: fxts_recorder exited with code -9")
+    noticed = run.line_time(f"stopping the run: {process} exited with code -9")
     assert noticed is not None and noticed - t_kill < 1.0, run.stdout
     assert "repaired" in run.stdout
     bag = tmp_path / "run.mcap"
     assert is_finalised(bag) and (tmp_path / "run.mcap.damaged").is_file()
     s = run.summary()
-    assert "fxts_recorder exited with code -9" in s["aborted"]
+    assert f"{process} exited with code -9" in s["aborted"]
     # What was recovered is a gap-free prefix of the plant's states (whole chunks only).
     states = _steps(bag, "/segway/state")
     assert len(states) > 1000 and states == list(range(len(states)))
 
 
-def test_sigkill_of_the_launcher_children_finalise_and_repair_writes_the_summary(tmp_path: Path) -> None:
-    run = LauncherRun(tmp_path, "--duration", "0.4")
+@pytest.mark.parametrize("composition", list(COMPOSITIONS))
+def test_sigkill_of_the_launcher_children_finalise_and_repair_writes_the_summary(
+    tmp_path: Path, composition: str
+) -> None:
+    options, duration = COMPOSITIONS[composition]
+    run = LauncherRun(tmp_path, "--duration", str(duration), *options)
     try:
         run.wait_sim(0.1)
         kids = run.children()

@@ -87,6 +87,6 @@ class Diagnostics:
             left = max(0.0, deadline - time.monotonic())
             if not pub.wait_for_all_acked(left) and report_loss:
                 self._node.get_logger().error(
-                    f"a subscriber of {pub.topic_name} did not acknowledge everything within {timeout_s:g} s: "
+                    f"a subscriber of {pub.topic} did not acknowledge everything within {timeout_s:g} s: "
                     "messages not yet delivered to it are lost"
                 )

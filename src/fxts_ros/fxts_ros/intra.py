@@ -200,7 +200,14 @@ class Outlet:
             bus.sent_to_dds(self.topic, data)
 
     def wait_for_all_acked(self, timeout_s: float) -> bool:
-        """Wait until outside reliable subscribers acknowledged everything (in-process ones have it)."""
+        """Wait until outside reliable subscribers acknowledged everything (in-process ones have it).
+
+        With the recorder in this process the bag has every message already, and an outside
+        subscriber is a tool that may lose its own copies: a slow one must not hold up the end
+        of the run, so there is nothing to wait for.
+        """
+        if self._bus.taps:
+            return True
         return self.publisher.wait_for_all_acked(timeout=Duration(seconds=timeout_s))
 
 

@@ -1,0 +1,88 @@
+"""The in-process bus: who gets what, in which order, and a raising callback named."""
+
+from __future__ import annotations
+
+import pytest
+import rclpy
+from fxts_msgs.msg import SegwayState, VoltageCommand
+from rclpy.context import Context
+from rclpy.serialization import deserialize_message
+
+from fxts_ros import qos
+from fxts_ros.intra import Bus, ComponentError, Outlet, Route, Tap
+
+
+@pytest.fixture
+def node():  # noqa: ANN201
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=231)
+    n = rclpy.create_node("bus_test", context=ctx)
+    yield n
+    n.destroy_node()
+    rclpy.shutdown(context=ctx)
+
+
+def test_in_process_subscribers_get_the_object_the_tap_gets_its_cdr_nothing_goes_to_dds(node) -> None:  # noqa: ANN001
+    bus = Bus()
+    out = Outlet(bus, node.create_publisher(SegwayState, "segway/state", qos.STREAM), owner="/plant")
+    got: list[tuple[str, object]] = []
+    bus.add_route(Route(out.topic, lambda m: got.append(("a", m)), "/a", SegwayState, qos.STREAM_SUB))
+    bus.add_route(Route(out.topic, lambda m: got.append(("b", m)), "/b", SegwayState, qos.STREAM_SUB))
+    tapped: list[tuple[Outlet, bytes, int]] = []
+    bus.taps.append(Tap(tapped.append, "/recorder"))
+    msg = SegwayState(step=7, p=1.5)
+    out.publish(msg)
+    assert got == [] and bus.pending  # nothing is delivered inside publish
+    assert bus.dispatch() == 3
+    assert got == [("a", msg), ("b", msg)] and got[0][1] is msg
+    (outlet, data, t_ns), = tapped
+    assert outlet is out and t_ns > 0 and deserialize_message(data, SegwayState) == msg
+    assert out.count == 1 and out.outside_subscribers() == 0
+    assert out.subscriber_count() == 3  # two routes and the recorder
+    assert sorted(out.local_reader_names()) == ["/a", "/b", "/recorder"]
+    assert not bus.is_echo(out.topic, data)  # nothing was sent to DDS
+
+
+def test_what_a_callback_publishes_is_delivered_in_the_same_dispatch_in_order(node) -> None:  # noqa: ANN001
+    bus = Bus()
+    state = Outlet(bus, node.create_publisher(SegwayState, "segway/state", qos.STREAM), owner="/plant")
+    cmd = Outlet(bus, node.create_publisher(VoltageCommand, "segway/voltage", qos.STREAM), owner="/ctl")
+    order: list[str] = []
+
+    def controller(m: SegwayState) -> None:
+        order.append(f"state {m.step}")
+        cmd.publish(VoltageCommand(step=m.step))
+
+    bus.add_route(Route(state.topic, controller, "/ctl", SegwayState, qos.STREAM_SUB))
+    bus.add_route(Route(cmd.topic, lambda m: order.append(f"cmd {m.step}"), "/plant", VoltageCommand, qos.STREAM_SUB))
+    for k in range(3):
+        state.publish(SegwayState(step=k))
+    assert bus.dispatch() == 6
+    assert order == ["state 0", "state 1", "state 2", "cmd 0", "cmd 1", "cmd 2"]
+
+
+def test_a_raising_callback_is_named_and_the_queue_keeps_the_rest(node) -> None:  # noqa: ANN001
+    bus = Bus()
+    out = Outlet(bus, node.create_publisher(SegwayState, "segway/state", qos.STREAM), owner="/plant")
+
+    def broken(_m: SegwayState) -> None:
+        raise ZeroDivisionError("boom")
+
+    later: list[int] = []
+    bus.add_route(Route(out.topic, broken, "/broken_node", SegwayState, qos.STREAM_SUB))
+    bus.add_route(Route(out.topic, lambda m: later.append(m.step), "/fine", SegwayState, qos.STREAM_SUB))
+    out.publish(SegwayState(step=1))
+    with pytest.raises(ComponentError) as err:
+        bus.dispatch()
+    assert err.value.node == "/broken_node" and "ZeroDivisionError: boom" in str(err.value)
+    assert bus.pending and later == []
+
+
+def test_bytes_sent_to_dds_are_recognised_as_echoes_within_the_writers_depth() -> None:
+    bus = Bus()
+    bus.sent_to_dds("/t", b"one")
+    assert bus.is_echo("/t", b"one") and not bus.is_echo("/t", b"two") and not bus.is_echo("/u", b"one")
+    for k in range(qos.STREAM_DEPTH):
+        bus.sent_to_dds("/t", k.to_bytes(8, "little"))
+    assert not bus.is_echo("/t", b"one")  # forgotten once the writer's history is past it too
+    assert bus.is_echo("/t", (qos.STREAM_DEPTH - 1).to_bytes(8, "little"))

@@ -1,0 +1,85 @@
+"""Faults of the composed graph, and outside tools that must never slow or stall its loop."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+from rel_support import HERE, PY, LauncherRun, bad_commands, bag_messages, free_domain_id
+
+from fxts_bringup.processes import ros_env
+from fxts_bringup.repair import is_finalised
+
+RAISE_AT = 1500  # faulty_components.RAISE_AT_STEP
+
+
+def _steps(bag: Path, topic: str) -> list[int]:
+    return sorted(int(m.step) for _t, _lt, m in bag_messages(bag, [topic]) if m.header.frame_id == "base_link")
+
+
+def test_a_node_that_raises_in_the_container_is_named_and_the_bag_is_complete_to_the_fault(tmp_path: Path) -> None:
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]))
+    run = LauncherRun(tmp_path, "--duration", "0.4", "--quiet",
+                      "--component", "fxts_controller=faulty_components:RaisingController", env=env)
+    try:
+        code = run.wait(120)
+    finally:
+        run.kill()
+    assert code == 1, f"{run.stdout}\n{run.stderr}"
+    fault = f"fxts_controller raised RuntimeError: injected fault at step {RAISE_AT}"
+    assert fault in run.stderr
+    s = run.summary()
+    assert fault in s["aborted"]
+    bag = tmp_path / "run.mcap"
+    assert is_finalised(bag)
+    # Complete up to the fault: every state the plant published (the one that made the
+    # controller raise included), every command answered before it, every node's final counts.
+    assert _steps(bag, "/segway/state") == list(range(RAISE_AT + 1))
+    assert _steps(bag, "/segway/voltage") == list(range(RAISE_AT))
+    assert s["nodes_final_diagnostics"] == ["/fxts_controller", "/fxts_planner", "/segway_sim"]
+    assert s["messages_missing"] == {} and s["messages_extra"] == {}
+    assert bad_commands(bag)[2] == []
+    assert "Traceback" in (tmp_path / "logs" / "fxts_container.log").read_text()
+
+
+def _clock_gaps_s(bag: Path) -> float:
+    times = np.array(sorted(lt for _t, lt, _m in bag_messages(bag, ["/clock"])), dtype=np.int64)
+    return float(np.diff(times).max()) / 1e9
+
+
+def test_a_slow_reliable_subscriber_joining_mid_run_neither_slows_nor_stalls_the_loop(tmp_path: Path) -> None:
+    duration = "4.0"
+    alone = LauncherRun(tmp_path / "alone", "--duration", duration, "--quiet")
+    try:
+        assert alone.wait(180) == 0, f"{alone.stdout}\n{alone.stderr}"
+    finally:
+        alone.kill()
+    domain = free_domain_id()
+    run = LauncherRun(tmp_path / "watched", "--duration", duration, "--quiet", "--domain-id", str(domain))
+    sub = None
+    try:
+        run.wait_sim(0.3)
+        sub = subprocess.Popen([PY, str(HERE / "slow_subscriber.py"), "120"], env=ros_env(domain),
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        code = run.wait(180)
+        sub.send_signal(2)
+        got = json.loads(sub.communicate(timeout=30)[0].strip().splitlines()[-1])
+    finally:
+        run.kill()
+        if sub is not None and sub.poll() is None:
+            sub.kill()
+    assert code == 0, f"{run.stdout}\n{run.stderr}"
+    s, base = run.summary(), alone.summary()
+    # It got some of the stream while it was there, and lost only its own copies.
+    assert 0 < got["states"] < s["messages_published"]["/segway/state"], got
+    # The bag is exactly what the nodes used, as without it.
+    assert s["messages_missing"] == {} and s["messages_extra"] == {}
+    assert s["messages_recorded"] == base["messages_recorded"]
+    assert s["steps"] == base["steps"] == 40000
+    # No stall (a reliable writer waiting for it would show as a gap), and no slow-down beyond
+    # the noise of a shared machine (the benchmark measures the rates side by side).
+    assert _clock_gaps_s(tmp_path / "watched" / "run.mcap") < 0.5
+    assert s["exchanges_per_s"] > 0.5 * base["exchanges_per_s"], (s["exchanges_per_s"], base["exchanges_per_s"])
