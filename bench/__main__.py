@@ -45,9 +45,12 @@ def main() -> int:
         ("mpc", "MPC solve: parametrised vs naive rebuild", bench_mpc.run),
         ("sim", "plant RK4 integration", lambda: {"rk4_steps_per_s": bench_sim.core_steps_per_s()}),
         ("recorder", "recorder throughput", bench_recorder.run),
-        ("lockstep", "lockstep closed loop through the launcher (3 x 1 s sim, recording on)",
-         bench_graph.lockstep),
-        ("realtime", "realtime at 10 kHz through the launcher (1 s)", bench_graph.realtime),
+        ("lockstep", "lockstep through the launcher, composed (5 s sim) / isolated (1 s) / bare ping-pong, "
+                     "3 interleaved repeats, recording on", bench_graph.compositions),
+        ("realtime", "realtime at 10 kHz through the launcher, composed (5 s)", bench_graph.realtime),
+        ("realtime_isolated", "realtime at 10 kHz through the launcher, isolated (1 s)",
+         lambda: bench_graph.realtime(duration_s=1.0, options=("--isolated",))),
+        ("demo", "the demo's command (paper1, 5 s, plots)", bench_graph.demo),
     )
     for key, title, fn in steps:
         _say(f"{title} ...")
@@ -65,6 +68,7 @@ def main() -> int:
 def table(r: dict) -> str:
     """The readable summary of a results mapping."""
     q, m, ls, rt, rec = r["qp"], r["mpc"], r["lockstep"], r["realtime"], r["recorder"]
+    rti, co, iso = r["realtime_isolated"], r["lockstep"]["composed"], r["lockstep"]["isolated"]
     rows = [
         ("QP closed form", f"median {q['closed_form_median_us']:.2f} us, p99 {q['closed_form_p99_us']:.2f} us"),
         ("QP OSQP", f"median {q['osqp_median_us']:.1f} us, p99 {q['osqp_p99_us']:.1f} us"),
@@ -75,14 +79,23 @@ def table(r: dict) -> str:
                                       f" ({m['naive_cvxpy_over_clarabel_p50']:.0f}x clarabel)"),
         ("plant RK4", f"{r['sim']['rk4_steps_per_s']:,.0f} steps/s"),
         ("recorder", f"{rec['recorded_per_s']:,.0f} msg/s ({rec['recorded']}/{rec['published']} kept)"),
-        ("lockstep, 3 processes, recorded", f"{ls['exchanges_per_s']:,.0f} exchanges/s, real-time factor "
-                                            f"{ls['real_time_factor']:.3f} (goal 1.0), all recorded: {ls['all_recorded']}"),
-        ("realtime 10 kHz: plant", f"{rt['plant_states_per_s']:,.0f} states/s"),
-        ("realtime 10 kHz: controller", f"{rt['controller_commands_per_s']:,.0f} commands/s"),
-        ("realtime state->command latency", f"p50 {rt['latency_p50_us']:,.0f} us, p99 {rt['latency_p99_us']:,.0f} us"
-                                            " (goal p99 <= 100 us)"),
-        ("realtime deadline misses", f"{rt['deadline_misses']} of {rt['plant_states'] - 1} steps "
-                                     f"({100 * rt['deadline_miss_share']:.1f} %)"),
+        ("lockstep composed, recorded", f"{co['exchanges_per_s']:,.0f} exchanges/s, real-time factor "
+                                        f"{co['real_time_factor']:.2f} (goal 1.0), all recorded: {co['all_recorded']}"),
+        ("lockstep isolated, recorded", f"{iso['exchanges_per_s']:,.0f} exchanges/s, real-time factor "
+                                        f"{iso['real_time_factor']:.3f}, all recorded: {iso['all_recorded']}"),
+        ("bare ping-pong, 2 processes", f"{ls['pingpong_round_trips_per_s']:,.0f} round trips/s; isolated graph "
+                                        f"{100 * ls['isolated_over_pingpong']:.0f} % of it; composed "
+                                        f"{ls['composed_over_isolated']:.1f}x isolated"),
+        ("realtime 10 kHz composed: plant", f"{rt['plant_states_per_s']:,.0f} states/s, controller "
+                                            f"{rt['controller_commands_per_s']:,.0f} commands/s"),
+        ("realtime composed latency", f"p50 {rt['latency_p50_us']:,.0f} us, p99 {rt['latency_p99_us']:,.0f} us"
+                                      " (goal p99 <= 200 us)"),
+        ("realtime composed deadline misses", f"{rt['deadline_misses']} of {rt['plant_states'] - 1} steps "
+                                              f"({100 * rt['deadline_miss_share']:.2f} %, goal <= 1 %)"),
+        ("realtime 10 kHz isolated", f"{rti['plant_states_per_s']:,.0f} states/s, p99 latency "
+                                     f"{rti['latency_p99_us']:,.0f} us, misses {100 * rti['deadline_miss_share']:.1f} %"),
+        ("make demo's command", f"{r['demo']['wall_s']:.1f} s of wall time for {r['demo']['sim_time_s']:g} s "
+                                "simulated, plots included (goal <= 20 s)"),
     ]
     mach = r["machine"]
     head = (f"machine: {mach['nproc']} x {mach['cpu']}, Python {mach['python']}, load "

@@ -1,38 +1,48 @@
 """The whole graph through the launcher: lockstep exchanges per second and realtime latency.
 
-Lockstep: ``launch.py run`` of scenario paper1 (recording on); the rate is the plant's own count
-of state -> command -> state exchanges over its wall time since state 0 (start-up and discovery
-excluded), from its ``finished ...`` log line; the real-time factor is that rate times ``dt``.
-Every run also checks ``messages_recorded == messages_published`` per topic (summary.json).
+Lockstep: ``launch.py run`` of scenario paper1 (recording on), composed in one container (the
+default) and with one process per node (``--isolated``), interleaved repeat by repeat with a bare
+cross-process ping-pong (:mod:`bench.pingpong`) so that the machine's noise falls on all alike.
+The rate is ``exchanges_per_s`` of summary.json: the plant's own count of state -> command ->
+state exchanges over its wall time from state 0 to the last state (start-up excluded). Every run
+also checks ``messages_recorded == messages_published`` per topic.
 
 Realtime: the same with ``--mode realtime``; from the MCAP, using each message's publish time
-(the DDS source timestamp, one clock for all processes): the controller's achieved command rate,
-the state -> command latency (publish time of the command for step k minus that of state k), and
-deadline misses: steps whose command was not published before the plant's next state (the plant
-then held the previous command over that step).
+(one clock for all nodes): the controller's achieved command rate, the state -> command latency
+(publish time of the command for step k minus that of state k), and deadline misses: steps whose
+command was not published before the plant's next state (the plant then held the previous
+command over that step).
+
+Demo: the wall time of ``make demo``'s command (paper1, 5 s simulated, plots included) on a
+set-up checkout, from start to the last line.
 """
 
 from __future__ import annotations
 
 import json
-import re
 import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["lockstep", "realtime", "step_of_cdr"]
+from bench import pingpong
+from fxts_bringup.processes import ros_env
+from fxts_ros.domain import reserve_domain_id
+
+__all__ = ["compositions", "demo", "realtime", "step_of_cdr"]
 
 ROOT = Path(__file__).resolve().parent.parent
-_RATE = re.compile(r"finished after (\d+) steps .* in ([0-9.]+) s of wall time: (\d+) steps/s")
+COMPOSED_S = 5.0  # simulated seconds of a composed lockstep run (about 5 s of wall time)
+ISOLATED_S = 1.0  # ... of an isolated one (about 8 s)
 
 
-def _launch(out: Path, *args: str) -> dict:
+def _launch(out: Path, *args: str, plots: bool = False) -> dict:
     cmd = [sys.executable, str(ROOT / "launch.py"), "run", "--scenario", "paper1", "--out", str(out),
-           "--no-plots", "--quiet", *args]
+           "--quiet", *([] if plots else ["--no-plots"]), *args]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
     if proc.returncode != 0:
         msg = f"launch.py failed ({proc.returncode}): {proc.stderr[-1500:]}{proc.stdout[-1500:]}"
@@ -42,28 +52,46 @@ def _launch(out: Path, *args: str) -> dict:
 
 def _all_recorded(summary: dict) -> bool:
     rec, pub = summary["messages_recorded"], summary["messages_published"]
-    return all(rec.get(t, 0) == n for t, n in pub.items())
+    return all(rec.get(t, 0) == n for t, n in pub.items()) and not summary["messages_missing"]
 
 
-def lockstep(*, duration_s: float = 1.0, repeats: int = 3, dt: float = 1e-4) -> dict:
-    """Median lockstep rate over ``repeats`` launcher runs of ``duration_s`` simulated seconds."""
-    rates, runs = [], []
+def _lockstep_run(options: tuple[str, ...], duration_s: float) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = _launch(Path(tmp), "--duration", str(duration_s), *options)
+    return {"exchanges_per_s": summary["exchanges_per_s"], "loop_real_time_factor": summary["loop_real_time_factor"],
+            "wall_time_s": summary["wall_time_s"], "all_recorded": _all_recorded(summary),
+            "messages_recorded": sum(summary["messages_recorded"].values())}
+
+
+def compositions(*, repeats: int = 3) -> dict:
+    """Composed and isolated lockstep and the bare ping-pong, interleaved; medians and ratios."""
+    runs: dict[str, list] = {"composed": [], "isolated": [], "pingpong": []}
     for _ in range(repeats):
-        with tempfile.TemporaryDirectory() as tmp:
-            out = Path(tmp)
-            summary = _launch(out, "--duration", str(duration_s))
-            m = _RATE.search((out / "logs" / "segway_sim.log").read_text(errors="replace"))
-            if m is None:
-                msg = "segway_sim did not report its rate"
-                raise RuntimeError(msg)
-            rate = float(m.group(3))
-            rates.append(rate)
-            runs.append({"steps": int(m.group(1)), "wall_s": float(m.group(2)), "steps_per_s": rate,
-                         "all_recorded": _all_recorded(summary),
-                         "messages_recorded": sum(summary["messages_recorded"].values())})
-    med = statistics.median(rates)
-    return {"exchanges_per_s": med, "real_time_factor": med * dt, "runs": runs,
-            "all_recorded": all(r["all_recorded"] for r in runs), "duration_s": duration_s}
+        runs["composed"].append(_lockstep_run((), COMPOSED_S))
+        runs["isolated"].append(_lockstep_run(("--isolated",), ISOLATED_S))
+        with reserve_domain_id() as domain:
+            runs["pingpong"].append(pingpong.round_trips_per_s(env=ros_env(domain)))
+    med = {k: statistics.median(r["exchanges_per_s"] for r in runs[k]) for k in ("composed", "isolated")}
+    ping = statistics.median(runs["pingpong"])
+    return {
+        "composed": {"exchanges_per_s": med["composed"], "real_time_factor": med["composed"] * 1e-4,
+                     "duration_s": COMPOSED_S, "all_recorded": all(r["all_recorded"] for r in runs["composed"])},
+        "isolated": {"exchanges_per_s": med["isolated"], "real_time_factor": med["isolated"] * 1e-4,
+                     "duration_s": ISOLATED_S, "all_recorded": all(r["all_recorded"] for r in runs["isolated"])},
+        "pingpong_round_trips_per_s": ping,
+        "composed_over_isolated": med["composed"] / med["isolated"],
+        "isolated_over_pingpong": med["isolated"] / ping,
+        "runs": runs,
+    }
+
+
+def demo() -> dict:
+    """Wall time of the demo's own command, plots included (the set-up check excluded)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.monotonic()
+        summary = _launch(Path(tmp), plots=True)
+        return {"wall_s": time.monotonic() - t0, "sim_time_s": summary["sim_time_s"],
+                "all_recorded": _all_recorded(summary)}
 
 
 def step_of_cdr(data: bytes) -> int:
@@ -73,14 +101,14 @@ def step_of_cdr(data: bytes) -> int:
     return int.from_bytes(data[off:off + 8], "little")
 
 
-def realtime(*, duration_s: float = 1.0, dt: float = 1e-4) -> dict:
+def realtime(*, duration_s: float = 5.0, dt: float = 1e-4, options: tuple[str, ...] = ()) -> dict:
     """Achieved rate, latency p50/p99 and deadline misses of one realtime run at ``dt``."""
     from mcap.reader import make_reader  # noqa: PLC0415
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         summary = _launch(out, "--mode", "realtime", "--duration", str(duration_s),
-                          "--set", f"segway_sim.dt={dt}")
+                          "--set", f"segway_sim.dt={dt}", *options)
         state_pub: dict[int, int] = {}
         cmd_pub: dict[int, int] = {}
         with open(out / "run.mcap", "rb") as f:
@@ -105,8 +133,9 @@ def realtime(*, duration_s: float = 1.0, dt: float = 1e-4) -> dict:
         "deadline_misses": misses,
         "deadline_miss_share": misses / max(1, len(steps) - 1),
         "all_recorded": _all_recorded(summary),
+        "duration_s": duration_s,
     }
 
 
 if __name__ == "__main__":
-    print(json.dumps({"lockstep": lockstep(repeats=1), "realtime": realtime()}, indent=2))
+    print(json.dumps({"lockstep": compositions(repeats=1), "realtime": realtime()}, indent=2))

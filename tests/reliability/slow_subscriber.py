@@ -1,4 +1,5 @@
-"""An outside tool that does not keep up: reliable, KEEP_ALL, taking one message every 20 ms.
+"""An outside tool that does not keep up: reliable, KEEP_ALL, taking one message every 20 ms
+(``SLOW_SUBSCRIBER_SLEEP_S``).
 
 Subscribes to /segway/state and /clock of the run on its domain, and prints how many messages it
 got as JSON when stopped (SIGINT) or after the seconds given as its argument.
@@ -7,6 +8,7 @@ got as JSON when stopped (SIGINT) or after the seconds given as its argument.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 
@@ -34,7 +36,7 @@ def main() -> None:
     try:
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
-            time.sleep(0.02)
+            time.sleep(float(os.environ.get("SLOW_SUBSCRIBER_SLEEP_S", "0.02")))
     except KeyboardInterrupt:
         pass
     finally:

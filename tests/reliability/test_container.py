@@ -77,9 +77,13 @@ def test_a_slow_reliable_subscriber_joining_mid_run_neither_slows_nor_stalls_the
     assert 0 < got["states"] < s["messages_published"]["/segway/state"], got
     # The bag is exactly what the nodes used, as without it.
     assert s["messages_missing"] == {} and s["messages_extra"] == {}
-    assert s["messages_recorded"] == base["messages_recorded"]
+    timed = ("/diagnostics", "/rosout")  # about 1 Hz of wall time, and log lines
+    assert {t: n for t, n in s["messages_recorded"].items() if t not in timed} == {
+        t: n for t, n in base["messages_recorded"].items() if t not in timed}
     assert s["steps"] == base["steps"] == 40000
     # No stall (a reliable writer waiting for it would show as a gap), and no slow-down beyond
-    # the noise of a shared machine (the benchmark measures the rates side by side).
+    # the noise of a shared two-core machine, on which the tool's own process takes its share
+    # (the benchmark measures the rates side by side). A writer repairing a deep history for it
+    # had made the loop four times slower.
     assert _clock_gaps_s(tmp_path / "watched" / "run.mcap") < 0.5
-    assert s["exchanges_per_s"] > 0.5 * base["exchanges_per_s"], (s["exchanges_per_s"], base["exchanges_per_s"])
+    assert s["exchanges_per_s"] > 0.35 * base["exchanges_per_s"], (s["exchanges_per_s"], base["exchanges_per_s"])

@@ -33,7 +33,7 @@ from typing import Any
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import get_default_context
@@ -48,6 +48,10 @@ SERVICE_PERIOD_S = 0.1
 executor more often cost more than the steps in between)."""
 DDS_PERIOD_S = 0.001
 """While in-process traffic keeps the loop busy, outside messages are taken this often."""
+OUTSIDE_DEPTH = 100
+"""DDS history of a publisher whose messages the in-process recorder keeps: outside tools only
+read it, and a deep history lets a reliable tool that lags make the writer repair thousands of
+samples (measured: the loop ran at a quarter of its speed with one such reader attached)."""
 IDLE_WAIT_S = 0.05
 """Longest single wait when no node asked to be polled sooner (stop requests are seen then)."""
 
@@ -103,6 +107,9 @@ class Container:
 
     def outlet(self, node: Component, msg_type: Any, topic: str, qos: QoSProfile, *,
                keep_history: bool = False) -> Outlet:
+        if self.bus.taps and qos.history == HistoryPolicy.KEEP_LAST and qos.depth > OUTSIDE_DEPTH:
+            qos = QoSProfile(history=qos.history, depth=OUTSIDE_DEPTH, reliability=qos.reliability,
+                             durability=qos.durability)
         return Outlet(self.bus, node.create_publisher(msg_type, topic, qos), owner=node.full_name,
                       keep_history=keep_history)
 
@@ -296,6 +303,7 @@ class Container:
         return next((c.exit_code for c in self.components if c.exit_code), 0)
 
     def destroy(self) -> None:
+        self.bus.forwarder.close()
         for node in self.components:
             node.destroy_node()
         self.executor.shutdown(timeout_sec=0)

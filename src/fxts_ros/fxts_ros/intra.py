@@ -28,6 +28,7 @@ sent to DDS on such topics and :meth:`Bus.is_echo` tells those copies from forei
 
 from __future__ import annotations
 
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -76,6 +77,64 @@ class Tap:
     owner: str
 
 
+FORWARD_DEPTH = 4096
+"""Messages waiting for outside tools beyond which the oldest are dropped (about 0.1 s at 10 kHz)."""
+FORWARD_BATCH = 64
+"""Messages the forwarder publishes before it lets the loop run again."""
+
+
+class Forwarder:
+    """Publishes to DDS, from a thread of its own, what the loop hands over for outside tools.
+
+    When the recorder is in the process, an outside subscriber is a tool (an echo, a viewer, a
+    second recorder) and the bag does not depend on it. As ros2_control's
+    ``realtime_tools::RealtimePublisher`` does, the loop then only queues the serialised message
+    and never waits for DDS: a tool that does not keep up makes the queue overflow and loses its
+    own copies (the oldest first, counted in :attr:`dropped`), never slows the loop by more than
+    the forwarder's share of the interpreter, which it gives back after every ``FORWARD_BATCH``.
+    """
+
+    def __init__(self, depth: int = FORWARD_DEPTH) -> None:
+        self._queue: deque[tuple[Publisher, bytes]] = deque()
+        self._depth = depth
+        self.dropped = 0
+        self.forwarded = 0
+        self._thread: threading.Thread | None = None
+        self._stopping = False
+
+    def put(self, publisher: Publisher, data: bytes) -> None:
+        q = self._queue
+        if len(q) >= self._depth:
+            try:
+                q.popleft()
+            except IndexError:  # the forwarder took it meanwhile
+                pass
+            else:
+                self.dropped += 1
+        q.append((publisher, data))
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="fxts-forwarder", daemon=True)
+            self._thread.start()
+
+    def _run(self) -> None:
+        q = self._queue
+        while not (self._stopping and not q):
+            for _ in range(FORWARD_BATCH):
+                try:
+                    publisher, data = q.popleft()
+                except IndexError:
+                    break
+                publisher.publish(data)
+                self.forwarded += 1
+            time.sleep(0.0005)  # releases the interpreter to the loop
+
+    def close(self, timeout_s: float = 2.0) -> None:
+        """Forward what is queued (within ``timeout_s``), then stop the thread."""
+        self._stopping = True
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+
+
 class Bus:
     """The queue of in-process deliveries and the routing table of one process."""
 
@@ -87,6 +146,7 @@ class Bus:
         self.local_dds: dict[str, int] = {}
         """DDS subscriptions of hosted nodes per topic (matched to our own publishers too)."""
         self._echo: dict[str, tuple[deque[bytes], set[bytes]]] = {}
+        self.forwarder = Forwarder()
 
     # -- wiring ------------------------------------------------------------------------------
     def add_outlet(self, outlet: Outlet) -> None:
@@ -196,8 +256,11 @@ class Outlet:
             for tap in taps:
                 bus.enqueue(tap.callback, (self, data, t_ns), tap.owner)
         if outside:
-            self.publisher.publish(data)
             bus.sent_to_dds(self.topic, data)
+            if taps:
+                bus.forwarder.put(self.publisher, data)
+            else:  # the recorder, if any, is outside: it must get everything, as from rclpy
+                self.publisher.publish(data)
 
     def wait_for_all_acked(self, timeout_s: float) -> bool:
         """Wait until outside reliable subscribers acknowledged everything (in-process ones have it).
