@@ -22,7 +22,7 @@ from dataclasses import replace
 import pytest
 from segway_sim.integrator import rk4_step
 
-from fxts_controller.controller import ControllerSettings, LowLevelController
+from fxts_controller.controller import PLAUSIBLE_ABS, ControllerSettings, LowLevelController
 from fxts_controller.errors import ConfigError
 from fxts_controller.fxt_params import FxtParams
 from fxts_controller.status import BAD_INPUT, FALLBACK, RELAXED, SOLVED
@@ -79,16 +79,34 @@ def test_reaches_c_within_t_where_assumptions_hold(z, weights) -> None:
         assert out["reached"], (x0, out)
 
 
-def test_random_states_in_d_implication_and_bounds() -> None:
-    """20 states uniform in D_i around the origin, u_m = 0: held => reached; bounds always."""
+def test_held_implies_reached_on_a_sample_where_both_cases_occur() -> None:
+    """Near the pitch-rate axis the assumptions hold, elsewhere in D_i they fail: held => reached.
+
+    The theorem's settings; 10 states within 0.1 c of the pitch-rate axis at 1.05-3 c, 10 uniform
+    in D_i. The sample must contain runs of both kinds, or the implication is not exercised.
+    """
+    rng = random.Random(11)
+    c, d = THEOREM.fxt.c, THEOREM.fxt.d
+    near = [(*(rng.uniform(-0.1 * c, 0.1 * c) for _ in range(3)), rng.choice((-1.0, 1.0)) * rng.uniform(1.05 * c, 3.0 * c))
+            for _ in range(10)]
+    far = [_random_in_d(rng, d) for _ in range(10)]
+    runs = [_run(x0, ORIGIN, 0.0, THEOREM) for x0 in near + far]
+    held = [out for out in runs if out["held"]]
+    assert len(held) >= 5 and len(runs) - len(held) >= 5, [out["held"] for out in runs]
+    for x0, out in zip(near + far, runs):
+        if out["held"]:
+            assert out["reached"], (x0, out)
+
+
+def test_generic_states_in_d_violate_the_assumptions_and_stay_bounded() -> None:
+    """20 states uniform in D_i around the origin, default settings, u_m = 0.
+
+    Documented: from generic states in D_i the assumptions fail and the slack absorbs the demand
+    (unbounded slack: never RELAXED), so h does not reach 0 within T; the input stays bounded.
+    """
     settings = ControllerSettings()
     rng = random.Random(11)
     runs = [_run(_random_in_d(rng, settings.fxt.d), ORIGIN, 0.0, settings) for _ in range(20)]
-    for out in runs:
-        if out["held"]:
-            assert out["reached"]
-    # Documented: from generic states in D_i the assumptions fail and the slack absorbs the
-    # demand (unbounded slack: never RELAXED), so h does not reach 0 within T.
     assert all(out["statuses"] == {SOLVED} for out in runs)
     assert sum(out["held"] for out in runs) == 0
     assert max(out["ratio"] for out in runs) > 10.0
@@ -144,25 +162,74 @@ def test_h_zero_lgh_zero_is_relaxed() -> None:
         (ORIGIN, ORIGIN, math.nan, 0.0),
         (ORIGIN, ORIGIN, -math.inf, 0.0),
         ((math.inf, -math.inf, 0, 0), ORIGIN, -40.0, -25.0),
-        ((1e308, 1e308, 0, 0), ORIGIN, 0.0, None),  # finite but overflowing: bounded anyway
+        # Finite but huge: the squared error overflows; reported as bad input, u = clip(u_m).
+        ((1e308, 1e308, 0, 0), ORIGIN, 0.0, 0.0),
+        ((1e300, -1e300, 1e300, 1e300), ORIGIN, 0.0, 0.0),
+        ((1e300, -1e300, 1e300, 1e300), ORIGIN, 7.0, 7.0),
+        # Finite, representable, but no Segway state: the plausibility bound, on state and target.
+        ((0, 0, PLAUSIBLE_ABS, 0), ORIGIN, -2.0, -2.0),
+        (ORIGIN, (-PLAUSIBLE_ABS, 0, 0, 0), 30.0, 25.0),
     ],
 )
 def test_bad_inputs(x, z, u_m, u) -> None:
     for mode in ("fxt", "exponential", "off"):
         res = LowLevelController(ControllerSettings(mode=mode)).step(x, z, u_m)
-        assert math.isfinite(res.u) and abs(res.u) <= 25.0
-        if u is not None:
-            assert res.status == BAD_INPUT and res.u == u
+        assert res.status == BAD_INPUT and res.u == u, (mode, res)
+        assert math.isnan(res.h) and res.u_l == 0.0
 
 
-def test_modes_off_and_exponential_rate() -> None:
+def test_just_below_the_plausibility_bound_is_controlled() -> None:
+    """An entry just below PLAUSIBLE_ABS is still a state: the QP answers it (bounded input)."""
+    below = math.nextafter(PLAUSIBLE_ABS, 0.0)
+    for x in ((below, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, -below)):
+        for mode in ("fxt", "exponential"):
+            res = LowLevelController(ControllerSettings(mode=mode)).step(x, ORIGIN, 0.0)
+            assert res.status == SOLVED and math.isfinite(res.h) and abs(res.u) <= 25.0, (x, mode, res)
+
+
+def test_mode_off_passes_the_planner_input_through_clipped() -> None:
     off = LowLevelController(ControllerSettings(mode="off")).step((0.1, 0, 0, 0), ORIGIN, 40.0)
     assert off.u == 25.0 and off.u_l == 0.0
+
+
+def _h_trace(x0, settings):
+    ctl = LowLevelController(settings)
+    x, trace = tuple(x0), []
+    for _ in range(N_STEPS):
+        res = ctl.step(x, ORIGIN, 0.0)
+        assert res.status == SOLVED and abs(res.u) <= settings.u_max
+        trace.append((res.h, res.slack))
+        x = rk4_step(x, res.u, DT)
+    return trace
+
+
+@pytest.mark.parametrize("x0", [(0.0, 0.0, 0.0, 0.01), (0.0, 0.0, 0.0, -0.02), (0.001, 0.002, 0.0, 0.01)])
+def test_exponential_mode_decays_h_at_its_rate_and_only_fixed_time_reaches_c(x0) -> None:
+    """Outside C_i the exponential condition h' >= -lambda h - delta |h| is |h|' <= -(lambda - delta)|h|.
+
+    So along the closed loop ``log|h_k| <= log|h_0| - sum_j (lambda - delta_j) dt`` (up to the
+    zero-order hold), and h < 0 throughout: it never reaches C_i. The fixed-time mode from the
+    same state ends closer (the matched rate makes the two demand the same on the edge of D_i,
+    the fixed-time one more inside), and with u = 0 the error grows (the pendulum falls).
+    """
     s = ControllerSettings(mode="exponential")
-    p = s.fxt
-    assert s.exp_rate == pytest.approx(p.alpha * (s.v_max**0.5 + s.v_max**-0.5))  # weighted V on the edge of D_i
-    out = _run((0.0, 0.0, 0.0, 0.01), ORIGIN, 0.0, s)
-    assert math.isfinite(out["ratio"])
+    lam = s.exp_rate
+    assert lam == pytest.approx(s.fxt.alpha * (s.v_max**0.5 + s.v_max**-0.5))  # weighted V on the edge of D_i
+    trace = _h_trace(x0, s)
+    log_h0, budget = math.log(-trace[0][0]), 0.0
+    for k, (h, slack) in enumerate(trace):
+        assert h < 0.0, k
+        assert math.log(-h) <= log_h0 - budget + 1e-2, (k, h)  # 1 % for the hold
+        budget += (lam - slack) * DT
+    assert budget > 0.5  # the bound is not vacuous: |h| must fall by more than a third
+    fxt = _h_trace(x0, ControllerSettings(mode="fxt"))
+    assert fxt[-1][0] > trace[-1][0], (fxt[-1], trace[-1])
+    ctl_off = LowLevelController(ControllerSettings(mode="off"))
+    x = tuple(x0)
+    for _ in range(N_STEPS):
+        res_off = ctl_off.step(x, ORIGIN, 0.0)
+        x = rk4_step(x, res_off.u, DT)
+    assert res_off.h < trace[0][0]
 
 
 def test_osqp_solver_matches_closed_form_in_loop() -> None:

@@ -7,6 +7,12 @@ the QP and its sign convention are documented in :mod:`fxts_controller.fxt_qp`. 
 * ``"exponential"``: the baseline ``h' >= -lambda h - delta |h|`` (Ames et al. 2017's exponential
   CBF/CLF rate), with ``lambda`` from :attr:`ControllerSettings.exp_rate_rule`.
 * ``"off"``: ``u_l = 0``, ``u = clip(u_m)``.
+
+Bad input (status ``BAD_INPUT``, ``u = clip(u_m)`` or 0): a non-finite state, target or ``u_m``,
+or a state or target entry with ``|value| >= PLAUSIBLE_ABS``. No Segway state comes near that
+bound (metres, radians), the planner ignores such states and the node rejects such references
+by the same rule; beyond it the barrier and its Lie derivatives overflow double precision (a
+squared error of 1e300) and the QP's answer would mean nothing.
 """
 
 from __future__ import annotations
@@ -25,11 +31,14 @@ from fxts_controller.fxt_params import FxtParams, r_bar_at
 from fxts_controller.fxt_qp import solve_closed_form
 from fxts_controller.status import BAD_INPUT, FALLBACK, SOLVED
 
-__all__ = ["MODES", "ControlResult", "ControllerSettings", "LowLevelController"]
+__all__ = ["MODES", "PLAUSIBLE_ABS", "ControlResult", "ControllerSettings", "LowLevelController"]
 
 MODES = ("fxt", "exponential", "off")
 SLACK_BOUNDS = ("none", "assumption3")
 SOLVERS = ("closed_form", "osqp")
+PLAUSIBLE_ABS = 1e6
+"""A state or target entry at or beyond this magnitude is bad input, not a state to control."""
+_PLAUSIBLE_SQ = PLAUSIBLE_ABS * PLAUSIBLE_ABS
 
 
 @dataclass(frozen=True)
@@ -226,9 +235,12 @@ class LowLevelController:
                 p, v, th, om = x
                 zp, zv, zth, zom = z_target
                 um = u_m + 0.0
-                # One sum catches nan and +-inf in all nine inputs (inf - inf is nan).
-                tot = p + v + th + om + zp + zv + zth + zom + um
-                if tot - tot != 0.0 and not self._all_finite(x, z_target, um):
+                # One sum of squares is below PLAUSIBLE_ABS^2 whenever every entry is plausible, and
+                # inf or nan when one is not finite (um - um is nan for a non-finite u_m); only
+                # when it is not does the exact per-entry check run.
+                ss = (p * p + v * v + th * th + om * om + zp * zp + zv * zv + zth * zth + zom * zom
+                      + (um - um))
+                if not ss < _PLAUSIBLE_SQ and not self._all_plausible(x, z_target, um):
                     return self._bad_input(u_m)
                 e0 = p - zp
                 e1 = v - zv
@@ -249,7 +261,7 @@ class LowLevelController:
                 lgh = -(we1 * (g1 - f1) + we3 * (g3 - f3))
             else:
                 um = u_m + 0.0
-                if not self._all_finite(x, z_target, um):
+                if not self._all_plausible(x, z_target, um):
                     return self._bad_input(u_m)
                 h, lfh, lgh = self._generic_lie(x, z_target)
                 if self._mode == "off":
@@ -278,9 +290,10 @@ class LowLevelController:
         except Exception:  # noqa: BLE001 - step() must never raise; the caller sees FALLBACK
             return self._fallback_any(u_m)
 
-    def _all_finite(self, x: Sequence[float], z: Sequence[float], um: float) -> bool:
+    def _all_plausible(self, x: Sequence[float], z: Sequence[float], um: float) -> bool:
+        """Every state and target entry finite and below PLAUSIBLE_ABS in magnitude, u_m finite."""
         try:
-            return all(_isfinite(float(v)) for v in x) and all(_isfinite(float(v)) for v in z) and _isfinite(um)
+            return all(abs(float(v)) < PLAUSIBLE_ABS for v in (*x, *z)) and _isfinite(um)
         except (TypeError, ValueError):
             return False
 

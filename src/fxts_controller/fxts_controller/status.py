@@ -13,7 +13,8 @@ FALLBACK = 2
 STALE_REFERENCE = 3
 """The planner's reference is too old (set by the node, never by the core)."""
 BAD_INPUT = 4
-"""A state, target or planner input was not finite; a safe finite command was returned."""
+"""A state, target or planner input was not finite, or a state or target entry was implausibly
+large (``controller.PLAUSIBLE_ABS``); a safe finite command was returned."""
 NO_REFERENCE = 5
 """No reference has arrived yet (set by the node, never by the core)."""
 
