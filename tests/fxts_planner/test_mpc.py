@@ -182,15 +182,21 @@ def test_backends_agree(planners: dict[str, MpcPlanner]) -> None:
             np.testing.assert_allclose(a.z_target, b.z_target, atol=1e-5)
 
 
-def test_paper2_start(capsys: pytest.CaptureFixture[str]) -> None:
-    for backend in ("clarabel", "cvxpy"):
-        s = dataclasses.replace(PAPER2, backend=backend)
-        planner = MpcPlanner(s, A, B)
-        plan = planner.solve(PAPER2_X0)
-        with capsys.disabled():
-            print(f"\npaper scenario 2 start, {backend}: status={plan.status} feasible={plan.feasible} cost={plan.cost:.6g} u_m={plan.u_m:.4f} {plan.reason}")
-        if plan.feasible:
-            assert_valid(s, planner.abar, planner.bbar, PAPER2_X0, plan.z, plan.v)
+@pytest.mark.parametrize("backend", ["clarabel", "cvxpy"])
+def test_paper2_start_is_feasible_with_the_reset_on_the_box_edge(backend: str) -> None:
+    """Scenario 2 starts at theta = 0.495; the reset must lie in X_T minus C (theta <= 0.5 - 0.04
+    = 0.46) and within c = 0.04 of the state: theta has to move by at least 0.035 <= 0.04, so the
+    problem is feasible, and only just. From theta = 0.505 it would have to move 0.045 > c."""
+    s = dataclasses.replace(PAPER2, backend=backend)
+    planner = MpcPlanner(s, A, B)
+    plan = planner.solve(PAPER2_X0)
+    assert plan.status == OPTIMAL and plan.feasible, plan.reason
+    assert_valid(s, planner.abar, planner.bbar, PAPER2_X0, plan.z, plan.v)
+    assert plan.cost == pytest.approx(reference_cost(s, PAPER2_X0), rel=1e-5)
+    assert 0.495 - 0.04 - TOL <= plan.z_reset[2] <= 0.5 - 0.04 + TOL
+    beyond = PAPER2_X0 + np.array([0.0, 0.0, 0.01, 0.0])
+    assert planner.solve(beyond).status == INFEASIBLE
+    assert reference_cost(s, beyond) is None
 
 
 # --- infeasibility ----------------------------------------------------------------------------
