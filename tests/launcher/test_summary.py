@@ -18,7 +18,9 @@ NUM = Numbers(name="synthetic", controller_mode="fxt", period_s=0.2, dt_s=0.1, c
               x_t_bounds=(10.0, 5.0, 0.3, 31.4), u_max=25.0, um_max=15.0, duration_s=0.6)
 
 
-def _write(path: Path, *, u_peak: float, theta_at_04: float) -> None:
+def _write(path: Path, *, u_peak: float, theta_at_04: float, foreign: bool = False) -> None:
+    """Three periods of dt = 0.1 s. ``foreign``: an outside publisher adds two states (one with a
+    step the plant also sends, one with another frame) and three commands of another frame."""
     with open(path, "wb") as f:
         w = Writer(f)
         w.start(profile="ros2", library="test")
@@ -47,6 +49,17 @@ def _write(path: Path, *, u_peak: float, theta_at_04: float) -> None:
             s.header.stamp = stamp_from_ns(k * 100_000_000)
             add("/segway/state", s)
             add("/segway/voltage", VoltageCommand(step=k, u=u_peak if k == 3 else 1.0))
+        if foreign:
+            intruder = SegwayState(step=3, p=5.0)  # the plant's frame, a step already recorded
+            intruder.header.frame_id = "base_link"
+            add("/segway/state", intruder)
+            other = SegwayState(step=100, theta=2.0)
+            other.header.frame_id = "injector"
+            add("/segway/state", other)
+            for k in range(3):
+                cmd = VoltageCommand(step=k, u=99.0)
+                cmd.header.frame_id = "injector"
+                add("/segway/voltage", cmd)
         values = [KeyValue(key="published:segway/state", value="7"), KeyValue(key="published:/diagnostics", value="1")]
         add("/diagnostics", DiagnosticArray(status=[DiagnosticStatus(name="/segway_sim", values=values)]))
         w.finish()
@@ -87,12 +100,38 @@ def test_a_run_without_a_completed_period_is_not_called_safe(tmp_path: Path) -> 
     assert s["periods"] == [] and s["periodic_safety"] is False
 
 
-def test_summary_json_has_no_nan(tmp_path: Path) -> None:
+def test_a_non_finite_command_is_no_evidence_of_bounded_input(tmp_path: Path) -> None:
     bag = tmp_path / "nan.mcap"
     _write(bag, u_peak=float("nan"), theta_at_04=0.0)
     s = summary.summarize(bag, NUM)
-    assert s["max_abs_u"] is None or s["max_abs_u"] == s["max_abs_u"]  # NaN became None
+    assert s["max_abs_u"] is None  # NaN became None ...
+    assert s["input_bound_met"] is False and s["periodic_safety"] is False  # ... and fails the verdict
+    assert s["bad_input"]["bad_commands_published"] == 1
     import json
 
     json.dumps(s, allow_nan=False)  # raises on NaN or Infinity
     assert summary.json_safe({"a": [float("inf"), 1.0], "b": float("nan")}) == {"a": [None, 1.0], "b": None}
+
+
+def test_outside_messages_are_counted_and_kept_out_of_the_verdict(tmp_path: Path) -> None:
+    bag = tmp_path / "foreign.mcap"
+    _write(bag, u_peak=3.0, theta_at_04=0.0, foreign=True)
+    s = summary.summarize(bag, NUM, wall_time_s=2.0)
+    # 7 plant states reported and 9 recorded on the topic; no node reported the commands.
+    assert s["messages_recorded"]["/segway/state"] == 9
+    assert s["messages_extra"] == {"/segway/state": 2}
+    assert s["messages_missing"] == {}
+    b = s["bad_input"]
+    assert b["foreign_states_recorded"] == 2 and b["foreign_commands_recorded"] == 3
+    # The verdict is the one of the plant's own trajectory and the controller's own commands.
+    assert s["max_abs_u"] == 3.0 and s["input_bound_met"] is True
+    assert s["steps"] == 6 and s["periodic_safety"] is True
+    assert s["max_dist_ratio"] == pytest.approx(0.5)
+
+
+def test_real_time_factor_is_simulated_over_wall_time(tmp_path: Path) -> None:
+    bag = tmp_path / "run.mcap"
+    _write(bag, u_peak=1.0, theta_at_04=0.0)
+    assert summary.summarize(bag, NUM, wall_time_s=2.0)["real_time_factor"] == pytest.approx(0.6 / 2.0)
+    assert summary.summarize(bag, NUM, wall_time_s=0.15)["real_time_factor"] == pytest.approx(0.6 / 0.15)
+    assert summary.summarize(bag, NUM)["real_time_factor"] is None  # no wall time given
