@@ -103,3 +103,45 @@ def test_zoh_rejects_bad_period(period_s: float) -> None:
     a, b = model.linearization()
     with pytest.raises(ValueError, match="period_s"):
         model.zoh(a, b, period_s)
+
+
+_R3 = math.sqrt(3.0)
+# x' at non-zero states, worked out by hand from the published equations (REFERENCE.md section 4),
+# with cos/sin of 0, pi/2 and pi/3 taken exactly; each line is the arithmetic, not a printed result.
+HAND = [
+    # theta = 0: c = 1, s = 0, omega^2 = 4
+    ((2.0, 1.0, 0.0, 2.0), 3.0,
+     (1.0,
+      (1.0 * (-1.8 * 3 + 11.5 * 1.0 + 0.0) - 10.9 * 3 + 68.4 * 1.0 - 0.0) / (1.0 - 24.7),  # = -41.8 / 23.7
+      2.0,
+      ((9.3 * 3 - 58.8 * 1.0) * 1.0 + 38.6 * 3 - 234.5 * 1.0 - 0.0) / (1.0 - 24.7)),  # = 149.6 / 23.7
+     (-41.8 / 23.7, 149.6 / 23.7)),
+    # theta = pi/2: c = 0, s = 1, omega^2 = 4
+    ((0.0, 0.5, math.pi / 2, 2.0), -4.0,
+     (0.5,
+      (0.0 - 10.9 * -4.0 + 68.4 * 0.5 - 1.2 * 4.0 * 1.0) / (0.0 - 24.7),  # = -73.0 / 24.7
+      2.0,
+      (0.0 + 38.6 * -4.0 - 234.5 * 0.5 - 1.0 * (208.3 + 0.0)) / (0.0 - 24.7)),  # = 479.95 / 24.7
+     (-73.0 / 24.7, 479.95 / 24.7)),
+    # theta = pi/3: c = 1/2, s = sqrt(3)/2, omega^2 = 1
+    ((-1.0, -0.2, math.pi / 3, 1.0), 10.0,
+     (-0.2,
+      (-132.83 + 1.85 * _R3) / (0.5 - 24.7),  # 0.5 (-18 - 2.3 + 4.9 sqrt3) - 109 - 13.68 - 0.6 sqrt3
+      1.0,
+      (485.28 - 104.4 * _R3) / (0.25 - 24.7)),  # 0.5 (93 + 11.76) + 386 + 46.9 - (sqrt3/2) 208.8
+     ((132.83 - 1.85 * _R3) / 24.2, (104.4 * _R3 - 485.28) / 24.45)),
+]
+
+
+@pytest.mark.parametrize(("x", "u", "expected", "simplified"), HAND, ids=["theta0", "theta_pi2", "theta_pi3"])
+def test_dynamics_at_non_zero_states_equal_values_worked_out_by_hand(x, u, expected, simplified) -> None:
+    assert (expected[1], expected[3]) == pytest.approx(simplified, rel=1e-14)  # the two hand steps agree
+    np.testing.assert_allclose(model.dynamics(*x, u), expected, rtol=1e-12, atol=1e-13)
+    xa = np.array(x)
+    np.testing.assert_allclose(model.f(xa) + model.g(xa) * u, expected, rtol=1e-12, atol=1e-13)
+
+
+def test_input_gain_at_pi_over_3_worked_out_by_hand() -> None:
+    """g(x) = d x'/du: (0, (-1.8 c - 10.9)/(c - 24.7), 0, (9.3 c + 38.6)/(c^2 - 24.7)) at c = 1/2."""
+    g = model.g(np.array([0.3, -0.7, math.pi / 3, 2.0]))
+    np.testing.assert_allclose(g, [0.0, 11.8 / 24.2, 0.0, -43.25 / 24.45], rtol=1e-12, atol=1e-15)
