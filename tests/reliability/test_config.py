@@ -22,6 +22,14 @@ BAD = [
     (["fxts_planner.period_s=-0.2", "fxts_controller.period_s=-0.2"], ["period", "> 0"]),
     (["fxts_planner.period_s=0.20005", "fxts_controller.period_s=0.20005"], ["not a multiple", "segway_sim.dt"]),
     (["fxts_planner.period_s=0.3"], ["fxts_planner.period_s", "fxts_controller.period_s", "same T"]),
+    # The other numbers every node must share, and the planner's share of the input.
+    (["fxts_planner.c=0.004"], ["fxts_planner.c (0.004)", "fxts_controller.c (0.005)", "equal"]),
+    (["fxts_controller.c=0.004"], ["fxts_planner.c (0.005)", "fxts_controller.c (0.004)", "equal"]),
+    (["fxts_controller.d=0.5"], ["fxts_planner.d (0.6)", "fxts_controller.d (0.5)", "equal"]),
+    (["segway_sim.u_max=20.0"], ["fxts_controller.u_max (25.0)", "segway_sim.u_max (20.0)", "equal"]),
+    (["fxts_controller.u_max=30.0"], ["fxts_controller.u_max (30.0)", "segway_sim.u_max (25.0)", "equal"]),
+    (["fxts_planner.um_max=25.5"], ["fxts_planner.um_max <= segway_sim.u_max", "25.5"]),
+    (["fxts_planner.um_max=0.0"], ["fxts_planner.um_max"]),
     (["segway_sim.x0=[20.0, 0.0, 0.0, 0.0]"], ["segway_sim.x0", "X_T", "|p| = 20 > 10"]),
     (["segway_sim.x0=[0.0, 0.0, 0.4, 0.0]"], ["segway_sim.x0", "X_T", "|theta|"]),
     (["segway_sim.x0=[0.0, 0.0]"], ["segway_sim.x0", "4 finite numbers"]),
@@ -56,6 +64,10 @@ def test_unknown_scenario_and_the_good_ones() -> None:
     for name in ("paper1", "paper2"):
         scenarios.load(name)
     scenarios.load("paper1", overrides=["segway_sim.x0=[0.0, 0.0, 0.0, 0.0]", "fxts_controller.k=0.5"])
+    # The shared numbers changed together, and u_m's bound up to the whole input, are accepted.
+    scenarios.load("paper1", overrides=["fxts_planner.c=0.01", "fxts_controller.c=0.01", "fxts_planner.d=0.5",
+                                        "fxts_controller.d=0.5", "segway_sim.u_max=20.0",
+                                        "fxts_controller.u_max=20.0", "fxts_planner.um_max=20.0"])
 
 
 def test_scenario_defaults_are_the_nodes_own_parameter_tables() -> None:
