@@ -3,8 +3,8 @@ controller and a lone segway_sim (namespace ``/p``) to change parameters, some b
 
 Plays the plant for the controller: a valid reference for period 0, then states in and out of
 sequence (NaN, Inf, 1e300, duplicates, old steps, a jump ahead, a stamp going backwards) and bad
-references. Writes one JSON file: the commands and statuses received, the parameter results, and
-the controller's last diagnostics.
+references, then one more valid state after the parameter changes. Writes one JSON file: the
+commands and statuses received, the parameter results, and the controller's last diagnostics.
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ BAD_REFERENCES = [
     ("inf", 1, [0.0, 0.0, 0.0, 0.0], math.inf),
     ("huge", 1, [1e9, 0.0, 0.0, 0.0], 0.0),
     ("older", 0, [0.0, 0.0, 0.0, 0.0], 0.0),  # after a valid period-1 reference is held
+    ("second_plan", 1, [0.2, 0.0, 0.0, 0.0], 0.0),  # finite, but a second plan for the held period
 ]
 
 
@@ -66,7 +67,8 @@ class Probe(Node):
         self.cmds.append({"step": m.step, "u": m.u, "frame": m.header.frame_id})
 
     def _on_status(self, m: ControllerStatus) -> None:
-        self.statuses.append({"step": m.step, "qp_status": m.qp_status, "u": m.u})
+        self.statuses.append({"step": m.step, "qp_status": m.qp_status, "u": m.u, "mode": m.mode,
+                              "period": m.period, "u_m": m.u_m})
 
     def _on_diag(self, m: DiagnosticArray) -> None:
         for st in m.status:
@@ -150,6 +152,8 @@ def main() -> None:
                 ("command_timeout_s", -1.0), ("u_max", float("nan")), ("x0", [5.0, 0.0, 0.0, 0.0]),
                 ("command_timeout_s", 30.0)]),
         }
+        # The accepted mode change must take effect: the next state is answered in that mode.
+        node.state(5, 5, (-0.5, 0.0, 0.05, 0.0), "after_mode")
         node.spin_for(1.5)  # one more diagnostics period
         result = {"cmds": node.cmds, "statuses": node.statuses, "params": params, "diag": node.diag,
                   "diag_message": node.diag_message}

@@ -15,6 +15,7 @@ from fxts_bringup.processes import ros_env
 from fxts_ros.workspace import node_executable
 
 BAD_INPUT, STALE = 4, 3
+MODE_FXT, MODE_EXPONENTIAL = 0, 1
 
 
 def test_lone_controller_answers_bad_states_safely_ignores_out_of_sequence_and_validates_parameters(
@@ -30,19 +31,25 @@ def test_lone_controller_answers_bad_states_safely_ignores_out_of_sequence_and_v
     assert ctl.poll() is None and plant.poll() is None, "a node crashed"
 
     answered = {c["frame"]: c for c in r["cmds"]}
-    # Every command finite and within u_max; non-finite and huge states -> BAD_INPUT.
+    # Every command finite and within u_max; non-finite and huge states -> BAD_INPUT, u = clip(u_m).
     assert all(math.isfinite(c["u"]) and abs(c["u"]) <= 25.0 for c in r["cmds"]), r["cmds"]
-    by_step = {s["step"]: s["qp_status"] for s in r["statuses"]}
-    assert set(answered) == {"valid", "nan", "inf", "huge"}, answered  # nothing else was answered
-    assert [c["step"] for c in r["cmds"]] == [0, 1, 2, 3, 4]
-    assert by_step[1] == by_step[2] == BAD_INPUT
-    assert by_step[3] == BAD_INPUT or abs(answered["huge"]["u"]) <= 25.0
-    assert by_step[4] not in (BAD_INPUT, STALE)
-    # duplicate, old step, jump ahead, stamp backwards: 4 ignored; 3 bad + 1 older reference rejected.
+    by_step = {s["step"]: s for s in r["statuses"]}
+    assert set(answered) == {"valid", "nan", "inf", "huge", "after_mode"}, answered  # nothing else was answered
+    assert [c["step"] for c in r["cmds"]] == [0, 1, 2, 3, 4, 5]
+    for step, label in ((1, "nan"), (2, "inf"), (3, "huge")):
+        assert by_step[step]["qp_status"] == BAD_INPUT, (label, by_step[step])
+        assert answered[label]["u"] == 0.0, label  # the plan of period 0 has u_m = 0
+    assert by_step[4]["qp_status"] not in (BAD_INPUT, STALE)
+    # duplicate, old step, jump ahead, stamp backwards: 4 ignored; 3 bad, 1 older and a second
+    # plan for the held period: 5 references rejected. The plan in use stays the first of period 1.
     assert int(r["diag"]["ignored_states"]) == 4
-    assert int(r["diag"]["rejected_references"]) == 4
-    assert int(r["diag"]["status_bad_input"]) >= 2
-    assert "ignored_states 4" in r["diag_message"] and "rejected_references 4" in r["diag_message"]
+    assert int(r["diag"]["rejected_references"]) == 5
+    assert int(r["diag"]["status_bad_input"]) == 3
+    assert "ignored_states 4" in r["diag_message"] and "rejected_references 5" in r["diag_message"]
+    assert by_step[5]["period"] == 1 and by_step[5]["u_m"] == 0.5
+    # The accepted mode change took effect on the next state (the status names the mode in use).
+    assert {by_step[k]["mode"] for k in range(5)} == {MODE_FXT} and by_step[5]["mode"] == MODE_EXPONENTIAL
+    assert by_step[5]["qp_status"] not in (BAD_INPUT, STALE)
 
     ctl_params = {(p["name"], p["value"]): p for p in r["params"]["fxts_controller"]}
     refused = [("mode", "'bogus'"), ("w_delta", "-1.0"), ("c", "0.7"), ("reference_timeout_s", "1.0")]
@@ -105,11 +112,19 @@ def test_outside_publisher_never_causes_a_bad_command_and_is_counted(injected_ru
     assert before["/segway/state"] > 0 and before["/fxts/reference"] > 0, before
     assert before["/segway/state"] - 4 <= b["controller_ignored_states"] <= sent["states"]
     assert before["/fxts/reference"] - 4 <= b["controller_rejected_references"] <= sent["references"]
-    # 5 commands per trigger (2 non-finite, 3 wrong step); those arriving after the plant's last
-    # state are never read (it has stopped), which under load can be the last few triggers.
+    # 5 commands per trigger (2 non-finite, 3 wrong step), each rejected when the plant reads it.
+    # What reached the plant before it stopped is what the recorder received before the plant's
+    # final diagnostics, less at most one trigger still queued (the same argument as above).
+    t_plant = max(lt for _topic, lt, m in bag_messages(bag, ["/diagnostics"])
+                  if any(st.name == "/segway_sim" and any(kv.key == "final" for kv in st.values) for st in m.status))
+    cmds_before = [m.u for _t, lt, m in bag_messages(bag, ["/segway/voltage"])
+                   if m.header.frame_id == "injector" and lt < t_plant]
+    nonfinite = sum(not math.isfinite(u) for u in cmds_before)
+    wrong_step = len(cmds_before) - nonfinite
+    assert nonfinite > 0 and wrong_step > 0, cmds_before
     n = sent["commands"] // 5
-    assert 0 < b["plant_rejected_nonfinite"] <= 2 * n
-    assert 0 < b["plant_rejected_wrong_step"] <= 3 * n
+    assert nonfinite - 2 <= b["plant_rejected_nonfinite"] <= 2 * n
+    assert wrong_step - 3 <= b["plant_rejected_wrong_step"] <= 3 * n
     assert b["foreign_states_recorded"] == sent["states"]
     # The plant's own trajectory is intact: every step once, nothing of the graph lost.
     assert s["steps"] == 2500 and s["messages_missing"] == {}
