@@ -8,7 +8,6 @@ import math
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -128,18 +127,22 @@ def test_invalid_commands_are_rejected_counted_and_never_integrated(processes, t
 def test_lockstep_without_controller_fails_clearly_within_the_command_timeout(processes) -> None:
     timeout_s = 1.0
     # The first command waits for the larger of the two timeouts (the graph is still connecting).
-    # rcl's debug log stamps the node's creation, so the process start (rclpy import: 0.5 s, 5 s on
-    # a loaded machine) is not counted.
+    # The wait is timed between two lines the node itself logs: rcl's debug line for its first
+    # wait set (the node is built, no subscriber is expected, so the wait starts at once) and the
+    # error. The process start (rclpy import: 0.5 s, 5 s on a loaded machine) is not counted.
     plant = processes.start(PLANT, "--ros-args", "-p", f"command_timeout_s:={timeout_s}",
                             "-p", f"start_timeout_s:={timeout_s}", "--log-level", "rcl:=debug")
-    out, _ = plant.communicate(timeout=30)
+    out, _ = plant.communicate(timeout=60)
     assert plant.returncode not in (0, None), out
     assert "no valid command for step 0 within 1.0 s" in out
     assert "Traceback" not in out
-    stamps = {level: float(t) for level, t in reversed(re.findall(r"^\[(DEBUG|ERROR)\] \[([\d.]+)\]", out, re.M))}
-    elapsed = stamps["ERROR"] - stamps["DEBUG"]  # the first DEBUG line, the (only) ERROR line
-    # Tells a 1 s timeout from the 10 s default, with room for a slow node set-up.
-    assert timeout_s <= elapsed < timeout_s + 3.0, elapsed
+    waits = re.findall(r"^\[DEBUG\] \[([\d.]+)\] \[rcl\]: Initializing wait set", out, re.M)
+    errors = re.findall(r"^\[ERROR\] \[([\d.]+)\]", out, re.M)
+    assert waits and len(errors) == 1, out
+    elapsed = float(errors[0]) - float(waits[0])
+    # At least the timeout (less the microseconds between the first wait set and the deadline);
+    # the upper bound only tells it from the 10 s default, with room for a loaded machine.
+    assert timeout_s - 0.01 <= elapsed < 9.0, elapsed
 
 
 @pytest.mark.parametrize(
@@ -157,28 +160,46 @@ def test_configuration_error_exits_2_with_one_line_naming_the_parameter(processe
     assert "Traceback" not in out
 
 
-def test_realtime_mode_follows_the_wall_clock_and_reports_lag(processes, tmp_path: Path) -> None:
+def test_realtime_mode_follows_the_wall_clock(processes, tmp_path: Path) -> None:
     dt, duration_s = 1e-3, 1.0
     nominal = round(duration_s / dt)
     params = ["mode:=realtime", f"dt:={dt}", f"duration_s:={duration_s}", "expected_subscribers:=1"]
-    start = time.monotonic()
     record, plant_out = _run(processes, tmp_path / "rt.json", profile="sine", last=0, params=params)
-    assert time.monotonic() - start >= duration_s  # one simulated second takes at least one wall second
+    diag = record["diagnostics"]
+    assert diag["finished"] == "1"
+    # The plant's own report (wall time from state 0 to the end): it never runs ahead of the wall
+    # clock, so one simulated second takes at least one wall second. An unpaced plant takes ~0.1 s.
+    wall_s = float(diag["wall_s"])
+    assert wall_s >= duration_s, wall_s
+    assert float(diag["steps_per_wall_s"]) <= (1 + 1e-6) / dt
+    assert f"finished after {nominal} steps" in plant_out
 
     steps = [s[0] for s in record["states"]]
     assert len(steps) >= 0.3 * nominal, plant_out
     assert steps == sorted(set(steps)) and steps[-1] == nominal
-    # Paced by the wall clock as the controller sees it (loose: the first receipt may be late).
-    span_s = record["t_wall"][-1] - record["t_wall"][0]
-    assert span_s >= 0.5 * duration_s, span_s
-
-    lag_s = float(record["diagnostics"]["lag_s"])
-    assert math.isfinite(lag_s) and lag_s >= 0.0
-    assert record["diagnostics"]["finished"] == "1"
+    # The lag reported is the last step's, taken before the final report: not more than the time
+    # the run took beyond its duration.
+    lag_s = float(diag["lag_s"])
+    assert 0.0 <= lag_s <= wall_s - duration_s + 1e-5, (lag_s, wall_s)
     # Zero-order hold of the latest valid command: every applied voltage is one that was sent.
     sent = {float.fromhex(u) for _, _, u in record["sent"]} | {0.0}
     sent_clipped = {float(np.clip(u, -25.0, 25.0)) for u in sent}
     assert {float.fromhex(s[5]) for s in record["states"]} <= sent_clipped
+
+
+def test_realtime_mode_that_cannot_keep_up_reports_its_lag(processes, tmp_path: Path) -> None:
+    """At dt = 1 us (a million steps per second) no Python plant keeps up: it runs as fast as it
+    can, always late, and the lag it reports for its last step is the time it ran beyond its
+    duration (less the final report's own microseconds)."""
+    dt, duration_s = 1e-6, 0.01
+    params = ["mode:=realtime", f"dt:={dt}", f"duration_s:={duration_s}", "expected_subscribers:=1"]
+    record, plant_out = _run(processes, tmp_path / "late.json", profile="silent", last=0, params=params)
+    diag = record["diagnostics"]
+    assert diag["finished"] == "1" and "finished after 10000 steps" in plant_out
+    wall_s, lag_s = float(diag["wall_s"]), float(diag["lag_s"])
+    assert wall_s > 5 * duration_s, wall_s  # it could not keep up
+    behind = wall_s - duration_s
+    assert 0.9 * behind - 0.05 <= lag_s <= behind + 1e-5, (lag_s, wall_s)
 
 
 def test_plant_starts_only_when_expected_subscribers_match(processes, tmp_path: Path) -> None:
