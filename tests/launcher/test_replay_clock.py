@@ -43,9 +43,12 @@ def _replay(bag: Path, domain_id: int, *extra: str) -> tuple[subprocess.Complete
     return cp, float(m.group(2)) if m else float("nan")
 
 
+# The replay sleeps until each message is due, so its duration is at least the paced span (an
+# unpaced replay takes about a millisecond); the upper bounds are a safety net for a loaded
+# machine that still tells the two clocks apart (0.04 s against 2 s).
 @pytest.mark.parametrize(("clock", "low_s", "high_s"), [
     ("log", (N - 1) * LOG_STEP_NS / S, 10.0),  # the recording's wall speed: 2 s
-    ("sim", 0.0, 1.0),  # simulated time at real-time speed: 0.04 s
+    ("sim", (N - 1) * SIM_STEP_NS / S, 1.0),  # simulated time at real-time speed: 0.04 s
 ])
 def test_replay_paces_by_the_chosen_clock(tmp_path: Path, domain_id: int, clock: str, low_s: float,
                                           high_s: float) -> None:
