@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -142,17 +144,21 @@ def test_reset_radius_is_a_planner_parameter_validated_before_start(tmp_path: Pa
     assert not (tmp_path / "x" / "run.mcap").exists()
 
 
+REPLAY_RATE = 0.0015  # the 0.3 s bag replayed over 200 s: it outlives every tool, and is stopped
+
+
 def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
     d, _cp = runs["b"]
     dom = str(domain_id)
-    # The replay starts once echo and hz have subscribed, paced by simulated time (the recording's
-    # wall-clock gaps, e.g. the planner's start-up before step 1, vary with the machine's load) and
-    # slowed to 20 s of replay, so it is still publishing while `topics list` looks.
-    rep = procs.start([PY, LAUNCH, "replay", d / "run.mcap", "--clock", "sim", "--rate", "0.015",
+    clock_ns = [m.clock.sec * 10**9 + m.clock.nanosec for _t, m in read_ros2_messages(str(d / "run.mcap"), ["/clock"])]
+    # Paced by simulated time (the recording's wall-clock gaps vary with the machine's load), slow
+    # enough to be still publishing whatever the tools take; the test stops it when done.
+    expected_hz = (len(clock_ns) - 1) / ((clock_ns[-1] - clock_ns[0]) / 1e9 / REPLAY_RATE)
+    rep = procs.start([PY, LAUNCH, "replay", d / "run.mcap", "--clock", "sim", "--rate", str(REPLAY_RATE),
                        "--domain-id", dom, "--topics", "/segway/state", "/clock", "--wait-subscribers", "1"],
                       domain_id=domain_id)
     tools = {
-        "echo": procs.start([PY, LAUNCH, "echo", "/segway/state", "--count", "2", "--timeout", "60",
+        "echo": procs.start([PY, LAUNCH, "echo", "/segway/state", "--count", "3", "--timeout", "60",
                              "--domain-id", dom], domain_id=domain_id),
         "hz": procs.start([PY, LAUNCH, "hz", "/clock", "--duration", "4", "--domain-id", dom],
                           domain_id=domain_id),
@@ -162,22 +168,30 @@ def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
         stdout, stderr = p.communicate(timeout=90)
         assert p.returncode == 0, (name, stderr)
         out[name] = stdout
-    assert out["echo"].count("---") == 2 and "theta:" in out["echo"] and "step: " in out["echo"]
-    rates = [float(m) for m in re.findall(r"average rate: ([\d.]+) Hz", out["hz"])]
-    assert rates and max(rates) > 10.0, out["hz"]
-    # The replay is publishing. `topics list` is a snapshot after --wait seconds of discovery; a
-    # fresh participant has (rarely, seen once in CI) discovered nothing within 3 s: look again.
-    for _attempt in range(3):
+    assert out["echo"].count("---") == 3 and "theta:" in out["echo"]
+    # The replay starts once echo has subscribed: it prints the first states, none dropped.
+    assert re.findall(r"^step: (\d+)$", out["echo"], re.M) == ["0", "1", "2"], out["echo"]
+    # The rate hz measures is the replay's pacing: (n - 1) clocks over span / rate (15 Hz here; an
+    # unpaced replay would show thousands, or nothing once it is done).
+    rates = sorted(float(m) for m in re.findall(r"average rate: ([\d.]+) Hz", out["hz"]) if float(m) > 0)
+    assert rates, out["hz"]
+    assert 0.5 * expected_hz <= rates[len(rates) // 2] <= 1.5 * expected_hz, (expected_hz, out["hz"])
+    # `topics list` is a snapshot after --wait seconds of discovery; a fresh participant has
+    # (rarely, seen once in CI) discovered nothing within 3 s: look again while the replay runs.
+    deadline = time.monotonic() + 90
+    while True:
+        assert rep.poll() is None, "the replay ended before the listing"
         cp = subprocess.run([PY, LAUNCH, "topics", "list", "-v", "--wait", "3", "--domain-id", dom],
                             env=ros_env(domain_id), capture_output=True, text=True, timeout=60)
         assert cp.returncode == 0, cp.stderr
-        if "/segway/state [" in cp.stdout:
+        if "/segway/state [" in cp.stdout or time.monotonic() > deadline:
             break
-    assert rep.poll() is None, "the replay ended before the listing"
     assert "/segway/state [fxts_msgs/msg/SegwayState]" in cp.stdout
     assert "pub /fxts_replay: reliable, transient_local" in cp.stdout
-    rep.communicate(timeout=120)
-    assert rep.returncode == 0
+    rep.send_signal(signal.SIGINT)
+    rep_out, rep_err = rep.communicate(timeout=60)
+    assert rep.returncode == 130, rep_err  # stopped by the signal, not finished by itself
+    assert re.search(r"done: \d+ messages in", rep_out), rep_out
 
 
 def test_a_failing_run_exits_nonzero_with_one_message(tmp_path: Path) -> None:
@@ -186,3 +200,49 @@ def test_a_failing_run_exits_nonzero_with_one_message(tmp_path: Path) -> None:
                         timeout=90)
     assert cp.returncode == 1, (cp.stdout, cp.stderr)
     assert cp.stderr.count("launch.py: run failed:") == 1 and "within 4 s" in cp.stderr, cp.stderr
+    # The time-out is written into the summary like any other fault, with what was recorded.
+    s = json.loads((tmp_path / "f" / "summary.json").read_text())
+    assert s["aborted"] == "the run did not finish within 4 s of wall time (--timeout)"
+    assert 0.0 <= s["sim_time_s"] < 5.0  # within 4 s the graph may not even have connected
+    assert s["messages_missing"] == {}
+
+
+def test_realtime_run_end_to_end(tmp_path: Path) -> None:
+    """``--mode realtime`` at a coarse dt (1 ms; 10 kHz is not held in Python): the plant follows the
+    wall clock, the planner plans once per period from a state of that period and reports its
+    solve time (late periods counted), the controller answers states in order, each at most once."""
+    out = tmp_path / "rt"
+    cp = subprocess.run([PY, LAUNCH, "run", "--scenario", "paper1", "--out", out, "--mode", "realtime",
+                         "--set", "segway_sim.dt=0.001", "--duration", "0.6", "--no-plots", "--timeout", "120"],
+                        cwd=ROOT, capture_output=True, text=True, timeout=180)
+    assert cp.returncode == 0, (cp.stdout, cp.stderr)
+    assert "realtime" in cp.stdout
+    s = json.loads((out / "summary.json").read_text())
+    assert s["aborted"] is None and s["steps"] == 600 and s["messages_missing"] == {}
+    bag = str(out / "run.mcap")
+    diag = {}
+    for _t, m in read_ros2_messages(bag, ["/diagnostics"]):
+        for st in m.status:
+            diag[st.name] = {kv.key: kv.value for kv in st.values}
+    assert diag["/segway_sim"]["finished"] == "1"
+    assert float(diag["/segway_sim"]["wall_s"]) >= 0.6  # paced by the wall clock
+    states = [m for _t, m in read_ros2_messages(bag, ["/segway/state"])]
+    assert [m.step for m in states] == list(range(601)) and not any(m.lockstep for m in states)
+    refs = [m for _t, m in read_ros2_messages(bag, ["/fxts/reference"])]
+    periods = [m.period for m in refs]
+    assert periods[:3] == [0, 1, 2] and periods == sorted(set(periods)), periods
+    for m in refs:  # the plan of period i was made from a state of period i
+        assert 200 * m.period <= m.step < 200 * (m.period + 1), (m.period, m.step)
+        assert 0.0 < m.solve_time_s < 60.0
+    assert float(diag["/fxts_planner"]["max_solve_ms"]) == pytest.approx(
+        max(m.solve_time_s for m in refs) * 1e3, abs=1e-3)
+    assert int(diag["/fxts_planner"]["late_periods"]) == sum(m.step != 200 * m.period for m in refs)
+    cmds = [m.step for _t, m in read_ros2_messages(bag, ["/segway/voltage"])]
+    assert cmds and cmds == sorted(set(cmds)), "the controller answers each state at most once, in order"
+    superseded = int(diag["/fxts_controller"]["superseded_states"])
+    ignored = int(diag["/fxts_controller"]["ignored_states"])
+    # Every state reached the controller in sequence (none ignored) and was answered or superseded
+    # by a newer one that arrived with it; only the last few can have been taken after the
+    # controller's last answer, when its stop came right after the plant's end.
+    assert ignored == 0
+    assert 601 - 5 <= len(cmds) + superseded <= 601, (len(cmds), superseded)

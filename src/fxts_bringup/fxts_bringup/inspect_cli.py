@@ -128,17 +128,19 @@ def echo(topic: str, *, domain_id: int, count: int = 0, timeout_s: float = 0.0) 
             return 1 if not stop.requested else 0
         type_name, infos = found
         cls = import_type(type_name)
-        sub = node.create_subscription(cls, topic, lambda _m: None, _compatible_qos(infos))
+        # The subscription's callback keeps every message: spin_once dispatches what it takes, so
+        # a no-op callback would silently drop each message that arrives while it waits.
+        received: deque[Any] = deque()
+        node.create_subscription(cls, topic, lambda m: received.append(m), _compatible_qos(infos))
         seen = 0
         start = time.monotonic()
         while not stop.requested and (not count or seen < count):
-            got = sub.handle.take_message(cls, False)
-            if got is None:
+            if not received:
                 if timeout_s and time.monotonic() - start > timeout_s:
                     break
-                rclpy.spin_once(node, timeout_sec=0.05)  # nothing to dispatch: just a wait
+                rclpy.spin_once(node, timeout_sec=0.05)
                 continue
-            print(_yaml(got[0]))
+            print(_yaml(received.popleft()))
             print("---", flush=True)
             seen += 1
         return 0
