@@ -1,8 +1,11 @@
 """A paced SegwayState publisher for the recorder's re-subscription test.
 
-Usage: resub_pub.py ID STEPS HZ (reliable|best_effort). Publishes STEPS states on /segway/state
-with ``p = ID`` and ``step = k`` at HZ (0: as fast as it can), once a subscription matched; a reliable one then waits for
-every acknowledgement. Prints one JSON line {"published": STEPS, "retries": N} and exits.
+Usage: resub_pub.py ID STEPS HZ (reliable|best_effort) [--hold-at K]. Publishes STEPS states on
+/segway/state with ``p = ID`` and ``step = k`` at HZ (0: as fast as it can), once a subscription
+matched (printing ``publishing``); a reliable one then waits for every acknowledgement. With
+``--hold-at K`` it stops after K states until a second subscription of its topic has matched (the
+recorder re-subscribed), printing ``holding`` and ``resubscribed``. Prints one JSON line
+{"published": STEPS, "retries": N} and exits.
 
 A reliable KEEP_ALL writer whose reader lags by more than its resource limits (5000 samples in
 Fast DDS) blocks for ``max_blocking_time`` and then fails the publish (the sample is not written):
@@ -26,6 +29,7 @@ def main() -> int:
     ap.add_argument("steps", type=int)
     ap.add_argument("hz", type=float)
     ap.add_argument("reliability", choices=["reliable", "best_effort"])
+    ap.add_argument("--hold-at", type=int, default=-1)
     args = ap.parse_args()
     rclpy.init()
     node = rclpy.create_node("resub_pub")
@@ -41,9 +45,19 @@ def main() -> int:
             return 1
         time.sleep(0.01)
     msg = SegwayState(p=args.id)
+    print("publishing", flush=True)
     t0 = time.monotonic()
     retries = 0
     for k in range(args.steps):
+        if k == args.hold_at:
+            print("holding", flush=True)
+            hold_deadline = time.monotonic() + 60
+            while pub.get_subscription_count() < 2:
+                if time.monotonic() > hold_deadline:
+                    print("resub_pub: no second subscription within 60 s", file=sys.stderr)
+                    return 1
+                time.sleep(0.01)
+            print("resubscribed", flush=True)
         msg.step = k
         while True:
             try:

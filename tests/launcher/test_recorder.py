@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import signal
 import time
 from pathlib import Path
@@ -86,17 +87,24 @@ def test_resubscription_records_each_message_once(tmp_path: Path, domain_id: int
     bag, status = tmp_path / "run.mcap", tmp_path / "status.json"
     rec = procs.start(recorder_argv(bag, status), domain_id=domain_id)
     _wait_ready(status, rec)
-    # Unpaced, so the recorder has a backlog while it re-subscribes.
-    steady = procs.start([PY, HERE / "resub_pub.py", "1", str(RESUB_STEPS), "0", "reliable"], domain_id=domain_id)
-    time.sleep(1.5)  # the reliable stream is being recorded
+    # Unpaced, so the recorder has a backlog while it re-subscribes. The steady stream publishes
+    # half its states, then holds until the recorder's second subscription has matched it: the
+    # other half goes out while the old and the new subscription both receive.
+    steady = procs.start([PY, HERE / "resub_pub.py", "1", str(RESUB_STEPS), "0", "reliable",
+                          "--hold-at", str(RESUB_STEPS // 2)], domain_id=domain_id)
+    assert steady.stdout.readline().strip() == "publishing"  # the reliable stream is being recorded
     joiner = procs.start([PY, HERE / "resub_pub.py", "2", "500", "500", "best_effort"], domain_id=domain_id)
     for pub in (steady, joiner):
-        _out, err = pub.communicate(timeout=60)
+        out, err = pub.communicate(timeout=90)
         assert pub.returncode == 0, err
+    assert out  # the joiner's JSON line
     rec.send_signal(signal.SIGINT)
     _out, err = rec.communicate(timeout=60)
     assert rec.returncode == 0, err
-    assert "re-subscribing compatibly" in err, err
+    resub = re.findall(r"\[INFO\] \[([\d.]+)\] \[fxts_recorder\]: /segway/state: a publisher offers less; "
+                       r"re-subscribing compatibly", err)
+    assert len(resub) == 1, err
+    t_resub_ns = round(float(resub[0]) * 1e9)
 
     steps: dict[float, list[int]] = {1.0: [], 2.0: []}
     with open(bag, "rb") as f:
@@ -108,6 +116,11 @@ def test_resubscription_records_each_message_once(tmp_path: Path, domain_id: int
         msg = deserialize_message(data, SegwayState)
         steps[msg.p].append(msg.step)
     got = steps[1.0]
+    # The overlap the test is about: the reliable stream was recorded before and after the
+    # re-subscription (publish times are the writer's wall clock, like the log line's stamp).
+    steady_times = [t for t, data in records if deserialize_message(data, SegwayState).p == 1.0]
+    assert steady_times[0] < t_resub_ns < steady_times[-1]
+    assert sum(t > t_resub_ns for t in steady_times) >= RESUB_STEPS // 2
     missing, duplicated = RESUB_STEPS - len(set(got)), len(got) - len(set(got))
     assert got == list(range(RESUB_STEPS)), f"the reliable stream: {missing} missing, {duplicated} duplicated"
     assert len(set(steps[2.0])) == len(steps[2.0]) > 0, "the best-effort stream: each message at most once"
