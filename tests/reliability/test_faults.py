@@ -111,7 +111,7 @@ def test_children_run_isolated_on_localhost(interrupted) -> None:
 IN_FLIGHT_MAX = 50  # commands a SIGKILLed controller may still have had in flight to the recorder
 
 
-def test_sigkill_of_the_controller_is_noticed_within_1s_and_the_rest_is_kept(tmp_path: Path) -> None:
+def test_sigkill_of_the_controller_is_noticed_before_the_plant_times_out_and_the_rest_is_kept(tmp_path: Path) -> None:
     run = LauncherRun(tmp_path, "--duration", "0.4")
     try:
         run.wait_sim(0.08)
