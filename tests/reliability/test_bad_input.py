@@ -67,12 +67,17 @@ def test_lone_controller_answers_bad_states_safely_ignores_out_of_sequence_and_v
     assert sim[("command_timeout_s", "30.0")]["successful"]
 
 
-@pytest.fixture(scope="module")
-def injected_run(tmp_path_factory) -> tuple[LauncherRun, int, dict]:
-    """A 0.25 s paper1 run with the injector joined on its domain."""
-    out = tmp_path_factory.mktemp("bad_input")
+@pytest.fixture(scope="module", params=["composed", "isolated"])
+def injected_run(request, tmp_path_factory) -> tuple[LauncherRun, int, dict]:
+    """A 0.25 s paper1 run with the injector joined on its domain, in each composition.
+
+    The plant waits for the injector too (a fourth subscriber of the state): the composed graph
+    runs 0.25 s in a few tens of milliseconds, over before an injector that joins late triggers.
+    """
+    out = tmp_path_factory.mktemp(f"bad_input_{request.param}")
     domain = free_domain_id()
-    run = LauncherRun(out, "--duration", "0.25", "--domain-id", str(domain), "--quiet")
+    options = ["--isolated"] if request.param == "isolated" else ["--set", "segway_sim.expected_subscribers=4"]
+    run = LauncherRun(out, "--duration", "0.25", "--domain-id", str(domain), "--quiet", *options)
     # Triggers at steps 250, 500, ..., 2000 of the 2500.
     inj = subprocess.Popen([PY, str(HERE / "injector.py"), "250", "90", "2000"], env=ros_env(domain),
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
