@@ -1,6 +1,6 @@
 """Periodic-safety verdicts from a trajectory and its plans (ROS-free, shared by every report).
 
-Definitions (../shared/INTERFACES.md): period ``i`` covers ``[(i-1)T, iT)``; its target
+Definitions (docs/interfaces.md): period ``i`` covers ``[(i-1)T, iT)``; its target
 ``z_i = z^-(iT)`` is the ``z_target`` of the plan made at ``(i-1)T``; ``dist_i = ||x(iT) - z_i||``.
 ``X = X_T (+) D``: a state is in ``X`` when its Euclidean distance to the box ``X_T`` is <= d.
 """

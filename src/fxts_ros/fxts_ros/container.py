@@ -5,7 +5,8 @@ internal calls its own executors make (``_rclpy.WaitSet`` and ``take_message``).
 process's loop, as ros2_control's controller manager and rclcpp's containers do:
 
 1. deliver everything queued on the in-process bus (:mod:`fxts_ros.intra`), callbacks included;
-2. poll every node (:meth:`fxts_ros.component.Component.poll`): the plant steps here;
+2. poll every node (:meth:`fxts_ros.component.Component.poll`; the plant steps here), delivering
+   what each one publishes before the next is polled;
 3. take what DDS has for the nodes' outside subscriptions: at once when the loop is idle (it
    then blocks in one reused wait set until a message or the earliest time a node asked for),
    at most every ``DDS_PERIOD_S`` while in-process traffic keeps it busy;
@@ -52,6 +53,8 @@ OUTSIDE_DEPTH = 100
 """DDS history of a publisher whose messages the in-process recorder keeps: outside tools only
 read it, and a deep history lets a reliable tool that lags make the writer repair thousands of
 samples (measured: the loop ran at a quarter of its speed with one such reader attached)."""
+SPIN_BELOW_S = 0.0002
+"""Waits shorter than this are spent polling (a realtime step is due within it)."""
 IDLE_WAIT_S = 0.05
 """Longest single wait when no node asked to be polled sooner (stop requests are seen then)."""
 
@@ -189,7 +192,14 @@ class Container:
 
     # -- the loop ----------------------------------------------------------------------------
     def _take(self, timeout_s: float) -> None:
-        """Wait up to ``timeout_s`` for DDS messages; deliver what the container takes."""
+        """Wait up to ``timeout_s`` for DDS messages; deliver what the container takes.
+
+        Waits shorter than ``SPIN_BELOW_S`` are not worth a wait set (even a zero-timeout wait
+        costs more than a 10 kHz step): the loop takes what is there and comes round again.
+        """
+        if timeout_s < SPIN_BELOW_S:
+            self._take_waiting()
+            return
         extra = [h for c in self.components if not c.done for h in c.wait_handles()]
         subs = [s for s, _h, _o in self._dds]
         key = (*map(id, subs), *map(id, extra))
@@ -253,6 +263,10 @@ class Container:
                         raise ComponentError(c.full_name, exc) from exc
                     if w < wake:
                         wake = w
+                    if bus.pending:
+                        # What a node's work published reaches the others before they are polled:
+                        # in realtime the controller answers state k before the plant's next step.
+                        bus.dispatch()
                 if self._ended():
                     break
                 if now >= next_service:

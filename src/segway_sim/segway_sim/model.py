@@ -1,8 +1,8 @@
 """The nonlinear 4-state Segway model: the single source of the plant for the whole project.
 
 State ``x = [p, v, theta, omega]`` (m, m/s, rad, rad/s), input ``u`` = motor voltage (V).
-The equations are those of Gurriet et al. 2018 (Sec. IV.B) as used by Garg et al. 2021; see
-``../shared/REFERENCE.md`` section 4. The model is control affine, ``x' = f(x) + g(x) u``.
+The equations are those of Gurriet et al. 2018 (Sec. IV.B) as used by Garg et al. 2021 (and
+their MATLAB reference). The model is control affine, ``x' = f(x) + g(x) u``.
 
 Linearisation: :func:`linearization` differentiates the model at the origin. The authors'
 MATLAB reference hard-codes ``B[1] = 12.8/23.7``; the exact Jacobian of ``g`` at 0 is
