@@ -2,8 +2,10 @@
 
 A scenario is a ROS 2 parameter-file YAML (``node: {ros__parameters: {...}}``) for
 ``segway_sim``, ``fxts_planner`` and ``fxts_controller``, plus an optional ``fxts_launch``
-mapping for the launcher itself (``name``, ``description``, ``duration_s``). ``paper1`` and
-``paper2`` are built in (``config/``). Everything is checked before any process starts; a
+mapping for the launcher itself (``name``, ``description``, ``duration_s``, ``base``). ``paper1``
+and ``paper2`` are built in (``config/``), and so are ``robust1`` and ``robust2``: the paper's two
+scenarios (``base: paper1``, ``base: paper2``) under the same labelled deviations. A file with
+``base: NAME`` starts from the built-in scenario NAME and overrides only the parameters it names. Everything is checked before any process starts; a
 problem raises :class:`ScenarioError` with one line that says what to change.
 """
 
@@ -125,6 +127,30 @@ def _read(name_or_path: str) -> tuple[dict[str, Any], str]:
     return doc, str(path)
 
 
+def _with_base(doc: dict[str, Any], launch: dict[str, Any], source: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Merge a scenario onto the built-in scenario its ``fxts_launch.base`` names (one level)."""
+    base = launch["base"]
+    if not isinstance(base, str) or base not in builtin_names():
+        msg = f"{LAUNCH_KEY}.base in {source!r} must name a built-in scenario ({', '.join(builtin_names())}), got {base!r}"
+        raise ScenarioError(msg)
+    base_doc, base_source = _read(base)
+    base_doc = copy.deepcopy(base_doc)
+    base_launch = base_doc.pop(LAUNCH_KEY, None) or {}
+    if "base" in base_launch:
+        msg = f"{LAUNCH_KEY}.base in {source!r}: {base!r} has a base of its own (one level only)"
+        raise ScenarioError(msg)
+    for node, body in doc.items():
+        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters", {}), dict):
+            msg = f"{node} in {source!r} must be a mapping with a ros__parameters mapping"
+            raise ScenarioError(msg)
+        merged = base_doc.setdefault(node, {"ros__parameters": {}})
+        if not isinstance(merged, dict) or not isinstance(merged.get("ros__parameters", {}), dict):
+            msg = f"{node} in {base_source!r} must be a mapping with a ros__parameters mapping"
+            raise ScenarioError(msg)
+        merged.setdefault("ros__parameters", {}).update(body.get("ros__parameters") or {})
+    return base_doc, {**base_launch, **{k: v for k, v in launch.items() if k != "base"}}
+
+
 def parse_set(item: str) -> tuple[str, str, Any]:
     """``NODE.PARAM=VALUE`` with VALUE parsed as YAML (``[1, 2]``, ``true``, ``0.5``, ``fxt``)."""
     key, sep, raw = item.partition("=")
@@ -186,8 +212,10 @@ def load(
     doc = copy.deepcopy(doc)
     launch = doc.pop(LAUNCH_KEY, None) or {}
     if not isinstance(launch, dict):
-        msg = f"{LAUNCH_KEY} in {source!r} must be a mapping (name, description, duration_s)"
+        msg = f"{LAUNCH_KEY} in {source!r} must be a mapping (name, description, duration_s, base)"
         raise ScenarioError(msg)
+    if "base" in launch:
+        doc, launch = _with_base(doc, launch, source)
     tables = {n: node_table(n) for n in NODES}
     params: dict[str, dict[str, Any]] = {n: {} for n in NODES}
     for node, body in doc.items():

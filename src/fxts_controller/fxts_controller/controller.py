@@ -78,6 +78,38 @@ class ControllerSettings:
     measurement against the paper's ``I`` and the MATLAB ``(1, 10, 10, 10)``
     (docs/reproduction.md); it is a strengthening, so every guarantee of the paper's ``h`` holds.
     """
+    slack_floor: float = 0.0
+    """DEVIATION from the paper when > 0: the slack enters as ``delta max(|h|, eps)``, ``eps = slack_floor c^2/2``.
+
+    ``>= 0``; 0 (default) is the paper's ``delta |h|``. The robust profile uses 20.
+
+    Why (sampled-data regularisation). The QP's solution is ``u_l = lam L_g h`` with
+    ``lam = b / (L_g h^2 + |h|^2 / w_delta)`` while the constraint is active: the slack's
+    coefficient ``|h|`` is the only thing that keeps the gain finite where ``L_g h`` crosses 0,
+    which on the Segway it does whenever the error turns through the ``p``, ``theta`` plane
+    (``g`` has no ``p``, ``theta`` entries). As ``h -> 0-`` that coefficient vanishes: the
+    gradient of the constraint in the decision variables, ``(L_g h, |h|)``, is no longer bounded
+    away from zero, the regularity condition under which a QP controller is Lipschitz (Morris,
+    Powell and Ames, "Continuity and smoothness properties of nonlinear optimization-based
+    feedback controllers", IEEE CDC 2015). A sampled-data barrier argument needs exactly that
+    Lipschitz constant to bound what happens between samples (Breeden, Garg and Panagou,
+    "Control barrier functions in sampled-data systems", IEEE L-CSS 6, 2022): with the paper's
+    coefficient no finite inter-sample margin exists near ``h = 0``, and under the 10 kHz hold the
+    input chatters between about +-7 and +-25 V (docs/reproduction.md). A margin on the demand
+    cannot fix a gain that is unbounded, so the regularisation is on the gain: with the floor
+    ``eps`` the peak gain is bounded by ``sqrt(w_delta) / (2 eps)`` per unit of ``b``, and near
+    ``C_i`` the relaxation becomes the constant-coefficient one of the relaxed CLF-QP (Ames,
+    Galloway, Sreenath and Grizzle, "Rapidly exponentially stabilizing control Lyapunov
+    functions and hybrid zero dynamics", IEEE TAC 2014). Chosen over a smoothed power term
+    (``|h|^gamma2`` has an unbounded slope too, but the measured chattering sits at ``|h|`` of
+    0.1 to 1.5 ``c^2/2``, where that slope is finite) and over a hold-off inside ``C_i`` (the
+    chattering is outside it).
+
+    What is kept. Where ``|h| >= eps`` the condition is the paper's exactly, so the fixed-time
+    argument (Definition 3, ``rho = delta/(2 alpha)``) holds there unchanged; inside the band
+    ``|h| < eps`` the slack relaxes by at most ``delta eps``, and an expensive slack
+    (``delta* ~ 0``, the fixed-time theorem's setting) is not changed at all.
+    """
     solver: str = "closed_form"
     """``"closed_form"`` (:func:`~fxts_controller.fxt_qp.solve_closed_form`) or ``"osqp"``."""
 
@@ -119,6 +151,10 @@ class ControllerSettings:
             w_ok = False
         if not w_ok:
             msg = f"controller.barrier_weights must be a sequence of finite numbers >= 1 (W >= I) (got {w!r})"
+            raise ConfigError(msg)
+        floor = self.slack_floor
+        if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not 0.0 <= floor < math.inf:
+            msg = f"controller.slack_floor must be a finite number >= 0 (got {floor!r})"
             raise ConfigError(msg)
         if self.solver not in SOLVERS:
             msg = f"controller.solver must be one of {SOLVERS} (got {self.solver!r})"
@@ -199,6 +235,7 @@ class LowLevelController:
         self._mode = s.mode
         self._u_max = float(s.u_max)
         self._half_c2 = 0.5 * p.c * p.c
+        self._h_floor = float(s.slack_floor) * self._half_c2
         self._alpha = p.alpha
         self._g1 = p.gamma1
         self._g2 = p.gamma2
@@ -264,7 +301,10 @@ class LowLevelController:
                 rhs = -self._lam * h
             b = rhs - lfh - lgh * um
             t0 = _perf()
-            sol = self._solve(lgh, abs(h), b, -u_max - um, u_max - um, self._s_hi, self._w, self._q)
+            e_slack = abs(h)
+            if e_slack < self._h_floor:
+                e_slack = self._h_floor
+            sol = self._solve(lgh, e_slack, b, -u_max - um, u_max - um, self._s_hi, self._w, self._q)
             dt = _perf() - t0
             u_l = sol[0]
             u = um + u_l

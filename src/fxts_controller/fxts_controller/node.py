@@ -68,6 +68,8 @@ PARAMS = (
     Param("barrier_weights", list(_C.barrier_weights),
           "Diagonal W of the barrier h = c^2/2 - e'We/2, every entry >= 1 so {h >= 0} lies in the paper's ball."),
     Param("exp_rate_rule", str(_C.exp_rate_rule), "Exponential baseline rate: matched, or a number [1/s]."),
+    Param("slack_floor", _C.slack_floor,
+          "DEVIATION from the paper when > 0: the slack enters as delta max(|h|, slack_floor c^2/2) (>= 0; 0 = the paper)."),
     Param("solver", _C.solver, "QP solver: closed_form (exact, default) or osqp."),
     Param("lockstep", True, "true: on boundary states wait for that period's plan; false: realtime."),
     Param(
@@ -109,6 +111,7 @@ def settings_from(values: dict[str, object]) -> ControllerSettings:
         w_delta=float(values["w_delta"]), c_delta=float(values["c_delta"]),  # type: ignore[arg-type]
         slack_bound=str(values["slack_bound"]), exp_rate_rule=rule, solver=str(values["solver"]),
         barrier_weights=tuple(float(w) for w in values["barrier_weights"]),  # type: ignore[attr-defined]
+        slack_floor=float(values["slack_floor"]),  # type: ignore[arg-type]
     ).validate()
 
 

@@ -13,7 +13,8 @@ with one input, discretised by exact zero-order hold over the period ``T``::
 
 Two options DEVIATE from the paper and are off by default (docs/reproduction.md section 3):
 ``reset_weight = w > 0`` adds ``w ||z_0 - x||^2`` to the cost (the planner then pays for moving
-the reset away from the measured state instead of parking it on the cone's edge), and
+the reset away from the measured state instead of parking it on the cone's edge; ``reset_weight_c2``
+states the same weight in units of ``1/c^2``, so that one value fits scenarios of different ``c``), and
 ``reset_radius = c' < c`` tightens the reset cone to ``||z_0 - x|| <= c'`` (the box shrink and
 the rate bound keep ``c``).
 
@@ -131,6 +132,15 @@ class MpcSettings:
     """DEVIATION from the paper when > 0: adds ``reset_weight * ||z_0 - x||^2`` to the cost; >= 0.
     0 (default) is the paper's problem."""
 
+    reset_weight_c2: float = 0.0
+    """DEVIATION from the paper when > 0: the reset weight in units of ``1/c^2``; >= 0, 0 (default) is the paper.
+
+    The weight applied is :attr:`total_reset_weight` ``= reset_weight + reset_weight_c2 / c^2``.
+    The dimensionless ``w c^2`` is what decides whether the reset sits inside the cone (measured:
+    0.55 closes scenario 1, ``c = 0.005``, and keeps scenario 2, ``c = 0.04``, where the absolute
+    ``2.2e4`` loses it; docs/reproduction.md), so one value serves both scenarios.
+    """
+
     reset_radius: float | None = None
     """DEVIATION from the paper when < c: the reset cone ``||z_0 - x|| <= reset_radius``;
     0 <= reset_radius <= c. None (default) is the paper's ``c``."""
@@ -184,11 +194,20 @@ class MpcSettings:
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w < 0.0:
             msg = f"reset_weight must be a finite number >= 0, got {w!r}"
             raise ConfigError(msg)
+        w2 = self.reset_weight_c2
+        if isinstance(w2, bool) or not isinstance(w2, (int, float)) or not math.isfinite(w2) or w2 < 0.0:
+            msg = f"reset_weight_c2 must be a finite number >= 0, got {w2!r}"
+            raise ConfigError(msg)
         rr = self.reset_radius
         if rr is not None and (isinstance(rr, bool) or not isinstance(rr, (int, float)) or not math.isfinite(rr)
                                or not 0.0 <= rr <= self.c):
             msg = f"reset_radius must be None or a number in [0, c={self.c}], got {rr!r}"
             raise ConfigError(msg)
+
+    @property
+    def total_reset_weight(self) -> float:
+        """The weight of ``||z_0 - x||^2`` in the cost: ``reset_weight + reset_weight_c2 / c^2`` (0: the paper)."""
+        return float(self.reset_weight) + float(self.reset_weight_c2) / (self.c * self.c)
 
     @property
     def reset_tol(self) -> float:
@@ -354,9 +373,9 @@ class _ClarabelBackend:
         # z_0 block of P (fixed) and q_{z_0} = -2 w x (rewritten per solve).
         weights = [np.tile(s.q_diag, horizon)] + ([np.asarray(s.qf_diag)] if n_free > horizon else [])
         p_diag = 2.0 * np.concatenate([*weights, np.full(horizon, s.r)])
-        p_diag[:n] += 2.0 * s.reset_weight
+        p_diag[:n] += 2.0 * s.total_reset_weight
         p_mat = sp.diags(p_diag, format="csc")
-        self._reset_weight = float(s.reset_weight)
+        self._reset_weight = s.total_reset_weight
         self._q_index = np.arange(n)
         cones = [
             clarabel.ZeroConeT(n_zero),
@@ -402,8 +421,8 @@ class _CvxpyBackend:
             + s.r * cp.sum_squares(v)
             + cp.sum_squares(cp.multiply(sqf, z[-1]))
         )
-        if s.reset_weight > 0.0:  # DEVIATION (off by default): the reset's distance is paid for
-            cost = cost + s.reset_weight * cp.sum_squares(z[0] - self._x)
+        if s.total_reset_weight > 0.0:  # DEVIATION (off by default): the reset's distance is paid for
+            cost = cost + s.total_reset_weight * cp.sum_squares(z[0] - self._x)
         cons = [
             z[1:] == z[:-1] @ abar.T + cp.reshape(v, (horizon, 1), order="C") @ bbar.reshape(1, n),
             cp.norm(z[1:] - z[:-1], 2, axis=1) <= s.d - s.c,
@@ -477,11 +496,11 @@ class MpcPlanner:
         out = float(
             np.sum(zq[:-1] ** 2 * np.asarray(s.q_diag)) + s.r * np.sum(np.asarray(v) ** 2) + zq[-1] ** 2 @ np.asarray(s.qf_diag)
         )
-        if s.reset_weight > 0.0:
+        if s.total_reset_weight > 0.0:
             if x is None:
-                msg = "cost needs the measured state x when reset_weight > 0"
+                msg = "cost needs the measured state x when the reset weight is > 0"
                 raise ValueError(msg)
-            out += s.reset_weight * float(np.sum((zq[0] - np.asarray(x, dtype=float)) ** 2))
+            out += s.total_reset_weight * float(np.sum((zq[0] - np.asarray(x, dtype=float)) ** 2))
         return out
 
     def solve(self, x_measured: npt.ArrayLike) -> Plan:

@@ -39,6 +39,8 @@ PARAMS = (
     Param("backend", _D.backend, "SOCP backend: clarabel (direct API, default) or cvxpy (DPP)."),
     Param("reset_weight", _D.reset_weight,
           "DEVIATION from the paper when > 0: adds reset_weight * ||z_0 - x||^2 to the cost (>= 0; 0 = the paper)."),
+    Param("reset_weight_c2", _D.reset_weight_c2,
+          "DEVIATION from the paper when > 0: the reset weight in units of 1/c^2 (adds reset_weight_c2 / c^2; >= 0; 0 = the paper)."),
     Param("reset_radius", 0.0,
           "DEVIATION from the paper when in (0, c): the reset cone ||z_0 - x|| <= reset_radius; 0 (default) means = c, the paper."),
     Param("lockstep", True, "true: plan exactly on boundary states; false (realtime): on the first state at or after each boundary."),
@@ -68,6 +70,7 @@ def settings_from(values: dict[str, object]) -> MpcSettings:
         terminal=str(values["terminal"]),  # type: ignore[arg-type]
         backend=str(values["backend"]),  # type: ignore[arg-type]
         reset_weight=float(values["reset_weight"]),  # type: ignore[arg-type]
+        reset_weight_c2=float(values["reset_weight_c2"]),  # type: ignore[arg-type]
         # ROS parameters cannot be None: 0.0 stands for MpcSettings' None (the radius c).
         reset_radius=float(values["reset_radius"]) or None,  # type: ignore[arg-type]
     )
