@@ -35,8 +35,9 @@ class UnstableScalar:
         return np.array([1.0])
 
 
-def _settings(mode: str) -> ControllerSettings:
+def _settings(mode: str, **extra: float) -> ControllerSettings:
     return ControllerSettings(
+        **extra,  # type: ignore[arg-type]
         mode=mode,
         u_max=100.0,
         fxt=FxtParams(period_s=T, c=C, d=D, alpha_rule="paper"),
@@ -46,16 +47,20 @@ def _settings(mode: str) -> ControllerSettings:
     )
 
 
-def _run(mode: str, x0: float, z: float) -> tuple[float | None, float, float]:
-    """(first time h >= 0 or None, max rho = delta/(2 alpha), h at T)."""
-    s = _settings(mode)
+def _run(mode: str, x0: float, z: float, **extra: float) -> tuple[float | None, float, float, float]:
+    """(first time h >= 0 or None, max rho = delta/(2 alpha), h at T, min h from the first
+    time h >= 0 to T inclusive, nan if never reached)."""
+    s = _settings(mode, **extra)
     ctl = LowLevelController(s, model=UnstableScalar())
     x, reached, rho = x0, None, 0.0
+    h_after = math.inf
     for k in range(round(T / DT)):
         res = ctl.step((x,), (z,), 0.0)
         assert res.status == SOLVED and abs(res.u) <= s.u_max
         if res.h >= 0.0 and reached is None:
             reached = k * DT
+        if reached is not None:
+            h_after = min(h_after, 0.5 * C * C - 0.5 * (x - z) ** 2)
         rho = max(rho, res.slack / (2.0 * s.fxt.alpha))
         # RK4 of x' = 2x + u with u held over the step.
         u = res.u
@@ -65,7 +70,8 @@ def _run(mode: str, x0: float, z: float) -> tuple[float | None, float, float]:
         k4 = 2 * (x + DT * k3) + u
         x += DT / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     h_end = 0.5 * C * C - 0.5 * (x - z) ** 2
-    return reached, rho, h_end
+    h_after = min(h_after, h_end) if reached is not None else math.nan
+    return reached, rho, h_end, h_after
 
 
 STARTS = [(z + e, z) for z, e in zip(
@@ -74,17 +80,22 @@ STARTS = [(z + e, z) for z, e in zip(
 )] + [(D, 0.0), (-D, 0.0)]
 
 
+@pytest.mark.parametrize("slack_floor", [0.0, 20.0], ids=["paper", "slack_floor_20"])
 @pytest.mark.parametrize(("x0", "z"), STARTS)
-def test_fixed_time_reaches_c_within_t_from_all_of_d(x0: float, z: float) -> None:
-    s = _settings("fxt")
-    reached, rho, h_end = _run("fxt", x0, z)
+def test_fixed_time_reaches_c_within_t_from_all_of_d(x0: float, z: float, slack_floor: float) -> None:
+    """The theorem, with the paper's slack and with the robust profile's slack floor (which
+    changes nothing where the slack is too expensive to use, the theorem's setting)."""
+    s = _settings("fxt", slack_floor=slack_floor)
+    reached, rho, h_end, h_after = _run("fxt", x0, z, slack_floor=slack_floor)
     assert rho < s.fxt.r, "the assumption (rho < r) must hold for the theorem to apply"
     assert reached is not None and reached <= s.fxt.time_bound_s <= T
-    assert h_end >= 0.0  # and it stays in C until the end of the period
+    # ... and it stays in C at every step from then to the end of the period, x(T) included.
+    assert h_after >= 0.0
+    assert h_end >= 0.0
 
 
 @pytest.mark.parametrize(("x0", "z"), STARTS[-2:])
 def test_exponential_baseline_does_not_reach_c_in_finite_time(x0: float, z: float) -> None:
-    reached, _, h_end = _run("exponential", x0, z)
+    reached, _, h_end, _ = _run("exponential", x0, z)
     assert reached is None and h_end < 0.0
     assert math.isfinite(h_end)

@@ -9,9 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from fxts_bringup.closed_loop import run_closed_loop
+from fxts_bringup.safety import distance_to_box
 from fxts_bringup.sweep import judge, loop_settings
 
-# The paper's own tuning, as the controller shipped before issue 7 (the negative baseline).
+# The paper's own tuning, as the controller shipped before the reproduction's choices (the negative baseline).
 PAPER_TUNING = {"alpha_rule": "paper", "c_delta": 10.0, "w_delta": 1.0, "barrier_weights": (1.0, 1.0, 1.0, 1.0)}
 
 
@@ -30,6 +31,10 @@ def test_scenario1_bounds_feasibility_and_excursion(scenario1) -> None:
     assert v.first_mpc_infeasible_period is None and len(r.plans) == 26
     assert v.left_target_set
     assert all(p.x_in_XT for p in v.periods)
+    # Period i covers [(i-1)T, iT): row k of the trajectory lies in period k // n + 1.
+    n = r.settings.steps_per_period
+    outside = np.nonzero(distance_to_box(r.x, np.asarray(r.settings.planner.x_t_bounds)) > 0.0)[0]
+    assert sorted({int(k) // n + 1 for k in outside}) == [3, 5, 10]
 
 
 def test_scenario1_ratio_measured(scenario1) -> None:
@@ -37,8 +42,9 @@ def test_scenario1_ratio_measured(scenario1) -> None:
     _, v = scenario1
     ratios = np.array([p.dist_to_target for p in v.periods]) / 0.005
     assert len(ratios) == 25
-    assert 1.0 < v.max_dist_ratio < 1.5
-    assert 1.05 < float(np.median(ratios)) < 1.25
+    assert v.max_dist_ratio == pytest.approx(1.443, abs=5e-4)
+    assert int(np.argmax(ratios)) + 1 == 14
+    assert float(np.median(ratios)) == pytest.approx(1.15, abs=5e-3)
     assert not v.periodic_safety
 
 

@@ -3,16 +3,16 @@
 # The paper's configuration stays paper1.yaml; docs/reproduction.md reports both.
 #   fxts_controller.slack_floor = 20: the slack enters as delta max(|h|, 20 c^2/2), a floor that
 #     keeps the QP's gain finite as h -> 0- (no chattering under the 10 kHz hold).
-#   fxts_planner.reset_weight_c2 = 0.55: the MPC pays (0.55 / c^2) ||z_0 - x||^2 for moving the
+#   fxts_planner.reset_weight_c2 = 0.575: the MPC pays (0.575 / c^2) ||z_0 - x||^2 for moving the
 #     reset away from the measured state, instead of parking it on the edge of the reset cone.
 fxts_launch:
   base: paper1
   name: robust1
-  description: "ROBUST PROFILE (deviates from the paper): scenario 1 with slack_floor 20 and reset_weight_c2 0.55"
+  description: "ROBUST PROFILE (deviates from the paper): scenario 1 with slack_floor 20 and reset_weight_c2 0.575"
 
 fxts_planner:
   ros__parameters:
-    reset_weight_c2: 0.55
+    reset_weight_c2: 0.575
 
 fxts_controller:
   ros__parameters:
