@@ -192,12 +192,46 @@ def test_osqp_solver_matches_closed_form_in_loop() -> None:
         ({"exp_rate_rule": -2.0}, "controller.exp_rate_rule"),
         ({"exp_rate_rule": "fast"}, "controller.exp_rate_rule"),
         ({"solver": "qpoases"}, "controller.solver"),
+        ({"slack_floor": -1.0}, "controller.slack_floor"),
+        ({"slack_floor": math.inf}, "controller.slack_floor"),
         ({"fxt": FxtParams(mu=0.8)}, r"fxt.mu must be > 1 \(got 0.8\)"),
     ],
 )
 def test_settings_validation(kwargs, needle) -> None:
     with pytest.raises(ConfigError, match=needle):
         LowLevelController(ControllerSettings(**kwargs))
+
+
+def test_slack_floor_changes_the_qp_only_where_abs_h_is_below_it() -> None:
+    """With slack_floor = s the QP is the paper's wherever |h| >= s c^2/2, and below it the slack's
+    coefficient is s c^2/2 (checked against the closed-form QP with that coefficient)."""
+    from fxts_controller.fxt_qp import solve_closed_form
+
+    paper = LowLevelController(ControllerSettings())
+    floored = LowLevelController(ControllerSettings(slack_floor=20.0))
+    z = (0.0, 0.0, 0.0, 0.0)
+    far = (0.02, -0.01, 0.01, 0.05)  # |h| = 2.3e-3, far above 20 c^2/2 = 2.5e-4
+    assert floored.step(far, z, 1.0)[:6] == paper.step(far, z, 1.0)[:6]  # all but the solve time
+    near = (0.0016, 0.0, 0.0, 0.0)  # just outside C_i: h = -5e-7
+    res = floored.step(near, z, 0.0)
+    assert -2.5e-4 < res.h < 0.0
+    ref = paper.step(near, z, 0.0)
+    assert res.h == ref.h
+    # Rebuild the QP the controller solves and solve it with the floored coefficient.
+    s = ControllerSettings()
+    from segway_sim.model import dynamics
+
+    f0 = dynamics(*near, 0.0)
+    g1 = dynamics(*near, 1.0)
+    wts = s.barrier_weights
+    we = [w * (a - b) for w, a, b in zip(wts, near, z)]
+    lfh = -sum(e * fi for e, fi in zip(we, f0))
+    lgh = -sum(e * (gi - fi) for e, gi, fi in zip(we, g1, f0))
+    p = s.fxt
+    rhs = p.alpha * ((-res.h) ** p.gamma1 + (-res.h) ** p.gamma2)
+    sol = solve_closed_form(lgh, 20.0 * 0.5 * p.c**2, rhs - lfh, -25.0, 25.0, math.inf, s.w_delta, s.c_delta)
+    assert res.u_l == pytest.approx(sol.u, rel=1e-12, abs=1e-15)
+    assert res.slack == pytest.approx(sol.s, rel=1e-12)
 
 
 def test_weighted_hot_path_matches_barrier_module() -> None:

@@ -106,6 +106,8 @@ def random_starts(count: int, seed: int) -> list[np.ndarray]:
         ("backend", "osqp"),
         ("reset_weight", -1.0),
         ("reset_weight", math.inf),
+        ("reset_weight_c2", -0.5),
+        ("reset_weight_c2", math.nan),
         ("reset_radius", 0.006),
         ("reset_radius", -1e-3),
         ("reset_radius", math.nan),
@@ -308,8 +310,20 @@ def test_plan_is_frozen() -> None:
 def test_deviations_are_off_by_default() -> None:
     s = MpcSettings()
     assert s.reset_weight == 0.0
+    assert s.reset_weight_c2 == 0.0
+    assert s.total_reset_weight == 0.0
     assert s.reset_radius is None
     assert s.reset_tol == s.c
+
+
+def test_reset_weight_c2_is_the_same_deviation_in_units_of_one_over_c_squared() -> None:
+    """reset_weight_c2 = 0.575 is the absolute weight 0.575 / c^2 (2.3e4 for c = 0.005): the same
+    plan, bit for bit, as reset_weight = 2.3e4; the two add when both are set."""
+    a = MpcPlanner(MpcSettings(reset_weight_c2=0.575), A, B).solve(PAPER1_X0)
+    b = MpcPlanner(MpcSettings(reset_weight=0.575 / 0.005**2), A, B).solve(PAPER1_X0)
+    assert a.status == b.status == OPTIMAL
+    np.testing.assert_array_equal(a.z, b.z)
+    assert MpcSettings(reset_weight=100.0, reset_weight_c2=0.5, c=0.04, d=1.0).total_reset_weight == pytest.approx(412.5)
 
 
 @pytest.mark.parametrize("backend", ["clarabel", "cvxpy"])

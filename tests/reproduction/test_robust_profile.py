@@ -1,0 +1,105 @@
+"""The robust profile (config/robust1.yaml, robust2.yaml): the paper's scenarios under two labelled
+DEVIATIONS, one configuration for both (docs/reproduction.md section 6).
+
+* ``fxts_controller.slack_floor = 20``: the slack enters as ``delta max(|h|, 20 c^2/2)``;
+* ``fxts_planner.reset_weight_c2 = 0.575``: the MPC pays ``(0.575/c^2) ||z_0 - x||^2``.
+
+Closed loop on the nonlinear Segway, single process (dt = 1e-4 s, the controller every step).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from fxts_bringup import scenarios
+from fxts_bringup.chattering import chattering
+from fxts_bringup.closed_loop import run_closed_loop
+from fxts_bringup.sweep import judge, loop_settings
+
+CONFIG = Path(scenarios.__file__).resolve().parent.parent / "config"
+DEVIATIONS = {"fxts_controller": {"slack_floor": 20.0}, "fxts_planner": {"reset_weight_c2": 0.575}}
+
+
+@pytest.fixture(scope="module")
+def robust1_10s():
+    r = run_closed_loop(loop_settings("robust1", duration_s=10.0))
+    return r, judge(r)
+
+
+def test_robust_profiles_are_one_configuration_on_the_paper_scenarios() -> None:
+    """Both files name the same deviations and nothing else; every other value is the paper's."""
+    for name, base in (("robust1", "paper1"), ("robust2", "paper2")):
+        doc = yaml.safe_load((CONFIG / f"{name}.yaml").read_text())
+        assert doc.pop("fxts_launch")["base"] == base
+        assert {n: b["ros__parameters"] for n, b in doc.items()} == DEVIATIONS
+        robust, paper = scenarios.load(name), scenarios.load(base)
+        for node in scenarios.NODES:
+            extra = DEVIATIONS.get(node, {})
+            assert robust.params[node] == {**paper.params[node], **extra}
+
+
+def test_robust1_meets_the_ratio_over_25_and_50_periods(robust1_10s) -> None:
+    """Scenario 1 for 10 s: max ||x(iT) - z_i|| / c = 0.947 (period 3), <= 1 in every period,
+    the MPC feasible at all 51 plans, |u| <= 25 (max 6.9 V)."""
+    r, v = robust1_10s
+    ratios = np.array([p.dist_to_target for p in v.periods]) / r.settings.planner.c
+    assert len(ratios) == 50 and len(r.plans) == 51
+    assert float(np.max(ratios[:25])) <= 1.0 and float(np.max(ratios)) <= 1.0
+    assert v.max_dist_ratio == pytest.approx(0.947, abs=1e-3)
+    assert v.first_mpc_infeasible_period is None
+    assert v.max_abs_u <= 25.0
+    assert v.periodic_safety
+
+
+def test_robust1_does_not_chatter_where_the_paper_slack_does(robust1_10s) -> None:
+    """Chattering measure (fxts_bringup.chattering) over 10 s: with the floor at most 2 sign
+    changes of u_l per period and a total variation of u below 10 V per period; the same run with
+    the paper's slack (slack_floor = 0) switches hundreds of times per period, the largest
+    period's total variation above 10,000 V, and ends in a 1.8 c cycle."""
+    r, _ = robust1_10s
+    n = r.settings.steps_per_period
+    after = chattering(u_l=r.u_l, u=r.u, steps_per_period=n)
+    assert after.max_sign_changes <= 2
+    assert after.max_total_variation < 10.0
+    r0 = run_closed_loop(loop_settings("robust1", duration_s=10.0, controller={"slack_floor": 0.0}))
+    before = chattering(u_l=r0.u_l, u=r0.u, steps_per_period=n)
+    assert before.max_sign_changes > 500
+    assert before.max_total_variation > 10_000.0
+    assert judge(r0).max_dist_ratio > 1.5
+
+
+def test_robust2_keeps_the_paper_contrast() -> None:
+    """Scenario 2 under the same profile: FxT is back in X_T at 1T (theta 0.4994) with the MPC
+    feasible there; the exponential baseline is not (theta 0.5012) and the MPC is infeasible at 1T."""
+    v = {m: judge(run_closed_loop(loop_settings("robust2", mode=m, duration_s=0.25))) for m in ("fxt", "exponential")}
+    assert v["fxt"].periods[0].x_in_XT and v["fxt"].first_mpc_infeasible_period is None
+    assert not v["exponential"].periods[0].x_in_XT and v["exponential"].first_mpc_infeasible_period == 1
+    assert v["fxt"].max_abs_u <= 25.0 and v["exponential"].max_abs_u <= 25.0
+
+
+def test_a_base_must_be_a_built_in_scenario_without_a_base(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("fxts_launch: {base: paper3}\n")
+    with pytest.raises(scenarios.ScenarioError, match="base .* must name a built-in scenario"):
+        scenarios.load(str(bad))
+    chained = tmp_path / "chained.yaml"
+    chained.write_text("fxts_launch: {base: robust1}\n")
+    with pytest.raises(scenarios.ScenarioError, match="has a base of its own"):
+        scenarios.load(str(chained))
+    own = tmp_path / "own.yaml"
+    own.write_text("fxts_launch: {base: paper2, duration_s: 0.5}\nfxts_controller: {ros__parameters: {mode: exponential}}\n")
+    s = scenarios.load(str(own))
+    assert s.duration_s == 0.5 and s.value("fxts_controller", "mode") == "exponential"
+    assert s.value("segway_sim", "x0") == scenarios.load("paper2").value("segway_sim", "x0")
+
+
+@pytest.mark.parametrize(("node", "param", "value"), [
+    ("fxts_controller", "slack_floor", -1.0),
+    ("fxts_planner", "reset_weight_c2", -0.1),
+])
+def test_the_deviation_parameters_are_validated(node: str, param: str, value: float) -> None:
+    with pytest.raises(scenarios.ScenarioError, match=param):
+        scenarios.load("robust1", overrides=[f"{node}.{param}={value}"])
