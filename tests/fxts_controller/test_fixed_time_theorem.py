@@ -34,8 +34,12 @@ class UnstableScalar:
     def g(self, x: np.ndarray) -> np.ndarray:
         return np.array([1.0])
 
+    def linearization(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) = (2, 1): the model is linear; the moving reference follows it."""
+        return np.array([[2.0]]), np.array([1.0])
 
-def _settings(mode: str, **extra: float) -> ControllerSettings:
+
+def _settings(mode: str, **extra: object) -> ControllerSettings:
     return ControllerSettings(
         **extra,  # type: ignore[arg-type]
         mode=mode,
@@ -47,20 +51,28 @@ def _settings(mode: str, **extra: float) -> ControllerSettings:
     )
 
 
-def _run(mode: str, x0: float, z: float, **extra: float) -> tuple[float | None, float, float, float]:
+def _run(mode: str, x0: float, z: float, **extra: object) -> tuple[float | None, float, float, float]:
     """(first time h >= 0 or None, max rho = delta/(2 alpha), h at T, min h from the first
-    time h >= 0 to T inclusive, nan if never reached)."""
+    time h >= 0 to T inclusive, nan if never reached).
+
+    With ``reference="moving"`` the barrier's reference starts at ``z`` and moves as
+    ``z(t) = z e^{2t}`` (the model with ``u_m = 0``); ``h`` is measured against it here too.
+    """
     s = _settings(mode, **extra)
     ctl = LowLevelController(s, model=UnstableScalar())
+    moving = s.reference == "moving"
     x, reached, rho = x0, None, 0.0
     h_after = math.inf
     for k in range(round(T / DT)):
-        res = ctl.step((x,), (z,), 0.0)
+        t = k * DT
+        zt = z * math.exp(2.0 * t) if moving else z
+        res = ctl.step((x,), (z,), 0.0, (z,), t) if moving else ctl.step((x,), (z,), 0.0)
         assert res.status == SOLVED and abs(res.u) <= s.u_max
+        assert res.h == pytest.approx(0.5 * C * C - 0.5 * (x - zt) ** 2, rel=1e-9, abs=1e-15)
         if res.h >= 0.0 and reached is None:
-            reached = k * DT
+            reached = t
         if reached is not None:
-            h_after = min(h_after, 0.5 * C * C - 0.5 * (x - z) ** 2)
+            h_after = min(h_after, 0.5 * C * C - 0.5 * (x - zt) ** 2)
         rho = max(rho, res.slack / (2.0 * s.fxt.alpha))
         # RK4 of x' = 2x + u with u held over the step.
         u = res.u
@@ -69,7 +81,8 @@ def _run(mode: str, x0: float, z: float, **extra: float) -> tuple[float | None, 
         k3 = 2 * (x + 0.5 * DT * k2) + u
         k4 = 2 * (x + DT * k3) + u
         x += DT / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    h_end = 0.5 * C * C - 0.5 * (x - z) ** 2
+    z_end = z * math.exp(2.0 * T) if moving else z
+    h_end = 0.5 * C * C - 0.5 * (x - z_end) ** 2
     h_after = min(h_after, h_end) if reached is not None else math.nan
     return reached, rho, h_end, h_after
 
@@ -80,13 +93,22 @@ STARTS = [(z + e, z) for z, e in zip(
 )] + [(D, 0.0), (-D, 0.0)]
 
 
-@pytest.mark.parametrize("slack_floor", [0.0, 20.0], ids=["paper", "slack_floor_20"])
+VARIANTS = {
+    "paper": {},
+    "slack_floor_10": {"slack_floor": 10.0},
+    "moving_reference": {"reference": "moving", "slack_floor": 10.0},
+}
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
 @pytest.mark.parametrize(("x0", "z"), STARTS)
-def test_fixed_time_reaches_c_within_t_from_all_of_d(x0: float, z: float, slack_floor: float) -> None:
-    """The theorem, with the paper's slack and with the robust profile's slack floor (which
-    changes nothing where the slack is too expensive to use, the theorem's setting)."""
-    s = _settings("fxt", slack_floor=slack_floor)
-    reached, rho, h_end, h_after = _run("fxt", x0, z, slack_floor=slack_floor)
+def test_fixed_time_reaches_c_within_t_from_all_of_d(x0: float, z: float, variant: str) -> None:
+    """The theorem, with the paper's barrier and with the robust profile's deviations: the slack
+    floor changes nothing where the slack is too expensive to use (the theorem's setting), and on
+    the moving reference z(t) the same condition holds for the time-varying barrier (every error
+    is actuated, so the assumptions hold on all of D again)."""
+    s = _settings("fxt", **VARIANTS[variant])
+    reached, rho, h_end, h_after = _run("fxt", x0, z, **VARIANTS[variant])
     assert rho < s.fxt.r, "the assumption (rho < r) must hold for the theorem to apply"
     assert reached is not None and reached <= s.fxt.time_bound_s <= T
     # ... and it stays in C at every step from then to the end of the period, x(T) included.

@@ -1,8 +1,9 @@
-"""The robust profile (config/robust1.yaml, robust2.yaml): the paper's scenarios under two labelled
+"""The robust profile (config/robust1.yaml, robust2.yaml): the paper's scenarios under three labelled
 DEVIATIONS, one configuration for both (docs/reproduction.md section 6).
 
-* ``fxts_controller.slack_floor = 20``: the slack enters as ``delta max(|h|, 20 c^2/2)``;
-* ``fxts_planner.reset_weight_c2 = 0.575``: the MPC pays ``(0.575/c^2) ||z_0 - x||^2``.
+* ``fxts_controller.reference = moving``: the barrier on the plan's reference ``z(t)``;
+* ``fxts_controller.slack_floor = 10``: the slack enters as ``delta max(|h|, 10 c^2/2)``;
+* ``fxts_planner.reset_weight_c2 = 10``: the MPC pays ``(10/c^2) ||z_0 - x||^2``.
 
 Closed loop on the nonlinear Segway, single process (dt = 1e-4 s, the controller every step).
 """
@@ -20,7 +21,7 @@ from fxts_bringup.closed_loop import run_closed_loop
 from fxts_bringup.sweep import judge, loop_settings
 
 CONFIG = Path(scenarios.__file__).resolve().parent.parent / "config"
-DEVIATIONS = {"fxts_controller": {"slack_floor": 20.0}, "fxts_planner": {"reset_weight_c2": 0.575}}
+DEVIATIONS = {"fxts_controller": {"reference": "moving", "slack_floor": 10.0}, "fxts_planner": {"reset_weight_c2": 10.0}}
 
 
 @pytest.fixture(scope="module")
@@ -42,38 +43,51 @@ def test_robust_profiles_are_one_configuration_on_the_paper_scenarios() -> None:
 
 
 def test_robust1_meets_the_ratio_over_25_and_50_periods(robust1_10s) -> None:
-    """Scenario 1 for 10 s: max ||x(iT) - z_i|| / c = 0.947 (period 3), <= 1 in every period,
-    the MPC feasible at all 51 plans, |u| <= 25 (max 6.9 V)."""
+    """Scenario 1 for 10 s: max ||x(iT) - z_i|| / c = 0.660 (period 4), <= 1 in every period,
+    the MPC feasible at all 51 plans, |u| <= 25 (max 6.85 V). The barrier stays satisfied
+    (h >= 0 at every step) and the low level barely acts (|u_l| <= 0.013 V)."""
     r, v = robust1_10s
     ratios = np.array([p.dist_to_target for p in v.periods]) / r.settings.planner.c
     assert len(ratios) == 50 and len(r.plans) == 51
     assert float(np.max(ratios[:25])) <= 1.0 and float(np.max(ratios)) <= 1.0
-    assert v.max_dist_ratio == pytest.approx(0.947, abs=1e-3)
+    assert v.max_dist_ratio == pytest.approx(0.660, abs=1e-3)
     assert v.first_mpc_infeasible_period is None
     assert v.max_abs_u <= 25.0
     assert v.periodic_safety
+    assert float(np.min(r.h)) >= 0.0
+    assert float(np.max(np.abs(r.u_l))) < 0.02
 
 
-def test_robust1_does_not_chatter_where_the_paper_slack_does(robust1_10s) -> None:
-    """Chattering measure (fxts_bringup.chattering) over 10 s: with the floor at most 2 sign
-    changes of u_l per period and a total variation of u below 10 V per period; the same run with
-    the paper's slack (slack_floor = 0) switches hundreds of times per period, the largest
-    period's total variation above 10,000 V, and ends in a 1.8 c cycle."""
-    r, _ = robust1_10s
-    n = r.settings.steps_per_period
-    after = chattering(u_l=r.u_l, u=r.u, steps_per_period=n)
-    assert after.max_sign_changes <= 2
-    assert after.max_total_variation < 10.0
-    r0 = run_closed_loop(loop_settings("robust1", duration_s=10.0, controller={"slack_floor": 0.0}))
-    before = chattering(u_l=r0.u_l, u=r0.u, steps_per_period=n)
-    assert before.max_sign_changes > 500
-    assert before.max_total_variation > 10_000.0
-    assert judge(r0).max_dist_ratio > 1.5
+def test_each_deviation_is_needed_in_scenario1() -> None:
+    """Without the moving reference (the paper's target barrier) the 10 s run reaches 1.85 c; without
+    the reset weight (the paper's reset placement) 1.19 c."""
+    target = judge(run_closed_loop(loop_settings("robust1", duration_s=10.0, controller={"reference": "target"})))
+    assert target.max_dist_ratio > 1.5
+    free_reset = judge(run_closed_loop(loop_settings("robust1", duration_s=10.0, planner={"reset_weight_c2": 0.0})))
+    assert free_reset.max_dist_ratio > 1.1
+
+
+def test_slack_floor_removes_the_chattering_where_it_appeared() -> None:
+    """Chattering measure (fxts_bringup.chattering) over 10 s on the run where the reproduction saw
+    it (paper1 with the planner's reset_weight = 2.2e4, the paper's target barrier): with the
+    paper's slack the worst period has 889 sign changes of u_l and a total variation of u of
+    18,064 V, and the run ends in a 1.84 c cycle at |u| = 25 V; with slack_floor = 10, at most 1
+    sign change and 8.4 V per period, max ratio 0.969 over all 50 periods."""
+    n = round(0.2 / 1e-4)
+    kw = {"duration_s": 10.0, "planner": {"reset_weight": 2.2e4}}
+    before_run = run_closed_loop(loop_settings("paper1", **kw))
+    before = chattering(u_l=before_run.u_l, u=before_run.u, steps_per_period=n)
+    assert before.max_sign_changes > 500 and before.max_total_variation > 10_000.0
+    assert judge(before_run).max_dist_ratio > 1.5
+    after_run = run_closed_loop(loop_settings("paper1", controller={"slack_floor": 10.0}, **kw))
+    after = chattering(u_l=after_run.u_l, u=after_run.u, steps_per_period=n)
+    assert after.max_sign_changes <= 2 and after.max_total_variation < 10.0
+    assert judge(after_run).max_dist_ratio <= 1.0
 
 
 def test_robust2_keeps_the_paper_contrast() -> None:
-    """Scenario 2 under the same profile: FxT is back in X_T at 1T (theta 0.4994) with the MPC
-    feasible there; the exponential baseline is not (theta 0.5012) and the MPC is infeasible at 1T."""
+    """Scenario 2 under the same profile: FxT is back in X_T at 1T (theta 0.4981) with the MPC
+    feasible there; the exponential baseline is not (theta 0.5008) and the MPC is infeasible at 1T."""
     v = {m: judge(run_closed_loop(loop_settings("robust2", mode=m, duration_s=0.25))) for m in ("fxt", "exponential")}
     assert v["fxt"].periods[0].x_in_XT and v["fxt"].first_mpc_infeasible_period is None
     assert not v["exponential"].periods[0].x_in_XT and v["exponential"].first_mpc_infeasible_period == 1

@@ -22,6 +22,8 @@ from segway_sim.settings import PlantSettings
 
 __all__ = ["LoopResult", "LoopSettings", "PeriodRecord", "run_closed_loop"]
 
+NS_PER_S = 1_000_000_000
+
 FloatArray = npt.NDArray[np.float64]
 
 
@@ -114,16 +116,23 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
     xs[0] = x
     z_target: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
     u_m = 0.0
+    z_reset: tuple[float, ...] = z_target
     step = ctrl.step
+    # Time inside the period as the graph's controller computes it from the state's stamp
+    # (integer nanoseconds), so that the moving reference is bit-identical in both.
+    dt_ns = round(dt * NS_PER_S)
+    plan_ns = 0
     for k in range(steps):
         if k % n == 0:
             plan = planner.solve(np.array(x))
             z_target = tuple(float(v) for v in plan.z_target)
+            z_reset = tuple(float(v) for v in plan.z_reset)
             u_m = float(plan.u_m)
+            plan_ns = k * dt_ns
             plans.append(
                 PeriodRecord(k // n, plan.status, plan.feasible, np.array(plan.z_reset), np.array(plan.z_target), u_m)
             )
-        res = step(x, z_target, u_m)
+        res = step(x, z_target, u_m, z_reset, (k * dt_ns - plan_ns) / NS_PER_S)
         u = min(u_max, max(-u_max, res.u))
         us[k] = u
         uls[k] = res.u_l

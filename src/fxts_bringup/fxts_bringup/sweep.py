@@ -40,6 +40,7 @@ from fxts_planner.mpc import MpcPlanner, MpcSettings
 from segway_sim.model import linearization
 from segway_sim.settings import PlantSettings
 
+from fxts_bringup.chattering import chattering
 from fxts_bringup.closed_loop import LoopResult, LoopSettings, run_closed_loop
 from fxts_bringup.safety import SafetyVerdict, verdict
 
@@ -174,7 +175,9 @@ def _run_one(job: tuple[int, str, tuple[float, ...]]) -> dict[str, Any]:
     base: LoopSettings = _WORKER["base"]
     s = dataclasses.replace(base, plant=dataclasses.replace(base.plant, x0=x0),
                             controller=dataclasses.replace(base.controller, mode=mode))
-    v = judge(run_closed_loop(s, planner=_WORKER["planner"]))
+    r = run_closed_loop(s, planner=_WORKER["planner"])
+    v = judge(r)
+    chat = chattering(u_l=r.u_l, u=r.u, steps_per_period=s.steps_per_period)
     c = s.planner.c
     return {
         "index": i, "mode": mode, "x0": list(x0), "outcome": outcome(v),
@@ -182,6 +185,8 @@ def _run_one(job: tuple[int, str, tuple[float, ...]]) -> dict[str, Any]:
         "ratios": [p.dist_to_target / c for p in v.periods],
         "first_mpc_infeasible_period": v.first_mpc_infeasible_period,
         "left_safe_set": v.left_safe_set, "max_abs_u": v.max_abs_u,
+        "max_sign_changes_per_period": chat.max_sign_changes,
+        "max_total_variation_per_period": chat.max_total_variation,
     }
 
 
@@ -273,6 +278,10 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
             "fraction_mpc_feasible_throughout": sum(r["first_mpc_infeasible_period"] is None for r in mine) / len(mine),
             "max_dist_ratio_median": float(np.median(ratios)),
             "max_dist_ratio_p90": float(np.quantile(ratios, 0.9)),
+            # Chattering (fxts_bringup.chattering): the worst period of each run, then its median / max over runs.
+            "max_sign_changes_median": float(np.median([r["max_sign_changes_per_period"] for r in mine])),
+            "max_sign_changes_max": int(max(r["max_sign_changes_per_period"] for r in mine)),
+            "max_total_variation_median": float(np.median([r["max_total_variation_per_period"] for r in mine])),
         }
     args.out.mkdir(parents=True, exist_ok=True)
     s = base
@@ -294,7 +303,8 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
     for m in args.modes:
         print(f"[sweep] {m}: periodically safe {summary[m]['fraction_safe']:.1%}, MPC feasible throughout "
               f"{summary[m]['fraction_mpc_feasible_throughout']:.1%}, median max ratio "
-              f"{summary[m]['max_dist_ratio_median']:.2f}", flush=True)
+              f"{summary[m]['max_dist_ratio_median']:.2f}, sign changes of u_l per period (worst period, median "
+              f"over runs) {summary[m]['max_sign_changes_median']:g}", flush=True)
     print(f"[sweep] wrote {args.out / 'sweep.json'} and {args.out / 'sweep.png'}", flush=True)
     return 0
 

@@ -7,6 +7,10 @@ the QP and its sign convention are documented in :mod:`fxts_controller.fxt_qp`. 
 * ``"exponential"``: the baseline ``h' >= -lambda h - delta |h|`` (Ames et al. 2017's exponential
   CBF/CLF rate), with ``lambda`` from :attr:`ControllerSettings.exp_rate_rule`.
 * ``"off"``: ``u_l = 0``, ``u = clip(u_m)``.
+
+Barrier reference (:attr:`ControllerSettings.reference`): ``"target"`` is the paper's ``h_i`` on
+the fixed end point ``z_i``; ``"moving"`` (a DEVIATION) puts the same barrier on the planner's
+reference ``z(t)`` inside the period, which needs ``step(..., z_reset=, t_s=)``.
 """
 
 from __future__ import annotations
@@ -23,11 +27,13 @@ from segway_sim.model import SegwayModel, dynamics
 from fxts_controller.errors import ConfigError
 from fxts_controller.fxt_params import FxtParams, r_bar_at
 from fxts_controller.fxt_qp import solve_closed_form
+from fxts_controller.reference import ReferenceFlow
 from fxts_controller.status import BAD_INPUT, FALLBACK, SOLVED
 
 __all__ = ["MODES", "ControlResult", "ControllerSettings", "LowLevelController"]
 
 MODES = ("fxt", "exponential", "off")
+REFERENCES = ("target", "moving")
 SLACK_BOUNDS = ("none", "assumption3")
 SOLVERS = ("closed_form", "osqp")
 
@@ -77,6 +83,20 @@ class ControllerSettings:
     MPC's active reset cone leaves the error in (about 0.9 c along ``p``). Chosen by closed-loop
     measurement against the paper's ``I`` and the MATLAB ``(1, 10, 10, 10)``
     (docs/reproduction.md); it is a strengthening, so every guarantee of the paper's ``h`` holds.
+    """
+    reference: str = "target"
+    """What the barrier measures the error to: ``"target"`` (default, the paper) or ``"moving"``.
+
+    ``"target"``: ``e = x - z_i``, the period's end point, constant over the period (the paper's
+    ``h_i``). ``"moving"``: a DEVIATION, ``e = x - z(t)`` with ``z(t)`` the planner's own
+    reference inside the period (:class:`fxts_controller.reference.ReferenceFlow`: from the reset
+    ``z(0) = z_reset`` under ``z' = A z + B u_m``, ``A, B`` the model's linearisation at 0, the
+    planner's), and ``L_f h = -e'W (f(x) - z'(t))``. Since ``z(T) = z_i``, ``h >= 0`` at ``t = T`` is
+    still the paper's ``||x(iT) - z_i|| <= c``. Why: the end point is up to ``d - c`` away at the
+    start of a period, and the fixed-time demand then drives ``x`` straight at it, across the
+    reference's own path; the moving reference starts next to ``x`` (the reset) and the barrier
+    only has to absorb the model error along the way (docs/reproduction.md, section 6). A step
+    without ``z_reset`` (the node's stale-reference case) uses the target.
     """
     slack_floor: float = 0.0
     """DEVIATION from the paper when > 0: the slack enters as ``delta max(|h|, eps)``, ``eps = slack_floor c^2/2``.
@@ -151,6 +171,9 @@ class ControllerSettings:
             w_ok = False
         if not w_ok:
             msg = f"controller.barrier_weights must be a sequence of finite numbers >= 1 (W >= I) (got {w!r})"
+            raise ConfigError(msg)
+        if self.reference not in REFERENCES:
+            msg = f"controller.reference must be one of {REFERENCES} (got {self.reference!r})"
             raise ConfigError(msg)
         floor = self.slack_floor
         if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not 0.0 <= floor < math.inf:
@@ -248,6 +271,14 @@ class LowLevelController:
         if self._segway and len(self._wts) != 4:
             msg = f"controller.barrier_weights needs 4 entries for the Segway (got {len(self._wts)})"
             raise ConfigError(msg)
+        self._flow: ReferenceFlow | None = None
+        if s.reference == "moving":
+            linearize = getattr(self.model, "linearization", None)
+            if linearize is None:
+                msg = "controller.reference = 'moving' needs a model with linearization() (the planner's A, B)"
+                raise ConfigError(msg)
+            a, b = linearize()
+            self._flow = ReferenceFlow(a, b)
         if s.solver == "osqp":
             from fxts_controller.osqp_solver import OsqpQpSolver
 
@@ -255,10 +286,25 @@ class LowLevelController:
         else:
             self._solve = solve_closed_form
 
-    def step(self, x: Sequence[float], z_target: Sequence[float], u_m: float) -> ControlResult:
-        """One tick: state ``x``, the period's target ``z_i``, the planner's input ``u_m`` (V)."""
+    def step(
+        self, x: Sequence[float], z_target: Sequence[float], u_m: float,
+        z_reset: Sequence[float] | None = None, t_s: float = 0.0,
+    ) -> ControlResult:
+        """One tick: state ``x``, the period's target ``z_i``, the planner's input ``u_m`` (V).
+
+        With ``reference="moving"``, ``z_reset`` (the plan's reset ``z_{i|i}``) and ``t_s`` (s since
+        the plan's boundary) give the barrier's moving reference; without ``z_reset`` the target is
+        used. Both are ignored with ``reference="target"``.
+        """
         u_max = self._u_max
         try:
+            flow = self._flow
+            zdot = None
+            if flow is not None and z_reset is not None:
+                um = u_m + 0.0
+                if not (self._all_finite(z_reset, (t_s,), um) and len(z_reset) == flow.n):
+                    return self._bad_input(u_m)
+                z_target, zdot = flow.at(z_reset, um, t_s)
             if self._segway:
                 p, v, th, om = x
                 zp, zv, zth, zom = z_target
@@ -282,13 +328,18 @@ class LowLevelController:
                 f0, f1, f2, f3 = dynamics(p, v, th, om, 0.0)
                 _, g1, _, g3 = dynamics(p, v, th, om, 1.0)
                 # g has no p and theta components: p' = v and theta' = omega do not see u.
-                lfh = -(we0 * f0 + we1 * f1 + we2 * f2 + we3 * f3)
                 lgh = -(we1 * (g1 - f1) + we3 * (g3 - f3))
+                if zdot is not None:  # the moving reference: h' = -e'W (x' - z')
+                    f0 -= zdot[0]
+                    f1 -= zdot[1]
+                    f2 -= zdot[2]
+                    f3 -= zdot[3]
+                lfh = -(we0 * f0 + we1 * f1 + we2 * f2 + we3 * f3)
             else:
                 um = u_m + 0.0
                 if not self._all_finite(x, z_target, um):
                     return self._bad_input(u_m)
-                h, lfh, lgh = self._generic_lie(x, z_target)
+                h, lfh, lgh = self._generic_lie(x, z_target, zdot)
                 if self._mode == "off":
                     return self._passthrough(um, h)
             if self._mode == "fxt":
@@ -324,12 +375,17 @@ class LowLevelController:
         except (TypeError, ValueError):
             return False
 
-    def _generic_lie(self, x: Sequence[float], z: Sequence[float]) -> tuple[float, float, float]:
+    def _generic_lie(
+        self, x: Sequence[float], z: Sequence[float], zdot: Sequence[float] | None
+    ) -> tuple[float, float, float]:
         xa = np.asarray(x, dtype=float)
         err = xa - np.asarray(z, dtype=float)
         werr = np.broadcast_to(np.asarray(self._wts), err.shape) * err if len(self._wts) == err.size else err
         h = self._half_c2 - 0.5 * float(werr @ err)
-        lfh = -float(werr @ np.asarray(self.model.f(xa), dtype=float))
+        drift = np.asarray(self.model.f(xa), dtype=float)
+        if zdot is not None:
+            drift = drift - np.asarray(zdot, dtype=float)
+        lfh = -float(werr @ drift)
         lgh = -float(werr @ np.asarray(self.model.g(xa), dtype=float).reshape(-1))
         return h, lfh, lgh
 

@@ -45,7 +45,7 @@ from fxts_ros import diagnostics, node_main, qos, topics
 from fxts_ros.fast_take import FastTake
 from fxts_ros.gate import gate_open
 from fxts_ros.params import Param, declare, install_validator
-from fxts_ros.timebase import ns_from_stamp, period_index, seconds_to_ns
+from fxts_ros.timebase import NS_PER_S, ns_from_stamp, period_index, seconds_to_ns
 
 _C = ControllerSettings()
 _F = FxtParams()
@@ -68,6 +68,8 @@ PARAMS = (
     Param("barrier_weights", list(_C.barrier_weights),
           "Diagonal W of the barrier h = c^2/2 - e'We/2, every entry >= 1 so {h >= 0} lies in the paper's ball."),
     Param("exp_rate_rule", str(_C.exp_rate_rule), "Exponential baseline rate: matched, or a number [1/s]."),
+    Param("reference", _C.reference,
+          "Barrier reference: target (the period's end point z_i, the paper) or moving (DEVIATION: the plan's z(t))."),
     Param("slack_floor", _C.slack_floor,
           "DEVIATION from the paper when > 0: the slack enters as delta max(|h|, slack_floor c^2/2) (>= 0; 0 = the paper)."),
     Param("solver", _C.solver, "QP solver: closed_form (exact, default) or osqp."),
@@ -112,6 +114,7 @@ def settings_from(values: dict[str, object]) -> ControllerSettings:
         slack_bound=str(values["slack_bound"]), exp_rate_rule=rule, solver=str(values["solver"]),
         barrier_weights=tuple(float(w) for w in values["barrier_weights"]),  # type: ignore[attr-defined]
         slack_floor=float(values["slack_floor"]),  # type: ignore[arg-type]
+        reference=str(values["reference"]),
     ).validate()
 
 
@@ -262,7 +265,13 @@ class ControllerNode(Node):
         stale = waited_out or ref.period < (i if self._lockstep else i - 1)
         u_m = 0.0 if stale else ref.u_m
         z = ref.z_target
-        res = self.core.step(x, z, u_m)
+        if stale:
+            res = self.core.step(x, z, u_m)
+        else:
+            # Seconds since the state the plan was made from (the reference's stamp); only the
+            # moving-reference barrier uses it and the reset.
+            t_s = (ns_from_stamp(state.header.stamp) - ns_from_stamp(ref.header.stamp)) / NS_PER_S
+            res = self.core.step(x, z, u_m, ref.z_reset, t_s)
         status = STALE_REFERENCE if stale else res.status
         dist = math.sqrt(sum((a - b) ** 2 for a, b in zip(x, z)))
         self._publish(state, ref.period, res.u, res.u_l, res.u_m, res.h, res.slack, status, res.solve_time_s, dist)
