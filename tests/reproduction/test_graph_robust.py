@@ -1,8 +1,9 @@
 """The robust profile through the ROS graph: ``launch.py run --scenario robust1 --duration 0.4``.
 
 Two periods of scenario 1 (4,000 plant steps in lockstep) under the profile's deviations, which
-reach the nodes as their parameters (``fxts_controller.slack_floor``,
-``fxts_planner.reset_weight_c2``). summary.json's verdict must be the single-process loop's, and
+reach the nodes as their parameters (``fxts_controller.reference``, ``fxts_controller.slack_floor``,
+``fxts_planner.reset_weight_c2``); the controller node computes the moving reference's time from
+the state's and the plan's stamps. summary.json's verdict must be the single-process loop's, and
 its x(2T) that loop's bit for bit. As in test_graph_scenario2, the graph's controller also
 answers the final boundary state, so the single-process loop runs one step more.
 """
