@@ -44,8 +44,8 @@ def test_robust_profiles_are_one_configuration_on_the_paper_scenarios() -> None:
 
 def test_robust1_meets_the_ratio_over_25_and_50_periods(robust1_10s) -> None:
     """Scenario 1 for 10 s: max ||x(iT) - z_i|| / c = 0.660 (period 4), <= 1 in every period,
-    the MPC feasible at all 51 plans, |u| <= 25 (max 6.85 V). The barrier stays satisfied
-    (h >= 0 at every step) and the low level barely acts (|u_l| <= 0.013 V)."""
+    the MPC feasible at all 51 plans, |u| <= 25 (max 6.85 V). The barrier is never violated
+    (h >= 0.56 c^2/2 at every step) and the low level acts only inside C_i (|u_l| <= 0.013 V)."""
     r, v = robust1_10s
     ratios = np.array([p.dist_to_target for p in v.periods]) / r.settings.planner.c
     assert len(ratios) == 50 and len(r.plans) == 51
