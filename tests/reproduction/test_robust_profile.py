@@ -112,8 +112,9 @@ def test_a_base_must_be_a_built_in_scenario_without_a_base(tmp_path: Path) -> No
 
 @pytest.mark.parametrize(("node", "param", "value"), [
     ("fxts_controller", "slack_floor", -1.0),
+    ("fxts_controller", "reference", "ahead"),
     ("fxts_planner", "reset_weight_c2", -0.1),
 ])
-def test_the_deviation_parameters_are_validated(node: str, param: str, value: float) -> None:
+def test_the_deviation_parameters_are_validated(node: str, param: str, value: object) -> None:
     with pytest.raises(scenarios.ScenarioError, match=param):
         scenarios.load("robust1", overrides=[f"{node}.{param}={value}"])

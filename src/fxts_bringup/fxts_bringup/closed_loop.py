@@ -2,7 +2,8 @@
 
 Exactly the lockstep protocol of docs/protocol.md with the messages replaced by function calls:
 at every boundary step ``k = i n`` (``n = T / dt``) the planner solves from ``x_k``; on every
-step the controller answers ``x_k`` with the plan's ``z_target`` and ``u_m``; the plant applies
+step the controller answers ``x_k`` with the plan's ``z_target`` and ``u_m`` (and its ``z_reset``
+and the time since the plan's state, which only the moving-reference barrier uses); the plant applies
 the saturated command for one ``dt``. Used by the regression tests and the sweeps, and as the
 reference the ROS graph must reproduce.
 """
