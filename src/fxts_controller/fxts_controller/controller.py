@@ -101,7 +101,7 @@ class ControllerSettings:
     slack_floor: float = 0.0
     """DEVIATION from the paper when > 0: the slack enters as ``delta max(|h|, eps)``, ``eps = slack_floor c^2/2``.
 
-    ``>= 0``; 0 (default) is the paper's ``delta |h|``. The robust profile uses 20.
+    ``>= 0``; 0 (default) is the paper's ``delta |h|``. The robust profile uses 10.
 
     Why (sampled-data regularisation). The QP's solution is ``u_l = lam L_g h`` with
     ``lam = b / (L_g h^2 + |h|^2 / w_delta)`` while the constraint is active: the slack's

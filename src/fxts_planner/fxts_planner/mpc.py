@@ -138,7 +138,8 @@ class MpcSettings:
     The weight applied is :attr:`total_reset_weight` ``= reset_weight + reset_weight_c2 / c^2``.
     The dimensionless ``w c^2`` is what decides whether the reset sits inside the cone (measured:
     0.55 closes scenario 1, ``c = 0.005``, and keeps scenario 2, ``c = 0.04``, where the absolute
-    ``2.2e4`` loses it; docs/reproduction.md), so one value serves both scenarios.
+    ``2.2e4`` loses it; docs/reproduction.md), so one value serves both scenarios. The robust
+    profile uses 10, with the controller's moving-reference barrier.
     """
 
     reset_radius: float | None = None
