@@ -311,7 +311,7 @@ class LowLevelController:
             zdot = None
             if flow is not None and z_reset is not None:
                 um = u_m + 0.0
-                if not (self._all_finite(z_reset, (t_s,), um) and len(z_reset) == flow.n):
+                if not (self._all_plausible(z_reset, (t_s,), um) and len(z_reset) == flow.n):
                     return self._bad_input(u_m)
                 z_target, zdot = flow.at(z_reset, um, t_s)
             if self._segway:
