@@ -1,4 +1,4 @@
-"""The messages carry at least the fields of ../shared/INTERFACES.md, with their types."""
+"""The messages carry at least the fields of docs/interfaces.md, with their types."""
 
 from __future__ import annotations
 

@@ -31,7 +31,7 @@ def planners() -> dict[str, MpcPlanner]:
 
 
 def violations(s: MpcSettings, abar: np.ndarray, bbar: np.ndarray, x: np.ndarray, z: np.ndarray, v: np.ndarray) -> dict[str, float]:
-    """Each constraint of REFERENCE.md section 2, written out again, as a residual (<= 0 is met)."""
+    """Each constraint of docs/method.md section 2, written out again, as a residual (<= 0 is met)."""
     n_steps = len(v)
     box = np.asarray(s.x_t_bounds) - s.c
     out = {

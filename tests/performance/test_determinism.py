@@ -28,7 +28,10 @@ DURATION = 0.4  # two periods of scenario 1
 STEPS = 4000  # DURATION / dt
 
 
-RUNS = ((), (), ("--isolated",))  # composed, composed again, one process per node
+# composed, composed again, one process per node, and a grouping that mixes in-process and DDS
+# delivery on the same topics (the planner and the recorder in other processes than the plant).
+RUNS = ((), (), ("--isolated",),
+        ("--group", "fxts_recorder,fxts_planner", "--group", "segway_sim,fxts_controller"))
 
 
 @pytest.fixture(scope="module")
@@ -67,8 +70,10 @@ def _series(run) -> dict[str, np.ndarray]:
 
 
 def test_every_message_recorded_in_each_composition(graph_runs) -> None:
-    assert [list(summary["composition"]) for summary, _run in graph_runs] == [
-        ["fxts_container"], ["fxts_container"], ["fxts_recorder", "segway_sim", "fxts_planner", "fxts_controller"]]
+    assert [summary["composition"] for summary, _run in graph_runs] == [
+        {"fxts_container": ["fxts_recorder", "segway_sim", "fxts_planner", "fxts_controller"]}] * 2 + [
+        {n: [n] for n in ("fxts_recorder", "segway_sim", "fxts_planner", "fxts_controller")},
+        {"fxts_container_1": ["fxts_recorder", "fxts_planner"], "fxts_container_2": ["segway_sim", "fxts_controller"]}]
     for summary, _run in graph_runs:
         assert summary["steps"] == STEPS
         assert summary["messages_missing"] == {}
@@ -77,7 +82,7 @@ def test_every_message_recorded_in_each_composition(graph_runs) -> None:
             assert summary["messages_recorded"][topic] == n, topic
 
 
-@pytest.mark.parametrize("which", [0, 2], ids=["composed", "isolated"])
+@pytest.mark.parametrize("which", [0, 2, 3], ids=["composed", "isolated", "grouped"])
 def test_graph_trajectory_is_the_single_process_trajectory(graph_runs, core, which: int) -> None:
     _summary, run = graph_runs[which]
     g = _series(run)
@@ -93,7 +98,7 @@ def test_graph_trajectory_is_the_single_process_trajectory(graph_runs, core, whi
     assert np.array_equal(g["qp_status"], core.qp_status)
 
 
-@pytest.mark.parametrize("other", [1, 2], ids=["composed_again", "isolated"])
+@pytest.mark.parametrize("other", [1, 2, 3], ids=["composed_again", "isolated", "grouped"])
 def test_graph_runs_are_bit_identical(graph_runs, other: int) -> None:
     a, b = (_series(graph_runs[i][1]) for i in (0, other))
     for key in a:

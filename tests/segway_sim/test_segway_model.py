@@ -106,7 +106,7 @@ def test_zoh_rejects_bad_period(period_s: float) -> None:
 
 
 _R3 = math.sqrt(3.0)
-# x' at non-zero states, worked out by hand from the published equations (REFERENCE.md section 4),
+# x' at non-zero states, worked out by hand from the published equations (docs/method.md section 4),
 # with cos/sin of 0, pi/2 and pi/3 taken exactly; each line is the arithmetic, not a printed result.
 HAND = [
     # theta = 0: c = 1, s = 0, omega^2 = 4

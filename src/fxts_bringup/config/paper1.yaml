@@ -1,4 +1,4 @@
-# Scenario 1 of Garg et al. 2021 (Fig. 2, Fig. 3 left and middle); numbers of REFERENCE.md §5.
+# Scenario 1 of Garg et al. 2021 (Fig. 2, Fig. 3 left and middle); numbers of docs/method.md §5.
 # A ROS 2 parameter file: the launcher merges --set overrides into it and passes it to every node.
 # `fxts_launch` is for the launcher only (not a node): scenario name and default duration.
 fxts_launch:

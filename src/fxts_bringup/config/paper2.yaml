@@ -1,6 +1,6 @@
 # Scenario 2 of Garg et al. 2021 (Fig. 3 right): theta(0) = 0.495 near the edge of X_T
 # (|theta| <= 0.5); FxT returns to X_T before 1T, the exponential baseline does not.
-# Numbers of REFERENCE.md §5 (the rest of x0 from the MATLAB default). Compare with
+# Numbers of docs/method.md §5 (the rest of x0 from the MATLAB default). Compare with
 #   launch.py run --scenario paper2 --set fxts_controller.mode=exponential --out DIR2
 fxts_launch:
   name: paper2

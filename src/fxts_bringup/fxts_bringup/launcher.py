@@ -242,6 +242,10 @@ def _prepare(opts: Options) -> _Plan:
     scenario = scenarios.load(opts.scenario, overrides=opts.overrides, duration_s=opts.duration_s,
                               mode=opts.mode)
     processes = composition(opts)
+    for role, target in opts.components.items():
+        from fxts_bringup.container_main import load  # noqa: PLC0415 - imports rclpy
+
+        load(f"{role}={target}")  # SpecError (a ValueError) names what cannot be hosted
     if opts.domain_id is not None and not 0 <= opts.domain_id <= 232:
         msg = f"--domain-id must be in 0..232, got {opts.domain_id}"
         raise ValueError(msg)

@@ -1,6 +1,6 @@
 """Fixed-time (FxT) barrier parameters of Garg et al. 2021 and the quantities derived from them.
 
-Notation of ``/work/shared/REFERENCE.md`` section 3: ``mu > 1``, ``gamma1 = 1 + 1/mu``,
+Notation of docs/method.md section 3: ``mu > 1``, ``gamma1 = 1 + 1/mu``,
 ``gamma2 = 1 - 1/mu``, ``0 < k < 1``, ``0 < r < 1``, period ``T``, radii ``0 < c < d``.
 For ``V' <= delta V - alpha V^gamma1 - alpha V^gamma2`` (Garg & Panagou) the ratio
 ``rho = delta / (2 alpha)`` decides the domain of attraction and the settling-time bound

@@ -1,6 +1,6 @@
 """The high-level planner: the MPC second-order cone program of Garg et al. (2021), Sec. III.
 
-The problem is REFERENCE.md section 2, for any continuous-time linear model ``z' = A z + B u_m``
+The problem is docs/method.md section 2, for any continuous-time linear model ``z' = A z + B u_m``
 with one input, discretised by exact zero-order hold over the period ``T``::
 
     min  sum_{k<N} z_k' Q z_k + v_k' R v_k + z_N' Qf z_N
@@ -455,7 +455,7 @@ class _CvxpyBackend:
 
 
 class MpcPlanner:
-    """The MPC of REFERENCE.md section 2 for a continuous-time ``(A, B)``, built once.
+    """The MPC of docs/method.md section 2 for a continuous-time ``(A, B)``, built once.
 
     Args:
         settings: the planner's settings (validated).

@@ -251,7 +251,7 @@ class Container:
         next_service = next_dds = 0.0
         try:
             while not stop.requested:
-                bus.dispatch()
+                delivered = bus.dispatch()
                 now = time.monotonic()
                 wake = now + IDLE_WAIT_S
                 for c in comps:
@@ -266,13 +266,15 @@ class Container:
                     if bus.pending:
                         # What a node's work published reaches the others before they are polled:
                         # in realtime the controller answers state k before the plant's next step.
-                        bus.dispatch()
+                        delivered += bus.dispatch()
                 if self._ended():
                     break
                 if now >= next_service:
                     next_service = now + SERVICE_PERIOD_S
                     self._service()
-                if bus.pending:
+                if delivered:
+                    # Something was delivered after a node was polled (the plant's command):
+                    # poll again at once; outside messages are taken every DDS_PERIOD_S meanwhile.
                     if now >= next_dds:
                         next_dds = now + DDS_PERIOD_S
                         self._take_waiting()
