@@ -322,16 +322,9 @@ class ControllerNode(Component):
     # -- work (driven by the container) -----------------------------------------------------
     def poll(self, now: float) -> float:
         """Open the start gate; answer the newest state (realtime); time out a missing plan."""
-        if not self._gate.is_open:
-            failed = self._gate.check(now)
-            if failed is not None:
-                self.end(1, failed)
-                return math.inf
-            if not self._gate.is_open:
-                return self._gate.next_check
-            early, self._early = self._early, []
-            for state in early:
-                self._on_state(state)
+        wait = self.through_gate(self._gate, now, self._early, self._on_state)
+        if wait is not None:
+            return wait
         latest = self._latest
         if latest is not None:
             self._latest = None

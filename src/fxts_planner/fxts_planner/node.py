@@ -183,18 +183,8 @@ class PlannerNode(Component):
 
     def poll(self, now: float) -> float:
         """Open the start gate (then plan what came before it); the rest is driven by states."""
-        if self._gate.is_open:
-            return math.inf
-        failed = self._gate.check(now)
-        if failed is not None:
-            self.end(1, failed)
-            return math.inf
-        if not self._gate.is_open:
-            return self._gate.next_check
-        early, self._early = self._early, []
-        for msg in early:
-            self._on_state(msg)
-        return math.inf
+        wait = self.through_gate(self._gate, now, self._early, self._on_state)
+        return math.inf if wait is None else wait
 
     def finish(self) -> None:
         """Final diagnostics, then wait until every subscriber acknowledged everything."""

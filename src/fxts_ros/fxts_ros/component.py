@@ -17,14 +17,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 if TYPE_CHECKING:
     from fxts_ros.container import Container
+    from fxts_ros.gate import StartGate
     from fxts_ros.intra import Outlet
+
+M = TypeVar("M")
 
 __all__ = ["Component"]
 
@@ -82,6 +85,26 @@ class Component(Node):
     def wait_handles(self) -> list[Any]:
         """Subscriptions the node takes from itself in :meth:`poll` (the host only waits on them)."""
         return []
+
+    def through_gate(self, gate: StartGate, now: float, held: list[M], handle: Callable[[M], None]) -> float | None:
+        """None once ``gate`` is open; until then when to poll again.
+
+        Messages that came before it opened wait in ``held`` and go to ``handle`` when it opens;
+        a gate that times out ends the node with its message.
+        """
+        if gate.is_open:
+            return None
+        failed = gate.check(now)
+        if failed is not None:
+            self.end(1, failed)
+            return math.inf
+        if not gate.is_open:
+            return gate.next_check
+        early = list(held)
+        held.clear()
+        for msg in early:
+            handle(msg)
+        return None
 
     def end(self, code: int = 0, failure: str = "") -> None:
         """Mark the node as done; a non-zero ``code`` with ``failure`` ends the run as failed."""
