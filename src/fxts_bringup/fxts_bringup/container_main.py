@@ -73,7 +73,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("fxts_container: a role was named twice", file=sys.stderr)
         return 2
     factories = [chosen[role] for role in ROLES if role in chosen]
-    return container.run(factories, argv, prog="fxts_container")
+    # Hosting every role, the process is the whole graph: outside subscribers are tools.
+    return container.run(factories, argv, prog="fxts_container", outside_are_tools=len(chosen) == len(ROLES))
 
 
 if __name__ == "__main__":

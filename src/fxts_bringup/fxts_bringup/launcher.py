@@ -352,14 +352,17 @@ def _stop(graph: _Graph, *, failure: str | None) -> str | None:
     recorder = order.pop(order.index(graph.host["fxts_recorder"]))
     for name in order:
         graph.processes[name].signal(signal.SIGINT)
+    # A plant alone in its process exits 1 after its own failure, which _monitor reported already.
+    plant_alone = [n for n, p in graph.host.items() if p == graph.host["segway_sim"]] == ["segway_sim"]
     for name in [*order, recorder]:
         child = graph.processes[name]
-        code = child.stop(RECORDER_STOP_TIMEOUT_S if name == recorder else STOP_TIMEOUT_S)
+        timeout_s = RECORDER_STOP_TIMEOUT_S if name == recorder else STOP_TIMEOUT_S
+        code = child.stop(timeout_s)
         if failure is not None:
             continue
         if child.killed:
-            failure = f"{name} did not stop within {STOP_TIMEOUT_S:g} s of SIGINT and was killed"
-        elif code not in (0, -signal.SIGINT) and child is not graph.plant:
+            failure = f"{name} did not stop within {timeout_s:g} s of SIGINT and was killed"
+        elif code not in (0, -signal.SIGINT) and not (plant_alone and child is graph.plant):
             failure = f"{name} exited with code {code} at shutdown (see {child.log_path}): {child.tail(1)}"
     return failure
 

@@ -56,6 +56,7 @@ from fxts_ros.component import Component
 from fxts_ros.container import Container
 from fxts_ros.diagnostic_keys import FINAL, published_counts
 from fxts_ros.intra import Outlet, Tap
+from fxts_ros.params import Param, declare
 
 LIBRARY = "fxts_recorder 0.1 (mcap python)"
 OVERLAP_S = 0.5
@@ -63,11 +64,29 @@ OVERLAP_S = 0.5
 every publisher (a publisher may learn of the new reader a little after the reader learns of it)."""
 OVERLAP_MAX_S = 10.0
 """The old subscription goes after this long even if the new one never matched every publisher."""
+IDLE_DRAIN_S = 0.1
+"""While idle (blocked on its subscriptions) the recorder still looks this often."""
 DEDUPE_MARGIN_NS = 1_000_000_000
 DEDUPE_WINDOW_NS = 5_000_000_000  # keys older than this behind the newest are forgotten
 DEDUPE_PRUNE_AT = 200_000  # prune the key set when it grows past this many keys
 """The written keys are dropped once the new subscription delivers a message this much newer
 (source time) than the newest the old one wrote: every copy it could still hold is older."""
+
+
+PARAMS = (
+    Param("out", "", "Path of the MCAP file to write (required)."),
+    Param("status_file", "", "JSON progress file (state, counts, latest /clock), rewritten every 0.5 s; empty: none."),
+    Param("graph_poll_s", 0.25, "How often the graph is searched for new topics [s].", min_value=0.01, max_value=60.0),
+    Param("drain_idle_s", 0.5, "After the stop: quiet time that ends the recording [s].", min_value=0.0, max_value=60.0),
+    Param("owed_wait_s", diagnostics.ACK_TIMEOUT_S,
+          "After the stop: how long to wait for messages the nodes' final diagnostics promise [s].",
+          min_value=0.0, max_value=600.0),
+    Param("chunk_size", 4 << 20, "MCAP chunk size [bytes]: a killed recorder loses at most one.",
+          min_value=1024, max_value=1 << 30),
+    Param("poll_s", 0.001, "While traffic flows, how often DDS subscriptions are drained [s].",
+          min_value=0.0, max_value=1.0),
+    Param("depth", 0, "History of the DDS subscriptions; 0: KEEP_ALL.", min_value=0, max_value=1_000_000),
+)
 
 
 def known_topics() -> dict[str, tuple[str, DurabilityPolicy]]:
@@ -135,24 +154,24 @@ class Recorder(Component):
 
     def __init__(self, *, host: Container) -> None:
         super().__init__("fxts_recorder", host=host, start_parameter_services=False)
-        out = self.declare_parameter("out", "").value
-        if not out:
-            msg = "parameter 'out' (path of the MCAP file to write) is required"
+        values = declare(self, PARAMS)
+        if not values["out"]:
+            msg = "fxts_recorder.out (path of the MCAP file to write) is required"
             raise ValueError(msg)
-        self._status_path = self.declare_parameter("status_file", "").value
-        self._graph_poll_s = float(self.declare_parameter("graph_poll_s", 0.25).value)
-        self._drain_idle_s = float(self.declare_parameter("drain_idle_s", 0.5).value)
-        self._owed_wait_s = float(self.declare_parameter("owed_wait_s", diagnostics.ACK_TIMEOUT_S).value)
+        self._status_path = values["status_file"]
+        self._graph_poll_s = float(values["graph_poll_s"])
+        self._drain_idle_s = float(values["drain_idle_s"])
+        self._owed_wait_s = float(values["owed_wait_s"])
         self._promised: dict[str, dict[str, int]] = {}  # node status name -> its final publish counts
-        chunk_size = int(self.declare_parameter("chunk_size", 4 << 20).value)
-        self._poll_s = float(self.declare_parameter("poll_s", 0.001).value)
-        self._depth = int(self.declare_parameter("depth", 0).value)
+        self._chunk_size = int(values["chunk_size"])
+        self._poll_s = float(values["poll_s"])
+        self._depth = int(values["depth"])
         self._idle_polls = 0
-        self._path = Path(out)
-        self._path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self._path, "wb")  # noqa: SIM115 - closed in finish()
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        self._writer.start(profile="ros2", library=LIBRARY)
+        self._path = Path(values["out"])
+        # The file is opened once the container is wired: a configuration error of a node created
+        # later leaves no empty bag behind.
+        self._file: Any = None
+        self._writer: Any = None
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
@@ -163,7 +182,6 @@ class Recorder(Component):
         self._t_start = time.monotonic()
         self._finished = False
         self._bus = host.bus
-        self._add = self._writer.add_message
         self._bus.taps.append(Tap(self._on_local, self.full_name))
         self._wiring_done = False
         now = time.monotonic()
@@ -171,8 +189,13 @@ class Recorder(Component):
         self._waiting = False
 
     def on_wired(self) -> None:
-        """Subscribe the known topics that no node in this process publishes (the bus has the
-        others), then say ready: the launcher starts the other processes only after that."""
+        """Open the bag, subscribe the known topics that no node in this process publishes (the
+        bus has the others), then say ready: the launcher starts the other processes only then."""
+        self._path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self._path, "wb")  # noqa: SIM115 - closed in finish()
+        self._writer = Writer(self._file, chunk_size=self._chunk_size, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library=LIBRARY)
+        self._add = self._writer.add_message
         for name, (type_name, durability) in known_topics().items():
             if not self._bus.outlets(name):
                 self._subscribe(name, type_name, ReliabilityPolicy.RELIABLE, durability)
@@ -249,6 +272,8 @@ class Recorder(Component):
         newest = max((key[0] for key in topic.written or ()), default=0)
         for old in topic.retired:
             self.destroy_subscription(old)
+            if self._bus.outlets(topic.name):
+                self.host.local_dds_subscription(topic.name, -1)
         topic.retired.clear()
         topic.retired_newest_ns = newest
 
@@ -257,7 +282,7 @@ class Recorder(Component):
         for name, types in self.get_topic_names_and_types():
             if len(types) != 1 or name in self._skipped:
                 continue
-            if name not in self._topics and self._bus.outlets(name) and not self.host.foreign_publishers(self, name):
+            if name not in self._topics and self._bus.outlets(name) and self.host.foreign_publishers(self, name) <= 0:
                 continue  # published in this process only: the bus delivers it
             infos = self.get_publishers_info_by_topic(name)
             topic = self._topics.get(name)
@@ -423,14 +448,16 @@ class Recorder(Component):
         if now >= self._next_status:
             self._write_status(state="recording")
             self._next_status = now + 0.5
-        if now >= self._next_drain:
+        if self._waiting and self.woken or now >= self._next_drain:
+            self.woken = False
             if self.drain():
                 self._idle_polls, self._waiting = 0, False
             else:
                 self._idle_polls += 1
-                # Idle for about 0.1 s: let the container block on the subscriptions instead.
+                # Idle for about 0.1 s: let the container block on the subscriptions instead,
+                # and wake it (woken) when one has data.
                 self._waiting = self._idle_polls > 100
-            self._next_drain = now + self._poll_s
+            self._next_drain = now + (IDLE_DRAIN_S if self._waiting else self._poll_s)
         return min(self._next_drain, self._next_graph, self._next_status)
 
     def wait_handles(self) -> list[Any]:
@@ -464,8 +491,9 @@ class Recorder(Component):
         if self._finished:
             return
         self._finished = True
-        if self._wiring_done:
-            self._drain_to_the_end()
+        if not self._wiring_done:
+            return
+        self._drain_to_the_end()
         self._writer.finish()
         self._file.close()
         elapsed = time.monotonic() - self._t_start
@@ -475,10 +503,10 @@ class Recorder(Component):
               file=sys.stderr)
 
 
-def main(args: list[str] | None = None) -> None:
+def main(args: list[str] | None = None) -> int:
     """Entry point ``fxts_recorder``: the recorder alone in its process."""
-    sys.exit(container.run([Recorder], args))
+    return container.run([Recorder], args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

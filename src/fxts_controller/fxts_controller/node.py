@@ -33,6 +33,7 @@ Every command is finite and within ``|u| <= u_max`` (the core guarantees it).
 from __future__ import annotations
 
 import math
+from collections import deque
 import time
 
 from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, VoltageCommand
@@ -41,7 +42,7 @@ from fxts_controller.controller import ControllerSettings, LowLevelController
 from fxts_controller.fxt_params import FxtParams
 from fxts_controller.status import BAD_INPUT, NAMES, NO_REFERENCE, STALE_REFERENCE
 from fxts_ros import container, diagnostics, qos, topics
-from fxts_ros.component import Component
+from fxts_ros.component import EARLY_MAX, Component
 from fxts_ros.container import Container
 from fxts_ros.gate import Readers, StartGate
 from fxts_ros.params import Param, declare, install_validator
@@ -152,7 +153,7 @@ class ControllerNode(Component):
         want = self._expected
         self._gate = StartGate(self, [Readers(self._cmd_pub, int(want[0])), Readers(self._status_pub, int(want[1]))],
                                timeout_s=self._start_timeout_s)
-        self._early: list[SegwayState] = []  # states that came before the gate opened, answered then
+        self._early: deque[SegwayState] = deque(maxlen=EARLY_MAX)  # before the gate opened: answered then
         self._ref: PlannerReference | None = None  # the newest valid reference
         self._pending: SegwayState | None = None  # lockstep: boundary state waiting for its plan
         self._pending_deadline = 0.0

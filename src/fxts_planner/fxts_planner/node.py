@@ -8,6 +8,7 @@ the boundary state to an array, solves, and publishes the plan as a ``PlannerRef
 from __future__ import annotations
 
 import math
+from collections import deque
 import struct
 import time
 
@@ -17,7 +18,7 @@ from fxts_msgs.msg import PlannerReference, SegwayState
 from fxts_planner.mpc import MpcPlanner, MpcSettings
 from fxts_planner.status import OPTIMAL, SHIFTED
 from fxts_ros import container, diagnostics, qos, topics
-from fxts_ros.component import Component
+from fxts_ros.component import EARLY_MAX, Component
 from fxts_ros.container import Container
 from fxts_ros.gate import Readers, StartGate
 from fxts_ros.params import Param, declare, install_validator
@@ -95,7 +96,7 @@ class PlannerNode(Component):
             plans=0, optimal=0, shifted=0, infeasible=0, max_solve_ms=0.0, late_periods=0, ignored_states=0
         )
         self._gate = StartGate(self, [Readers(self._pub, self._expected)], timeout_s=self._start_timeout_s)
-        self._early: list[SegwayState] = []  # states that came before the gate opened, planned then
+        self._early: deque[SegwayState] = deque(maxlen=EARLY_MAX)  # before the gate opened: planned then
         self._last_period = -1
         self._last_reason = ""
 

@@ -16,7 +16,7 @@ one) or composed with others in one process. A component
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, MutableSequence
 from typing import TYPE_CHECKING, Any, TypeVar
 
 from rclpy.node import Node
@@ -29,6 +29,9 @@ if TYPE_CHECKING:
 
 M = TypeVar("M")
 
+EARLY_MAX = 10_000
+"""Messages a node holds until its start gate opens (the newest are kept: one second at 10 kHz)."""
+
 __all__ = ["Component"]
 
 
@@ -38,6 +41,9 @@ class Component(Node):
     ends_run: bool = False
     """True for the node whose end is the end of the run (the plant): the host then stops."""
 
+    serves_executor: bool = True
+    """False for a node with no timers or services (the recorder): the executor never sees it."""
+
     def __init__(self, name: str, *, host: Container, **kwargs: Any) -> None:
         super().__init__(name, context=host.context, **kwargs)
         self.host = host
@@ -45,6 +51,8 @@ class Component(Node):
         self.exit_code = 0
         self.failure = ""
         """Why the node ended with a non-zero code (one line for the user)."""
+        self.woken = False
+        """Set by the host when one of :meth:`wait_handles` has data; the node clears it."""
 
     @property
     def full_name(self) -> str:
@@ -83,10 +91,13 @@ class Component(Node):
         return math.inf
 
     def wait_handles(self) -> list[Any]:
-        """Subscriptions the node takes from itself in :meth:`poll` (the host only waits on them)."""
+        """Subscriptions the node takes from itself in :meth:`poll` (the host only waits on them,
+        and sets :attr:`woken` when one has data)."""
         return []
 
-    def through_gate(self, gate: StartGate, now: float, held: list[M], handle: Callable[[M], None]) -> float | None:
+    def through_gate(
+        self, gate: StartGate, now: float, held: MutableSequence[M], handle: Callable[[M], None]
+    ) -> float | None:
         """None once ``gate`` is open; until then when to poll again.
 
         Messages that came before it opened wait in ``held`` and go to ``handle`` when it opens;

@@ -84,9 +84,13 @@ class _Request:
 class Container:
     """Hosts nodes in one rclpy context and drives them; see the module docstring."""
 
-    def __init__(self, *, context: Any = None) -> None:
+    def __init__(self, *, context: Any = None, outside_are_tools: bool = False) -> None:
         self.context = context if context is not None else get_default_context()
         self.bus = Bus()
+        self.outside_are_tools = outside_are_tools
+        """True when this process hosts the whole graph, the recorder included: every subscriber
+        outside it is then a tool, which may lose its own copies (see :mod:`fxts_ros.intra`);
+        otherwise other processes hold graph nodes, which must get everything."""
         self.components: list[Component] = []
         self.executor = SingleThreadedExecutor(context=self.context)
         self.failure: str | None = None
@@ -103,18 +107,18 @@ class Container:
         """Create a node with this container as its host (raises ValueError on bad parameters)."""
         node = factory(host=self)
         self.components.append(node)
-        if getattr(node, "serves_executor", True):
+        if node.serves_executor:
             self.executor.add_node(node)
             self._executor_nodes += 1
         return node
 
     def outlet(self, node: Component, msg_type: Any, topic: str, qos: QoSProfile, *,
                keep_history: bool = False) -> Outlet:
-        if self.bus.taps and qos.history == HistoryPolicy.KEEP_LAST and qos.depth > OUTSIDE_DEPTH:
+        if self.outside_are_tools and qos.history == HistoryPolicy.KEEP_LAST and qos.depth > OUTSIDE_DEPTH:
             qos = QoSProfile(history=qos.history, depth=OUTSIDE_DEPTH, reliability=qos.reliability,
                              durability=qos.durability)
         return Outlet(self.bus, node.create_publisher(msg_type, topic, qos), owner=node.full_name,
-                      keep_history=keep_history)
+                      keep_history=keep_history, outside_are_tools=self.outside_are_tools)
 
     def subscribe(self, node: Component, msg_type: Any, topic: str, callback: Callable[[Any], None],
                   qos: QoSProfile, *, wanted_cdr: Callable[[bytes], bool] | None = None) -> None:
@@ -142,9 +146,10 @@ class Container:
         """Publishers of ``topic`` outside this process (DDS counts ours too)."""
         return node.count_publishers(topic) - len(self.bus.outlets(topic))
 
-    def local_dds_subscription(self, topic: str) -> None:
-        """A hosted node subscribed ``topic`` through DDS although it is published in-process."""
-        self.bus.local_dds[topic] = self.bus.local_dds.get(topic, 0) + 1
+    def local_dds_subscription(self, topic: str, n: int = 1) -> None:
+        """A hosted node subscribed ``topic`` through DDS although it is published in-process
+        (``n = -1``: it destroyed such a subscription)."""
+        self.bus.local_dds[topic] = self.bus.local_dds.get(topic, 0) + n
 
     def _watch_foreign(self) -> None:
         """Give in-process subscribers a DDS subscription once a publisher outside appears."""
@@ -220,6 +225,10 @@ class Container:
         ready = ws.get_ready_entities("subscription")
         if not ready:
             return
+        if extra:
+            for c in self.components:
+                if not c.woken and any(h.handle.pointer in ready for h in c.wait_handles()):
+                    c.woken = True
         for sub, handler, owner in self._dds:
             handle = sub.handle
             if handle.pointer not in ready:
@@ -282,10 +291,16 @@ class Container:
                 self._take(max(0.0, wake - time.monotonic()))
         except ComponentError as exc:
             self._fail(exc)
+        except Exception as exc:  # noqa: BLE001 - the container's own machinery: still finish
+            self._fail(ComponentError("the container", exc))
 
     def _service(self) -> None:
-        for _ in range(self._executor_nodes):
-            self.executor.spin_once(timeout_sec=0.0)
+        try:
+            for _ in range(self._executor_nodes):
+                self.executor.spin_once(timeout_sec=0.0)
+        except Exception as exc:
+            # A timer or parameter-service callback (the executor does not say whose).
+            raise ComponentError("a timer or service callback", exc) from exc
         self._watch_foreign()
 
     def _fail(self, exc: ComponentError) -> None:
@@ -300,11 +315,12 @@ class Container:
         if self._finished:
             return
         self._finished = True
+
+        def report(exc: ComponentError) -> None:
+            print(f"fxts container: while stopping: {exc}", file=sys.stderr, flush=True)
+
         for node in reversed(self.components):
-            try:
-                self.bus.dispatch()
-            except ComponentError as exc:
-                print(f"fxts container: while stopping: {exc}", file=sys.stderr, flush=True)
+            self.bus.drain(report)
             try:
                 node.finish()
             except Exception as exc:  # noqa: BLE001 - the others (the recorder) must still finish
@@ -312,6 +328,12 @@ class Container:
                       + traceback.format_exc(), file=sys.stderr, flush=True)
                 if self.failure is None:
                     self.failure = f"{node.full_name} raised while finishing: {type(exc).__name__}: {exc}"
+        fwd = self.bus.forwarder
+        fwd.close()
+        if fwd.dropped or fwd.errors:
+            print(f"fxts container: outside subscribers lagged and lost {fwd.dropped} of "
+                  f"{fwd.dropped + fwd.forwarded + fwd.errors} messages ({fwd.errors} failed to publish); "
+                  "the recording has them all", file=sys.stderr, flush=True)
 
     def exit_code(self) -> int:
         if self.failure is not None:
@@ -320,26 +342,29 @@ class Container:
 
     def destroy(self) -> None:
         self.bus.forwarder.close()
+        self._waitset = None  # it holds the subscriptions' handles
+        self._waitset_key = ()
         for node in self.components:
             node.destroy_node()
         self.executor.shutdown(timeout_sec=0)
 
 
 def run(factories: Sequence[Callable[..., Component]], args: Sequence[str] | None = None, *,
-        prog: str | None = None) -> int:
+        prog: str | None = None, outside_are_tools: bool = False) -> int:
     """The process's ``main()``: host the nodes, drive them until done or stopped, finish cleanly.
 
     rclpy's own signal handlers would shut the context down at once, after which nothing can be
     published; ours only ask the loop to stop, so every node can publish its final diagnostics
     and wait for its outside subscribers' acknowledgements. A configuration error (``ValueError``
     while creating a node) prints one line naming the parameter and exits 2, before anything runs.
+    ``outside_are_tools``: the nodes are the whole graph (see :class:`Container`).
     """
     prog = prog or sys.argv[0].rsplit("/", 1)[-1]
     stop = StopFlag()
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    container = Container()
+    container = Container(outside_are_tools=outside_are_tools)
     try:
         try:
             for factory in factories:
@@ -353,7 +378,8 @@ def run(factories: Sequence[Callable[..., Component]], args: Sequence[str] | Non
             container.spin(stop)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        container.finish()
+        finally:
+            container.finish()
         code = container.exit_code()
         failure = container.failure or next(
             (f"{c.full_name}: {c.failure}" for c in container.components if c.exit_code and c.failure), None)

@@ -98,8 +98,11 @@ class Forwarder:
         self._queue: deque[tuple[Publisher, bytes]] = deque()
         self._depth = depth
         self.dropped = 0
+        """Messages outside tools lost because they lagged (the oldest were dropped)."""
         self.forwarded = 0
+        self.errors = 0
         self._thread: threading.Thread | None = None
+        self._wake = threading.Event()
         self._stopping = False
 
     def put(self, publisher: Publisher, data: bytes) -> None:
@@ -115,24 +118,42 @@ class Forwarder:
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name="fxts-forwarder", daemon=True)
             self._thread.start()
+        if not self._wake.is_set():
+            self._wake.set()
 
     def _run(self) -> None:
         q = self._queue
-        while not (self._stopping and not q):
-            for _ in range(FORWARD_BATCH):
-                try:
-                    publisher, data = q.popleft()
-                except IndexError:
-                    break
-                publisher.publish(data)
-                self.forwarded += 1
-            time.sleep(0.0005)  # releases the interpreter to the loop
+        while True:
+            self._wake.wait()
+            self._wake.clear()
+            while q:
+                for _ in range(FORWARD_BATCH):
+                    try:
+                        publisher, data = q.popleft()
+                    except IndexError:
+                        break
+                    try:
+                        publisher.publish(data)
+                    except Exception:  # noqa: BLE001 - a tool's loss; the loop must not notice
+                        self.errors += 1
+                    else:
+                        self.forwarded += 1
+                time.sleep(0.0005)  # gives the interpreter back to the loop
+            if self._stopping:
+                return
 
     def close(self, timeout_s: float = 2.0) -> None:
-        """Forward what is queued (within ``timeout_s``), then stop the thread."""
+        """Forward what is queued (within ``timeout_s``; what is left then counts as dropped),
+        then stop the thread: the publishers are destroyed next."""
         self._stopping = True
-        if self._thread is not None:
-            self._thread.join(timeout_s)
+        if self._thread is None:
+            return
+        self._wake.set()
+        self._thread.join(timeout_s)
+        if self._thread.is_alive():
+            self.dropped += len(self._queue)
+            self._queue.clear()
+            self._thread.join(1.0)
 
 
 class Bus:
@@ -191,6 +212,15 @@ class Bus:
             n += 1
         return n
 
+    def drain(self, report: Callable[[ComponentError], None]) -> None:
+        """Deliver everything queued, handing each failure to ``report`` and going on (at the
+        end of a run: what the recorder is still owed must reach it whatever else fails)."""
+        while self._queue:
+            try:
+                self.dispatch()
+            except ComponentError as exc:
+                report(exc)
+
     def sent_to_dds(self, topic: str, data: bytes) -> None:
         """Remember ``data`` as this process's own (a DDS subscription created later still gets
         it from the writer's TRANSIENT_LOCAL history, so the memory is kept from the start)."""
@@ -212,7 +242,8 @@ class Bus:
 class Outlet:
     """A composed node's publisher: in-process subscribers, the in-process recorder, and DDS."""
 
-    def __init__(self, bus: Bus, publisher: Publisher, *, owner: str, keep_history: bool = False) -> None:
+    def __init__(self, bus: Bus, publisher: Publisher, *, owner: str, keep_history: bool = False,
+                 outside_are_tools: bool = False) -> None:
         self._bus = bus
         self.publisher = publisher
         self.owner = owner
@@ -226,6 +257,7 @@ class Outlet:
         self._handle = publisher.handle
         self._serialize = serializer(publisher.msg_type)
         self._keep_history = keep_history
+        self._to_tools = outside_are_tools
         bus.add_outlet(self)
 
     def outside_subscribers(self) -> int:
@@ -256,20 +288,21 @@ class Outlet:
             for tap in taps:
                 bus.enqueue(tap.callback, (self, data, t_ns), tap.owner)
         if outside:
-            bus.sent_to_dds(self.topic, data)
-            if taps:
+            if self._routes or taps:  # a DDS subscription of this process may see it come back
+                bus.sent_to_dds(self.topic, data)
+            if self._to_tools:
                 bus.forwarder.put(self.publisher, data)
-            else:  # the recorder, if any, is outside: it must get everything, as from rclpy
+            else:  # graph nodes (the recorder) in other processes: everything, as from rclpy
                 self.publisher.publish(data)
 
     def wait_for_all_acked(self, timeout_s: float) -> bool:
         """Wait until outside reliable subscribers acknowledged everything (in-process ones have it).
 
-        With the recorder in this process the bag has every message already, and an outside
-        subscriber is a tool that may lose its own copies: a slow one must not hold up the end
-        of the run, so there is nothing to wait for.
+        When this process hosts the whole graph the bag has every message already, and an
+        outside subscriber is a tool that may lose its own copies: a slow one must not hold up
+        the end of the run, so there is nothing to wait for.
         """
-        if self._bus.taps:
+        if self._to_tools:
             return True
         return self.publisher.wait_for_all_acked(timeout=Duration(seconds=timeout_s))
 

@@ -63,7 +63,7 @@ def declare(node: Node, table: Sequence[Param]) -> dict[str, Any]:
             param = node.declare_parameter(p.name, initial, _descriptor(p))
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
             # rclpy rejects out-of-range or mistyped overrides before any validate() sees them;
-            # raise them as configuration errors so node_main reports one line and exits 2.
+            # raise them as configuration errors so the container reports one line and exits 2.
             msg = f"{node.get_name()}.{p.name}: {exc}"
             raise ValueError(msg) from exc
         values[p.name] = _plain(param.value)
