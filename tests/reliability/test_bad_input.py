@@ -67,19 +67,27 @@ def test_lone_controller_answers_bad_states_safely_ignores_out_of_sequence_and_v
     assert sim[("command_timeout_s", "30.0")]["successful"]
 
 
-@pytest.fixture(scope="module", params=["composed", "isolated"])
-def injected_run(request, tmp_path_factory) -> tuple[LauncherRun, int, dict]:
-    """A 0.25 s paper1 run with the injector joined on its domain, in each composition.
+# composition -> (launcher options, simulated seconds, the injector's last trigger step)
+INJECTED = {
+    # The composed graph runs at about real time, so its run is longer for the injector (a Python
+    # process that reads the newest states and lags by milliseconds) to trigger while it goes; the
+    # plant also waits for the injector's subscription (a fourth reader of the state).
+    "composed": (["--set", "segway_sim.expected_subscribers=4"], 3.0, 25_000),
+    # The isolated graph runs at about 0.15 real time: 0.25 s are enough.
+    "isolated": (["--isolated"], 0.25, 2_000),
+}
 
-    The plant waits for the injector too (a fourth subscriber of the state): the composed graph
-    runs 0.25 s in a few tens of milliseconds, over before an injector that joins late triggers.
-    """
+
+@pytest.fixture(scope="module", params=list(INJECTED))
+def injected_run(request, tmp_path_factory) -> tuple[LauncherRun, int, dict]:
+    """A paper1 run with the injector joined on its domain, in each composition; the injector
+    triggers every 250 steps up to a step well before the end, so what it sends arrives while
+    the graph runs."""
+    options, duration, last_trigger = INJECTED[request.param]
     out = tmp_path_factory.mktemp(f"bad_input_{request.param}")
     domain = free_domain_id()
-    options = ["--isolated"] if request.param == "isolated" else ["--set", "segway_sim.expected_subscribers=4"]
-    run = LauncherRun(out, "--duration", "0.25", "--domain-id", str(domain), "--quiet", *options)
-    # Triggers at steps 250, 500, ..., 2000 of the 2500.
-    inj = subprocess.Popen([PY, str(HERE / "injector.py"), "250", "90", "2000"], env=ros_env(domain),
+    run = LauncherRun(out, "--duration", str(duration), "--domain-id", str(domain), "--quiet", *options)
+    inj = subprocess.Popen([PY, str(HERE / "injector.py"), "250", "90", str(last_trigger)], env=ros_env(domain),
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         code = run.wait(120)
@@ -89,6 +97,7 @@ def injected_run(request, tmp_path_factory) -> tuple[LauncherRun, int, dict]:
         run.kill()
         if inj.poll() is None:
             inj.kill()
+    run.steps = round(duration / 1e-4)  # type: ignore[attr-defined]
     return run, code, sent
 
 
@@ -132,7 +141,7 @@ def test_outside_publisher_never_causes_a_bad_command_and_is_counted(injected_ru
     assert wrong_step - 3 <= b["plant_rejected_wrong_step"] <= 3 * n
     assert b["foreign_states_recorded"] == sent["states"]
     # The plant's own trajectory is intact: every step once, nothing of the graph lost.
-    assert s["steps"] == 2500 and s["messages_missing"] == {}
+    assert s["steps"] == run.steps and s["messages_missing"] == {}
     assert s["aborted"] is None
     # The diagnostics name the problem.
     msgs: dict[str, list[str]] = {}
