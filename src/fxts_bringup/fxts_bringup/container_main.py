@@ -6,7 +6,8 @@ ROLE is ``fxts_recorder``, ``segway_sim``, ``fxts_planner`` or ``fxts_controller
 hosts a :class:`fxts_ros.component.Component` subclass of your own in that role instead (a
 controller to swap in, say). Whatever the order given, the nodes are created recorder first, then
 plant, planner and controller, and finished in reverse: the recorder finalises the bag last.
-``--ros-args`` apply to every node of the process (parameters go per node in a parameter file).
+``--ros-args`` apply to every node of the process: ``-p NODE:PARAM:=VALUE`` or a parameter file's
+``NODE:`` section targets one node, ``-p PARAM:=VALUE`` every node that declares PARAM.
 """
 
 from __future__ import annotations
