@@ -51,7 +51,9 @@ def _clock_gaps_s(bag: Path) -> float:
 
 
 def test_a_slow_reliable_subscriber_joining_mid_run_neither_slows_nor_stalls_the_loop(tmp_path: Path) -> None:
-    duration = "4.0"
+    # Long enough that the tool (a Python process that takes seconds to start and be discovered
+    # on a loaded machine) joins while the loop runs: at about real time, some 10 s.
+    duration = "10.0"
     alone = LauncherRun(tmp_path / "alone", "--duration", duration, "--quiet")
     try:
         assert alone.wait(180) == 0, f"{alone.stdout}\n{alone.stderr}"
@@ -80,7 +82,7 @@ def test_a_slow_reliable_subscriber_joining_mid_run_neither_slows_nor_stalls_the
     timed = ("/diagnostics", "/rosout")  # about 1 Hz of wall time, and log lines
     assert {t: n for t, n in s["messages_recorded"].items() if t not in timed} == {
         t: n for t, n in base["messages_recorded"].items() if t not in timed}
-    assert s["steps"] == base["steps"] == 40000
+    assert s["steps"] == base["steps"] == 100_000
     # No stall (a reliable writer waiting for it would show as a gap), and no slow-down beyond
     # the noise of a shared two-core machine, on which the tool's own process takes its share
     # (the benchmark measures the rates side by side). A writer repairing a deep history for it
