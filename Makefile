@@ -17,7 +17,7 @@ setup:
 	@bash tools/setup.sh
 
 demo: setup
-	@$(PY) launch.py run --scenario paper1 --out $(OUT)
+	@$(PY) launch.py run --scenario paper1 --out $(OUT) --force
 
 test: setup
 	@$(PY) -m pytest tests

@@ -54,6 +54,8 @@ def parser() -> argparse.ArgumentParser:
                      help="wall-clock limit of the run [s] (default 60 + 60 x duration)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures and report.md")
     run.add_argument("--quiet", action="store_true", help="no progress lines")
+    run.add_argument("--force", action="store_true",
+                     help="replace the files of an earlier run in --out (without it such a directory is refused)")
     comp = run.add_argument_group(
         "composition", "by default one container process hosts the recorder, segway_sim, fxts_planner and "
         "fxts_controller; they exchange messages in-process and stay visible on their topics")
@@ -134,7 +136,8 @@ def main(argv: list[str] | None = None) -> int:
         return run(Options(scenario=args.scenario, out=args.out, overrides=args.overrides,
                            duration_s=args.duration, mode=args.mode, domain_id=args.domain_id,
                            timeout_s=args.timeout, plots=not args.no_plots, quiet=args.quiet,
-                           isolated=args.isolated, groups=args.groups, components=components))
+                           isolated=args.isolated, groups=args.groups, components=components,
+                           force=args.force))
     if args.command == "compare":
         from fxts_bringup.plots import compare
 

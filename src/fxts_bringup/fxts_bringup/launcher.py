@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
+import shutil
 import signal
 import sys
 import time
@@ -97,6 +99,45 @@ class Options:
 
     components: dict[str, str] = field(default_factory=dict)
     """``{node: MODULE:CLASS}`` (``--component``): a class of your own hosted in that role."""
+
+    force: bool = False
+    """Replace the files of an earlier run in ``out`` (``--force``); without it such a directory
+    is refused, so that two runs' files are never mixed."""
+
+
+RUN_FILES = ("run.mcap", "run.mcap.damaged", "summary.json", "summary.json.tmp", "params.yaml", "recorder.yaml",
+             "report.md", "fig2.png", "fig3.png", ".recorder_status.json", ".recorder_status.json.tmp", "logs")
+"""What a run writes into its directory (``--force`` removes exactly these)."""
+
+
+def _output_dir(out: Path, *, force: bool) -> None:
+    """Create ``out`` or check it can take this run; raises ValueError with one line."""
+    if out.exists() and not out.is_dir():
+        msg = f"--out {out}: exists and is not a directory"
+        raise ValueError(msg)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        msg = f"--out {out}: cannot create the directory ({exc.strerror or exc})"
+        raise ValueError(msg) from None
+    earlier = [name for name in RUN_FILES if (out / name).exists()]
+    if earlier and not force:
+        msg = (f"--out {out} holds an earlier run ({', '.join(earlier[:3])}{', ...' if len(earlier) > 3 else ''}): "
+               "choose another directory, or --force to replace that run's files")
+        raise ValueError(msg)
+    try:
+        for name in earlier:
+            path = out / name
+            if path.is_dir():
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+        probe = out / ".fxts-write-probe"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        msg = f"--out {out}: cannot write there ({exc.strerror or exc})"
+        raise ValueError(msg) from None
 
 
 def composition(opts: Options) -> dict[str, list[str]]:
@@ -249,10 +290,12 @@ def _prepare(opts: Options) -> _Plan:
     if opts.domain_id is not None and not 0 <= opts.domain_id <= 232:
         msg = f"--domain-id must be in 0..232, got {opts.domain_id}"
         raise ValueError(msg)
+    if opts.timeout_s is not None and not (math.isfinite(opts.timeout_s) and opts.timeout_s > 0):
+        msg = f"--timeout must be a positive number of seconds of wall time, got {opts.timeout_s:g}"
+        raise ValueError(msg)
     out = opts.out
-    out.mkdir(parents=True, exist_ok=True)
+    _output_dir(out, force=opts.force)
     bag = out / "run.mcap"
-    bag.unlink(missing_ok=True)
     params = out / "params.yaml"
     status_path = out / ".recorder_status.json"
     status_path.unlink(missing_ok=True)

@@ -12,6 +12,7 @@ problem raises :class:`ScenarioError` with one line that says what to change.
 from __future__ import annotations
 
 import copy
+import difflib
 import importlib
 import math
 import sys
@@ -26,6 +27,9 @@ __all__ = ["NODES", "Scenario", "ScenarioError", "Numbers", "builtin_names", "lo
 
 NODES = ("segway_sim", "fxts_planner", "fxts_controller")
 LAUNCH_KEY = "fxts_launch"
+LAUNCH_KEYS = ("name", "description", "duration_s", "base")
+"""What a scenario's ``fxts_launch`` section may hold."""
+PARAMS_KEY = "ros__parameters"
 NS_PER_S = 1_000_000_000
 
 class ScenarioError(ValueError):
@@ -107,6 +111,29 @@ class Scenario:
         return yaml.safe_dump(doc, sort_keys=False, default_flow_style=False)
 
 
+def _nearest(name: str, known: Iterable[str]) -> str:
+    """`` (did you mean X?)`` for the closest of ``known``, or nothing."""
+    close = difflib.get_close_matches(str(name), list(known), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _body(node: str, body: Any, source: str) -> dict[str, Any]:
+    """The ``ros__parameters`` mapping of a node's section; any other key is an error."""
+    if not isinstance(body, dict):
+        msg = f"{node} in {source!r} must be a mapping with a ros__parameters mapping"
+        raise ScenarioError(msg)
+    for key in body:
+        if key != PARAMS_KEY:
+            msg = (f"unknown key {node}.{key} in {source!r}{_nearest(key, [PARAMS_KEY])}: a node's section holds "
+                   f"only {PARAMS_KEY}")
+            raise ScenarioError(msg)
+    params = body.get(PARAMS_KEY) or {}
+    if not isinstance(params, dict):
+        msg = f"{node}.{PARAMS_KEY} in {source!r} must be a mapping of parameter names to values"
+        raise ScenarioError(msg)
+    return params
+
+
 def _read(name_or_path: str) -> tuple[dict[str, Any], str]:
     path = Path(name_or_path)
     if not (path.suffix in (".yaml", ".yml") or path.exists()):
@@ -143,14 +170,12 @@ def _with_base(doc: dict[str, Any], launch: dict[str, Any], source: str) -> tupl
         msg = f"{LAUNCH_KEY}.base in {source!r}: {base!r} has a base of its own (one level only)"
         raise ScenarioError(msg)
     for node, body in doc.items():
-        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters", {}), dict):
-            msg = f"{node} in {source!r} must be a mapping with a ros__parameters mapping"
-            raise ScenarioError(msg)
+        params = _body(node, body, source)
         merged = base_doc.setdefault(node, {"ros__parameters": {}})
         if not isinstance(merged, dict) or not isinstance(merged.get("ros__parameters", {}), dict):
             msg = f"{node} in {base_source!r} must be a mapping with a ros__parameters mapping"
             raise ScenarioError(msg)
-        merged.setdefault("ros__parameters", {}).update(body.get("ros__parameters") or {})
+        merged.setdefault("ros__parameters", {}).update(params)
     return base_doc, {**base_launch, **{k: v for k, v in launch.items() if k != "base"}}
 
 
@@ -217,18 +242,21 @@ def load(
     if not isinstance(launch, dict):
         msg = f"{LAUNCH_KEY} in {source!r} must be a mapping (name, description, duration_s, base)"
         raise ScenarioError(msg)
+    for key in launch:
+        if key not in LAUNCH_KEYS:
+            msg = (f"unknown key {LAUNCH_KEY}.{key} in {source!r}{_nearest(key, LAUNCH_KEYS)}: "
+                   f"known are {', '.join(LAUNCH_KEYS)}")
+            raise ScenarioError(msg)
     if "base" in launch:
         doc, launch = _with_base(doc, launch, source)
     tables = {n: node_table(n) for n in NODES}
     params: dict[str, dict[str, Any]] = {n: {} for n in NODES}
     for node, body in doc.items():
         if node not in NODES:
-            msg = f"unknown node {node!r} in {source!r}: the nodes are {', '.join(NODES)}"
+            msg = (f"unknown node {node!r} in {source!r}{_nearest(node, [*NODES, LAUNCH_KEY])}: the nodes are "
+                   f"{', '.join(NODES)}")
             raise ScenarioError(msg)
-        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters", {}), dict):
-            msg = f"{node} in {source!r} must be a mapping with a ros__parameters mapping"
-            raise ScenarioError(msg)
-        params[node].update(body.get("ros__parameters") or {})
+        params[node].update(_body(node, body, source))
     for item in overrides:
         node, param, value = parse_set(item)
         if node not in NODES:
@@ -240,7 +268,7 @@ def load(
         for param, value in list(params[node].items()):
             if param not in known:
                 names = ", ".join(sorted(known))
-                msg = f"unknown parameter {node}.{param} (known: {names})"
+                msg = f"unknown parameter {node}.{param}{_nearest(param, known)} (known: {names})"
                 raise ScenarioError(msg)
             params[node][param] = _coerce(node, param, value, known[param])
     # Launcher-owned settings.
@@ -255,7 +283,8 @@ def load(
         msg = f"duration must be a positive number of simulated seconds, got {duration!r}"
         raise ScenarioError(msg)
     params["segway_sim"]["duration_s"] = float(duration)
-    params["segway_sim"]["expected_subscribers"] = 3
+    # At least the graph's own three readers; a user may ask for more (a tool of their own).
+    params["segway_sim"]["expected_subscribers"] = max(3, int(params["segway_sim"].get("expected_subscribers", 0)))
     # By name too: the controller and planner read the state VOLATILE, so one that matched after
     # state 0 would never see it; an outside subscriber must not be counted in its place.
     params["segway_sim"]["expected_readers"] = ["fxts_controller", "fxts_planner", "fxts_recorder"]
