@@ -22,6 +22,8 @@ import os
 import sys
 from pathlib import Path
 
+from fxts_bringup.helpfmt import DefaultsHelp
+
 
 def _domain_default() -> int:
     try:
@@ -41,15 +43,24 @@ def _add_domain(p: argparse.ArgumentParser, *, default: int | None) -> None:
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="launch.py", description=__doc__.split("\n\n")[0])
-    sub = ap.add_subparsers(dest="command", required=True)
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    add_parser = sub.add_parser
 
-    run = sub.add_parser("run", help="run a scenario, record it to DIR/run.mcap, summarise and plot")
+    def command(name: str, text: str, **kw: object) -> argparse.ArgumentParser:
+        # Each sub-command's page opens with what it does and shows every option's default.
+        return add_parser(name, help=text, description=text[0].upper() + text[1:] + ".",
+                          formatter_class=DefaultsHelp, **kw)
+
+
+    run = command("run", "run a scenario, record it to DIR/run.mcap, summarise and plot")
     run.add_argument("--scenario", required=True, help="paper1, paper2 or a ROS 2 parameter-file YAML")
     run.add_argument("--out", required=True, type=Path, help="output directory")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE",
                      help="override a node parameter (VALUE parsed as YAML); repeatable")
     run.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
-    run.add_argument("--mode", choices=["lockstep", "realtime"], default=None)
+    run.add_argument("--mode", choices=["lockstep", "realtime"], default=None,
+                     help="lockstep: the plant waits for each command (deterministic); realtime: it follows "
+                          "the wall clock (default: the scenario's segway_sim.mode)")
     run.add_argument("--timeout", type=float, default=None,
                      help="wall-clock limit of the run [s] (default 60 + 60 x duration)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures and report.md")
@@ -69,12 +80,12 @@ def parser() -> argparse.ArgumentParser:
                            "process, e.g. on PYTHONPATH)")
     _add_domain(run, default=None)
 
-    cmp_ = sub.add_parser("compare", help="plot runs side by side (e.g. FxT vs exponential)")
+    cmp_ = command("compare", "plot runs side by side (e.g. FxT vs exponential)")
     cmp_.add_argument("dirs", nargs="+", type=Path, help="run directories (with run.mcap and summary.json)")
     cmp_.add_argument("--out", type=Path, default=None, help="where compare.png goes (default: the first DIR)")
 
-    rep = sub.add_parser("replay", help="republish a recorded MCAP with its timing")
-    rep.add_argument("bag", type=Path)
+    rep = command("replay", "republish a recorded MCAP with its timing")
+    rep.add_argument("bag", type=Path, help="the MCAP file, or a run directory (its run.mcap)")
     rep.add_argument("--rate", type=float, default=1.0, help="time scale (2: twice as fast; 0: no waiting)")
     rep.add_argument("--clock", choices=["log", "sim"], default="log",
                      help="pace by the recorded receive (wall-clock) time, the default, or by the recorded "
@@ -82,37 +93,43 @@ def parser() -> argparse.ArgumentParser:
     rep.add_argument("--topics", nargs="*", default=None, help="only these topics")
     rep.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
                      help="before starting, wait until every replayed topic has N subscribers")
-    rep.add_argument("--wait-timeout", type=float, default=30.0)
+    rep.add_argument("--wait-timeout", type=float, default=30.0,
+                     help="how long --wait-subscribers waits before giving up [s]")
     _add_domain(rep, default=_domain_default())
 
-    top = sub.add_parser("topics", help="list the topics of a running graph")
-    top.add_argument("action", choices=["list"])
+    top = command("topics", "list the topics of a running graph")
+    top.add_argument("action", choices=["list"], help="what to do (list: names and types, -v: endpoints)")
     top.add_argument("-v", "--verbose", action="store_true", help="publishers, subscribers and QoS")
     top.add_argument("--wait", type=float, default=1.0,
                      help="discovery time before listing [s]; with -v, up to 5 s more for endpoints whose node "
                           "is not named yet")
     _add_domain(top, default=_domain_default())
 
-    echo = sub.add_parser("echo", help="print a topic's messages as YAML")
-    echo.add_argument("topic")
+    echo = command("echo", "print a topic's messages as YAML")
+    echo.add_argument("topic", help="the topic's name, e.g. /segway/state")
     echo.add_argument("--count", type=int, default=0, help="stop after N messages (0: never)")
     echo.add_argument("--timeout", type=float, default=0.0, help="give up after S seconds (0: never)")
     _add_domain(echo, default=_domain_default())
 
-    hz = sub.add_parser("hz", help="print a topic's message rate once a second")
-    hz.add_argument("topic")
+    hz = command("hz", "print a topic's message rate once a second")
+    hz.add_argument("topic", help="the topic's name, e.g. /segway/voltage")
     hz.add_argument("--window", type=float, default=1.0, help="averaging window [s]")
     hz.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (0: never)")
     _add_domain(hz, default=_domain_default())
 
-    fix = sub.add_parser("repair", help="rebuild a valid MCAP from a truncated one (recorder or launcher killed)")
-    fix.add_argument("bag", type=Path)
+    fix = command("repair", "rebuild a valid MCAP from a truncated one (recorder or launcher killed)")
+    fix.add_argument("bag", type=Path, help="the MCAP file, or a run directory (its run.mcap)")
     fix.add_argument("--out", type=Path, default=None,
                      help="write the repaired MCAP here (default: in place, original kept as BAG.damaged)")
     # Everything after "sweep" is fxts_bringup.sweep's own command line (launch.py sweep --help).
-    sub.add_parser("sweep", add_help=False,
+    add_parser("sweep", add_help=False,
                    help="periodic safety over a seeded sample of X_T, single process (sweep.json, sweep.png)")
     return ap
+
+
+def _bag(path: Path) -> Path:
+    """A run directory stands for its ``run.mcap``."""
+    return path / "run.mcap" if path.is_dir() else path
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -151,11 +168,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "repair":
         from fxts_bringup.repair import main as repair_main
 
-        return repair_main(args.bag, out=args.out)
+        return repair_main(_bag(args.bag), out=args.out)
     from fxts_bringup import inspect_cli, replay
 
     if args.command == "replay":
-        return replay.main(args.bag, rate=args.rate, domain_id=args.domain_id, topics=args.topics,
+        return replay.main(_bag(args.bag), rate=args.rate, domain_id=args.domain_id, topics=args.topics,
                            wait_subscribers=args.wait_subscribers, wait_timeout_s=args.wait_timeout,
                            clock=args.clock)
     if args.command == "topics":
@@ -166,4 +183,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except BrokenPipeError:
+        # The reader of our output went away (``| head``): stop quietly, as a shell tool does.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        sys.exit(141)

@@ -191,7 +191,7 @@ def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
     rep.send_signal(signal.SIGINT)
     rep_out, rep_err = rep.communicate(timeout=60)
     assert rep.returncode == 130, rep_err  # stopped by the signal, not finished by itself
-    assert re.search(r"done: \d+ messages in", rep_out), rep_out
+    assert re.search(r"interrupted: \d+ messages in", rep_out), rep_out
 
 
 def test_a_failing_run_exits_nonzero_with_one_message(tmp_path: Path) -> None:

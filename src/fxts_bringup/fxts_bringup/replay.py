@@ -58,11 +58,22 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
     node = rclpy.create_node("fxts_replay", enable_rosout=False, start_parameter_services=False)
     try:
         with open(bag, "rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()
+            try:
+                reader = make_reader(f)
+                summary = reader.get_summary()
+            except Exception as exc:  # noqa: BLE001 - mcap raises several kinds for a foreign file
+                print(f"launch.py replay: {bag} is not a readable MCAP file ({type(exc).__name__}: {exc})",
+                      file=sys.stderr)
+                return 2
             if summary is None:
-                print(f"launch.py replay: {bag} has no summary section", file=sys.stderr)
+                print(f"launch.py replay: {bag} has no summary section (repair it with launch.py repair)",
+                      file=sys.stderr)
                 return 1
+            absent = sorted(set(topics or ()) - {ch.topic for ch in summary.channels.values()})
+            if absent:
+                have = ", ".join(sorted({ch.topic for ch in summary.channels.values()}))
+                print(f"launch.py replay: not in {bag}: {', '.join(absent)} (it has {have})", file=sys.stderr)
+                return 2
             pubs = {}
             for cid, ch in summary.channels.items():
                 if topics and ch.topic not in topics:
@@ -126,7 +137,8 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
 
         for pub in pubs.values():
             pub.wait_for_all_acked(Duration(seconds=10))
-        print(f"[replay] done: {sent} messages in {time.monotonic() - start:.2f} s", flush=True)
+        outcome = "interrupted" if stop.requested else "done"
+        print(f"[replay] {outcome}: {sent} messages in {time.monotonic() - start:.2f} s", flush=True)
         return 130 if stop.requested else 0
     finally:
         node.destroy_node()

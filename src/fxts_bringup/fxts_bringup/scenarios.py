@@ -278,6 +278,9 @@ def load(
     if sim_mode not in ("lockstep", "realtime"):
         msg = f"segway_sim.mode must be lockstep or realtime, got {sim_mode!r}"
         raise ScenarioError(msg)
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+        msg = f"--duration must be a positive, finite number of simulated seconds, got {duration_s:g}"
+        raise ScenarioError(msg)
     duration = duration_s if duration_s is not None else launch.get("duration_s", 5.0)
     if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not duration > 0:
         msg = f"duration must be a positive number of simulated seconds, got {duration!r}"

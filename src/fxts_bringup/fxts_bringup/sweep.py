@@ -42,6 +42,7 @@ from segway_sim.settings import PlantSettings
 
 from fxts_bringup.chattering import chattering
 from fxts_bringup.closed_loop import LoopResult, LoopSettings, run_closed_loop
+from fxts_bringup.helpfmt import DefaultsHelp
 from fxts_bringup.safety import SafetyVerdict, verdict
 
 __all__ = ["OUTCOMES", "judge", "loop_settings", "main", "sample_initial_conditions"]
@@ -226,16 +227,19 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
     Also ``launch.py sweep ...``. Progress lines go to stderr (``[sweep] k/M runs ...`` about every
     5 % of the runs and at least every 10 s of wall time), the result lines to stdout.
     """
-    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0],
+                                 formatter_class=DefaultsHelp)
     ap.add_argument("--scenario", default="paper1", help="built-in scenario name or a .yaml path")
-    ap.add_argument("--n", type=int, default=200, help="initial conditions per mode (default 200)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--modes", nargs="+", default=["fxt", "exponential"], choices=["fxt", "exponential", "off"])
+    ap.add_argument("--n", type=int, default=200, help="initial conditions per mode")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the sample (the same seed, the same points)")
+    ap.add_argument("--modes", nargs="+", default=["fxt", "exponential"], choices=["fxt", "exponential", "off"],
+                    help="controller modes to run each point with")
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     ap.add_argument("--sub-box", type=float, nargs=4, default=list(DEFAULT_SUB_BOX), metavar=("P", "V", "TH", "OM"),
-                    help="fractions of the X_T half-widths to sample (default %(default)s)")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--out", type=Path, default=Path("sweep_out"))
+                    help="fractions of the X_T half-widths to sample (default: "
+                         + " ".join(f"{v:.4g}" for v in DEFAULT_SUB_BOX) + ")")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes")
+    ap.add_argument("--out", type=Path, default=Path("sweep_out"), help="where sweep.json and sweep.png go")
     args = ap.parse_args(list(argv) if argv is not None else None)
     if args.n < 1 or args.workers < 1:
         ap.error("--n and --workers must be >= 1")

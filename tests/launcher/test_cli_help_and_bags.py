@@ -1,0 +1,103 @@
+"""The command line as a new user meets it: help pages, and bags given as run directories, files
+that are not bags, topics a bag does not have, an interrupted replay, and a closed pipe."""
+
+from __future__ import annotations
+
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fxts_bringup.processes import ros_env
+from fxts_ros.domain import reserve_domain_id
+
+ROOT = Path(__file__).resolve().parents[2]
+LAUNCH = ROOT / "launch.py"
+COMMANDS = ("run", "compare", "replay", "topics", "echo", "hz", "repair", "sweep")
+
+
+def _cli(*args: str | Path, **kw: object) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, str(LAUNCH), *map(str, args)], cwd=ROOT, capture_output=True, text=True,
+                          timeout=120, **kw)  # type: ignore[call-overload]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("cli") / "run"
+    cp = _cli("run", "--scenario", "paper1", "--out", out, "--duration", "0.2", "--no-plots", "--quiet")
+    assert cp.returncode == 0, cp.stderr
+    return out
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_page_says_what_it_does_and_every_option_has_help(command: str) -> None:
+    cp = _cli(command, "--help")
+    assert cp.returncode == 0, cp.stderr
+    text = cp.stdout
+    body = text.split("\n\n", 2)[1]  # the paragraph after the usage
+    assert not body.startswith(("positional arguments", "options")), text
+    # Every option line (two-space indent, a dash) carries a description, on it or on the next line.
+    lines = text.splitlines()
+    for i, line in enumerate(lines):
+        if re.match(r"^  -", line) and "  " not in line.strip():
+            follow = lines[i + 1] if i + 1 < len(lines) else ""
+            assert follow.startswith(" " * 20), f"{command}: no help for {line.strip()}"
+    assert "0.03183098861837907" not in text  # defaults read as numbers, not float reprs
+
+
+def test_replay_and_repair_take_a_run_directory(run_dir: Path) -> None:
+    fixed = _cli("repair", run_dir)
+    assert fixed.returncode == 0, fixed.stderr
+    assert f"{run_dir / 'run.mcap'} is already a finalised MCAP" in fixed.stdout
+    with reserve_domain_id() as domain:
+        rep = _cli("replay", run_dir, "--rate", "0", "--topics", "/clock", "--domain-id", str(domain),
+                   env=ros_env(domain))
+    assert rep.returncode == 0, rep.stderr
+    assert "[replay] done: 2001 messages" in rep.stdout
+
+
+def test_a_file_that_is_no_bag_and_a_topic_it_does_not_have_are_one_line_each(run_dir: Path) -> None:
+    with reserve_domain_id() as domain:
+        env = ros_env(domain)
+        not_bag = _cli("replay", ROOT / "README.md", "--domain-id", str(domain), env=env)
+        missing = _cli("replay", run_dir, "--topics", "/nope", "/clock", "--domain-id", str(domain), env=env)
+    assert not_bag.returncode == 2 and "Traceback" not in not_bag.stderr, not_bag.stderr
+    assert "is not a readable MCAP file" in not_bag.stderr and len(not_bag.stderr.strip().splitlines()) == 1
+    assert missing.returncode == 2 and "not in" in missing.stderr and "/nope" in missing.stderr, missing.stderr
+    assert "/clock" not in missing.stderr.split("(it has")[0]  # only the absent one is named
+
+
+def test_an_interrupted_replay_says_so(run_dir: Path) -> None:
+    with reserve_domain_id() as domain:
+        # Paced by log time at 1/100 of the recording's speed: it would take minutes.
+        proc = subprocess.Popen([sys.executable, str(LAUNCH), "replay", run_dir, "--rate", "0.01",
+                                 "--domain-id", str(domain)], cwd=ROOT, env=ros_env(domain),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + 60
+            first = proc.stdout.readline()  # type: ignore[union-attr]
+            assert first.startswith("[replay]"), first
+            while time.monotonic() < deadline and proc.poll() is None:
+                time.sleep(0.5)
+                break
+            proc.send_signal(signal.SIGINT)
+            out, err = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert proc.returncode == 130, err
+    assert "[replay] interrupted:" in out and "[replay] done" not in out, out
+
+
+def test_output_into_a_closed_pipe_ends_quietly(run_dir: Path) -> None:
+    proc = subprocess.Popen([sys.executable, str(LAUNCH), "repair", run_dir / "run.mcap", "--out",
+                             run_dir.parent / "copy.mcap"], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()  # type: ignore[union-attr]  # the reader is gone, as with '| head -0'
+    err = proc.stderr.read().decode()  # type: ignore[union-attr]
+    proc.wait(timeout=60)
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
