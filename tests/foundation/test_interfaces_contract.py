@@ -6,7 +6,7 @@ import pytest
 
 import fxts_msgs.msg as m
 
-# INTERFACES.md, "Minimum fields" (the contract users' scripts and recorded bags rely on).
+# docs/interfaces.md, "Minimum fields" (the contract users' scripts and recorded bags rely on).
 CONTRACT = {
     "SegwayState": {
         "header": "std_msgs/Header", "step": "uint64", "p": "double", "v": "double",
