@@ -26,8 +26,8 @@ def test_in_process_subscribers_get_the_object_the_tap_gets_its_cdr_nothing_goes
     bus = Bus()
     out = Outlet(bus, node.create_publisher(SegwayState, "segway/state", qos.STREAM), owner="/plant")
     got: list[tuple[str, object]] = []
-    bus.add_route(Route(out.topic, lambda m: got.append(("a", m)), "/a", SegwayState, qos.STREAM_SUB))
-    bus.add_route(Route(out.topic, lambda m: got.append(("b", m)), "/b", SegwayState, qos.STREAM_SUB))
+    bus.add_route(Route(out.topic, lambda m: got.append(("a", m)), "/a"))
+    bus.add_route(Route(out.topic, lambda m: got.append(("b", m)), "/b"))
     tapped: list[tuple[Outlet, bytes, int]] = []
     bus.taps.append(Tap(tapped.append, "/recorder"))
     msg = SegwayState(step=7, p=1.5)
@@ -53,8 +53,8 @@ def test_what_a_callback_publishes_is_delivered_in_the_same_dispatch_in_order(no
         order.append(f"state {m.step}")
         cmd.publish(VoltageCommand(step=m.step))
 
-    bus.add_route(Route(state.topic, controller, "/ctl", SegwayState, qos.STREAM_SUB))
-    bus.add_route(Route(cmd.topic, lambda m: order.append(f"cmd {m.step}"), "/plant", VoltageCommand, qos.STREAM_SUB))
+    bus.add_route(Route(state.topic, controller, "/ctl"))
+    bus.add_route(Route(cmd.topic, lambda m: order.append(f"cmd {m.step}"), "/plant"))
     for k in range(3):
         state.publish(SegwayState(step=k))
     assert bus.dispatch() == 6
@@ -69,8 +69,8 @@ def test_a_raising_callback_is_named_and_the_queue_keeps_the_rest(node) -> None:
         raise ZeroDivisionError("boom")
 
     later: list[int] = []
-    bus.add_route(Route(out.topic, broken, "/broken_node", SegwayState, qos.STREAM_SUB))
-    bus.add_route(Route(out.topic, lambda m: later.append(m.step), "/fine", SegwayState, qos.STREAM_SUB))
+    bus.add_route(Route(out.topic, broken, "/broken_node"))
+    bus.add_route(Route(out.topic, lambda m: later.append(m.step), "/fine"))
     out.publish(SegwayState(step=1))
     with pytest.raises(ComponentError) as err:
         bus.dispatch()

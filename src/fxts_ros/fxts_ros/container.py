@@ -128,10 +128,10 @@ class Container:
         """Route every subscription: in-process where a hosted node publishes it, else DDS."""
         for req in self._requests:
             if self.bus.outlets(req.topic):
-                self.bus.add_route(Route(req.topic, req.callback, req.node.full_name, req.msg_type, req.qos))
+                self.bus.add_route(Route(req.topic, req.callback, req.node.full_name))
                 self._foreign_watch.append(req)
             elif req.wanted_cdr is not None:
-                handler = self._filtered_handler(req)
+                handler = self._raw_handler(req, drop_echoes=False)
                 sub = req.node.create_subscription(req.msg_type, req.topic, handler, req.qos, raw=True)
                 self._dds.append((sub, handler, req.node.full_name))
             else:
@@ -168,29 +168,22 @@ class Container:
                 history=req.qos.history, depth=req.qos.depth, reliability=req.qos.reliability,
                 durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
             )
-            handler = self._foreign_handler(req)
+            handler = self._raw_handler(req, drop_echoes=True)
             sub = req.node.create_subscription(req.msg_type, req.topic, handler, profile, raw=True)
             self.local_dds_subscription(req.topic)
             self._dds.append((sub, handler, req.node.full_name))
             req.node.get_logger().info(f"a publisher outside this process appeared on {req.topic}: subscribed through DDS too")
         self._foreign_watch = keep
 
-    def _foreign_handler(self, req: _Request) -> Callable[[bytes], None]:
+    def _raw_handler(self, req: _Request, *, drop_echoes: bool) -> Callable[[bytes], None]:
+        """A raw subscription's handler: deserialise what ``req.wanted_cdr`` accepts (all when
+        None) for ``req.callback``; with ``drop_echoes``, not this process's own messages."""
         is_echo, topic, msg_type, callback = self.bus.is_echo, req.topic, req.msg_type, req.callback
         wanted = req.wanted_cdr or (lambda _data: True)
 
         def handler(data: bytes) -> None:
-            if not is_echo(topic, data) and wanted(data):  # an echo: delivered in-process already
-                callback(deserialize_message(data, msg_type))
-
-        return handler
-
-    @staticmethod
-    def _filtered_handler(req: _Request) -> Callable[[bytes], None]:
-        wanted, msg_type, callback = req.wanted_cdr, req.msg_type, req.callback
-
-        def handler(data: bytes) -> None:
-            if wanted(data):  # type: ignore[misc]
+            # An echo was delivered in-process already.
+            if not (drop_echoes and is_echo(topic, data)) and wanted(data):
                 callback(deserialize_message(data, msg_type))
 
         return handler
@@ -205,7 +198,8 @@ class Container:
         if timeout_s < SPIN_BELOW_S:
             self._take_waiting()
             return
-        extra = [h for c in self.components if not c.done for h in c.wait_handles()]
+        waiting = [(c, c.wait_handles()) for c in self.components if not c.done]
+        extra = [h for _c, handles in waiting for h in handles]
         subs = [s for s, _h, _o in self._dds]
         key = (*map(id, subs), *map(id, extra))
         if not key:
@@ -225,30 +219,28 @@ class Container:
         ready = ws.get_ready_entities("subscription")
         if not ready:
             return
-        if extra:
-            for c in self.components:
-                if not c.woken and any(h.handle.pointer in ready for h in c.wait_handles()):
-                    c.woken = True
-        for sub, handler, owner in self._dds:
-            handle = sub.handle
-            if handle.pointer not in ready:
-                continue
-            try:
-                while (taken := handle.take_message(sub.msg_type, sub.raw)) is not None:
-                    handler(taken[0])
-            except Exception as exc:
-                raise ComponentError(owner, exc) from exc
+        for c, handles in waiting:
+            if any(h.handle.pointer in ready for h in handles):
+                c.woken = True
+        for entry in self._dds:
+            if entry[0].handle.pointer in ready:
+                self._take_all(*entry)
 
     def _take_waiting(self) -> None:
         """Take what waits on the container's DDS subscriptions, without a wait set (cheaper
         than even a zero-timeout wait while in-process traffic keeps the loop busy)."""
-        for sub, handler, owner in self._dds:
-            take = sub.handle.take_message
-            try:
-                while (taken := take(sub.msg_type, sub.raw)) is not None:
-                    handler(taken[0])
-            except Exception as exc:
-                raise ComponentError(owner, exc) from exc
+        for entry in self._dds:
+            self._take_all(*entry)
+
+    @staticmethod
+    def _take_all(sub: Any, handler: Callable[[Any], None], owner: str) -> None:
+        """Hand every message waiting on ``sub`` to ``handler``; a failure names ``owner``."""
+        take = sub.handle.take_message
+        try:
+            while (taken := take(sub.msg_type, sub.raw)) is not None:
+                handler(taken[0])
+        except Exception as exc:
+            raise ComponentError(owner, exc) from exc
 
     def _ended(self) -> bool:
         comps = self.components

@@ -65,8 +65,6 @@ class Route:
     topic: str
     callback: Callable[[Any], None]
     owner: str
-    msg_type: Any
-    qos: QoSProfile
 
 
 @dataclass(frozen=True)
@@ -182,10 +180,6 @@ class Bus:
 
     def outlets(self, topic: str) -> list[Outlet]:
         return self._outlets.get(topic, [])
-
-    def topics(self) -> list[str]:
-        """Topics with an in-process publisher."""
-        return [t for t, outs in self._outlets.items() if outs]
 
     # -- delivery ----------------------------------------------------------------------------
     def enqueue(self, callback: Callable[[Any], None], item: Any, owner: str) -> None:
