@@ -183,7 +183,6 @@ class Recorder(Component):
         self._finished = False
         self._bus = host.bus
         self._bus.taps.append(Tap(self._on_local, self.full_name))
-        self._wiring_done = False
         now = time.monotonic()
         self._next_drain = self._next_graph = self._next_status = now
         self._waiting = False
@@ -199,7 +198,6 @@ class Recorder(Component):
         for name, (type_name, durability) in known_topics().items():
             if not self._bus.outlets(name):
                 self._subscribe(name, type_name, ReliabilityPolicy.RELIABLE, durability)
-        self._wiring_done = True
         self._write_status(state="ready")
 
     # --- in-process messages -----------------------------------------------------------------
@@ -210,7 +208,7 @@ class Recorder(Component):
         topic = self._local.get(outlet.topic)
         if topic is None:
             topic = self._local[outlet.topic] = _LocalTopic(outlet.topic, outlet.type_name)
-            topic.kind = {topics.DIAGNOSTICS: "diagnostics", self._clock_topic: "clock"}.get(outlet.topic, "")
+            topic.kind = self._kind(outlet.topic)
         channel = self._channels.get(topic.name)
         if channel is None:
             channel = self._channel(topic.name, topic.type_name)
@@ -339,7 +337,7 @@ class Recorder(Component):
         is_echo = self._bus.is_echo if self._bus.outlets(topic.name) else None
         # Only after the retired subscriptions are gone: a newer message ends the de-duplication.
         dedupe_end = None if topic.retired_newest_ns is None else topic.retired_newest_ns + DEDUPE_MARGIN_NS
-        is_diagnostics, is_clock = topic.name == topics.DIAGNOSTICS, topic.name == self._clock_topic
+        kind = self._kind(topic.name)
         n = taken = 0
         while taken < limit:
             got = take(cls, True)
@@ -367,12 +365,15 @@ class Recorder(Component):
             add(channel, log_time=recv, data=data, publish_time=source or recv,
                 sequence=(info["publication_sequence_number"] or 0) & 0xFFFFFFFF)
             n += 1
-            if is_diagnostics:
-                self._note("diagnostics", data, cls)
-            elif is_clock:
-                self._note("clock", data, cls)
+            if kind:
+                self._note(kind, data, cls)
         topic.count += n
         return taken
+
+    def _kind(self, name: str) -> str:
+        """``diagnostics``, ``clock`` or empty: what else the recorder reads from topic ``name``
+        (decided once per topic or batch, not per message)."""
+        return {topics.DIAGNOSTICS: "diagnostics", self._clock_topic: "clock"}.get(name, "")
 
     def _note(self, kind: str, data: bytes, cls: Any) -> None:
         if kind == "clock":
@@ -491,7 +492,7 @@ class Recorder(Component):
         if self._finished:
             return
         self._finished = True
-        if not self._wiring_done:
+        if self._writer is None:  # never wired: no bag was opened
             return
         self._drain_to_the_end()
         self._writer.finish()
