@@ -45,7 +45,7 @@ NODE_EXES = {"fxts_recorder": ("fxts_bringup", "fxts_recorder"),
 CONTAINER_EXE = ("fxts_bringup", "fxts_container")
 NODES = tuple(NODE_EXES)
 """Every node of a run, in start order (the recorder first)."""
-STOP_ORDER = ("fxts_controller", "fxts_planner", "segway_sim", "fxts_recorder")
+STOP_ORDER = tuple(reversed(NODES))
 COMPOSED = "fxts_container"
 """The process name of the default composition (all nodes in one container)."""
 RECORDER_READY_TIMEOUT_S = 20.0
@@ -335,14 +335,10 @@ def _start(group: Group, plan: _Plan, *, env: dict[str, str], stop: _StopSignals
             raise RunFailed(msg)
         time.sleep(0.02)
     graph.started_at = time.monotonic()
-    for name in sorted(plan.processes, key=lambda p: _START_RANK[plan.processes[p][0]]):
+    for name in plan.processes:  # in start order (composition() orders them by their first node)
         if name != first:
             graph.processes[name] = group.start(name, plan.argv[name], env=env, log_dir=logs)
     return graph
-
-
-# The plant's process right after the recorder's: its start gate then waits for the others.
-_START_RANK = {"fxts_recorder": 0, "segway_sim": 1, "fxts_planner": 2, "fxts_controller": 3}
 
 
 def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> str | None:
