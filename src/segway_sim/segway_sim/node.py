@@ -166,13 +166,10 @@ class SegwaySimNode(Component):
                 self._fail(f"no valid command for step {self._k} within {self._wait_s} s "
                            f"(is fxts_controller running on this domain?)")
             return self._deadline
-        last = self.settings.steps
-        if last and self._k >= last:
+        if self._at_the_end():
             # The last state is answered too (its command is checked, never applied): the run
             # ends only when the controller, and on a boundary the planner, have acted on it,
             # so the final plan and command are in every recording, not only in a won race.
-            self._finished()
-            self.end(0)
             return math.inf
         self._advance(u)
         self._publish_state()
@@ -180,10 +177,7 @@ class SegwaySimNode(Component):
         return self._deadline
 
     def _step_realtime(self, now: float) -> float:
-        last = self.settings.steps
-        if last and self._k >= last:
-            self._finished()
-            self.end(0)
+        if self._at_the_end():
             return math.inf
         dt = self.settings.dt
         due = self._t_first + (self._k + 1) * dt
@@ -194,6 +188,15 @@ class SegwaySimNode(Component):
         self._lag_s = max(0.0, now - due)
         self.diag.counters["lag_s"] = round(self._lag_s, 6)
         return self._t_first + (self._k + 1) * dt
+
+    def _at_the_end(self) -> bool:
+        """After the duration's last step: report the rate and end (the run ends with it)."""
+        last = self.settings.steps
+        if not (last and self._k >= last):
+            return False
+        self._finished()
+        self.end(0)
+        return True
 
     def _finished(self) -> None:
         wall_s = time.monotonic() - self._t_first
