@@ -23,6 +23,16 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 
+def _subscribed(pub, count: int, timeout_s: float) -> bool:  # noqa: ANN001
+    """Wait until ``pub`` has ``count`` matched subscriptions; False after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while pub.get_subscription_count() < count:
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("id", type=float)
@@ -39,11 +49,9 @@ def main() -> int:
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     pub = node.create_publisher(SegwayState, "/segway/state", profile)
     deadline = time.monotonic() + 20
-    while pub.get_subscription_count() < 1:
-        if time.monotonic() > deadline:
-            print("resub_pub: no subscriber", file=sys.stderr)
-            return 1
-        time.sleep(0.01)
+    if not _subscribed(pub, 1, 20.0):
+        print("resub_pub: no subscriber", file=sys.stderr)
+        return 1
     msg = SegwayState(p=args.id)
     print("publishing", flush=True)
     t0 = time.monotonic()
@@ -51,12 +59,9 @@ def main() -> int:
     for k in range(args.steps):
         if k == args.hold_at:
             print("holding", flush=True)
-            hold_deadline = time.monotonic() + 60
-            while pub.get_subscription_count() < 2:
-                if time.monotonic() > hold_deadline:
-                    print("resub_pub: no second subscription within 60 s", file=sys.stderr)
-                    return 1
-                time.sleep(0.01)
+            if not _subscribed(pub, 2, 60.0):
+                print("resub_pub: no second subscription within 60 s", file=sys.stderr)
+                return 1
             print("resubscribed", flush=True)
         msg.step = k
         while True:

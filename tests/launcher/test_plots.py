@@ -16,10 +16,10 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from conftest import LAUNCH, PY, ROOT  # noqa: E402
 from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, VoltageCommand  # noqa: E402
-from mcap.writer import Writer  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
 
-from fxts_bringup import msgdefs, plots, summary  # noqa: E402
+from synthetic_bag import bag  # noqa: E402
+
+from fxts_bringup import plots, summary  # noqa: E402
 from fxts_bringup.scenarios import Numbers  # noqa: E402
 from fxts_ros.timebase import stamp_from_ns  # noqa: E402
 
@@ -48,23 +48,10 @@ def h_of(k: int) -> float:
 
 def _write(path: Path, *, theta_at_20: float | None = None) -> Path:
     """Plant states, commands (u, u_m = period index), statuses (h) and one plan per period."""
-    with open(path, "wb") as f:
-        w = Writer(f)
-        w.start(profile="ros2", library="test")
-        chans = {}
-        for topic, type_name in (("/segway/state", "fxts_msgs/msg/SegwayState"),
-                                 ("/segway/voltage", "fxts_msgs/msg/VoltageCommand"),
-                                 ("/fxts/controller_status", "fxts_msgs/msg/ControllerStatus"),
-                                 ("/fxts/reference", "fxts_msgs/msg/PlannerReference")):
-            sid = w.register_schema(type_name, "ros2msg", msgdefs.schema_text(type_name).encode())
-            chans[topic] = w.register_channel(topic, "cdr", sid, {"offered_qos_profiles": ""})
-        t = 0
-
-        def add(topic, msg):
-            nonlocal t
-            t += 1
-            w.add_message(chans[topic], log_time=t, publish_time=t, data=serialize_message(msg))
-
+    with bag(path, (("/segway/state", "fxts_msgs/msg/SegwayState"),
+                    ("/segway/voltage", "fxts_msgs/msg/VoltageCommand"),
+                    ("/fxts/controller_status", "fxts_msgs/msg/ControllerStatus"),
+                    ("/fxts/reference", "fxts_msgs/msg/PlannerReference"))) as add:
         for i, z in TARGETS.items():
             ref = PlannerReference(period=i, step=10 * i, feasible=True, z_target=list(z), u_m=float(i))
             ref.header.stamp = stamp_from_ns(i * 100_000_000)
@@ -89,7 +76,6 @@ def _write(path: Path, *, theta_at_20: float | None = None) -> Path:
             st = ControllerStatus(step=k, h=h_of(k), qp_status=0)
             st.header = s.header
             add("/fxts/controller_status", st)
-        w.finish()
     return path
 
 

@@ -7,10 +7,9 @@ from pathlib import Path
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from fxts_msgs.msg import PlannerReference, SegwayState, VoltageCommand
-from mcap.writer import Writer
-from rclpy.serialization import serialize_message
+from synthetic_bag import bag
 
-from fxts_bringup import msgdefs, summary
+from fxts_bringup import summary
 from fxts_bringup.scenarios import Numbers
 from fxts_ros.timebase import stamp_from_ns
 
@@ -21,23 +20,10 @@ NUM = Numbers(name="synthetic", controller_mode="fxt", period_s=0.2, dt_s=0.1, c
 def _write(path: Path, *, u_peak: float, theta_at_04: float, foreign: bool = False) -> None:
     """Three periods of dt = 0.1 s. ``foreign``: an outside publisher adds two states (one with a
     step the plant also sends, one with another frame) and three commands of another frame."""
-    with open(path, "wb") as f:
-        w = Writer(f)
-        w.start(profile="ros2", library="test")
-        chans = {}
-        for topic, type_name in (("/segway/state", "fxts_msgs/msg/SegwayState"),
-                                 ("/segway/voltage", "fxts_msgs/msg/VoltageCommand"),
-                                 ("/fxts/reference", "fxts_msgs/msg/PlannerReference"),
-                                 ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")):
-            sid = w.register_schema(type_name, "ros2msg", msgdefs.schema_text(type_name).encode())
-            chans[topic] = w.register_channel(topic, "cdr", sid, {"offered_qos_profiles": ""})
-        t = 0
-
-        def add(topic, msg):
-            nonlocal t
-            t += 1
-            w.add_message(chans[topic], log_time=t, publish_time=t, data=serialize_message(msg))
-
+    with bag(path, (("/segway/state", "fxts_msgs/msg/SegwayState"),
+                    ("/segway/voltage", "fxts_msgs/msg/VoltageCommand"),
+                    ("/fxts/reference", "fxts_msgs/msg/PlannerReference"),
+                    ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"))) as add:
         for period in range(3):  # plans at 0, 0.2, 0.4 with targets at (period+1) * 0.001 in p
             ref = PlannerReference(period=period, feasible=period != 2, status=0 if period != 2 else 2)
             ref.z_target = [0.001 * (period + 1), 0.0, 0.0, 0.0]
@@ -62,7 +48,6 @@ def _write(path: Path, *, u_peak: float, theta_at_04: float, foreign: bool = Fal
                 add("/segway/voltage", cmd)
         values = [KeyValue(key="published:segway/state", value="7"), KeyValue(key="published:/diagnostics", value="1")]
         add("/diagnostics", DiagnosticArray(status=[DiagnosticStatus(name="/segway_sim", values=values)]))
-        w.finish()
 
 
 def test_periods_targets_and_verdict(tmp_path: Path) -> None:
