@@ -195,7 +195,9 @@ def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
 
 
 def test_a_failing_run_exits_nonzero_with_one_message(tmp_path: Path) -> None:
-    cp = subprocess.run([PY, LAUNCH, "run", "--scenario", "paper1", "--out", tmp_path / "f", "--duration", "5",
+    # 60 s simulated: the composed loop runs at about real time, so 4 s of wall time can never
+    # see it through (a 5 s run raced the time-out and sometimes finished).
+    cp = subprocess.run([PY, LAUNCH, "run", "--scenario", "paper1", "--out", tmp_path / "f", "--duration", "60",
                          "--timeout", "4", "--quiet", "--no-plots"], cwd=ROOT, capture_output=True, text=True,
                         timeout=90)
     assert cp.returncode == 1, (cp.stdout, cp.stderr)
@@ -203,7 +205,7 @@ def test_a_failing_run_exits_nonzero_with_one_message(tmp_path: Path) -> None:
     # The time-out is written into the summary like any other fault, with what was recorded.
     s = json.loads((tmp_path / "f" / "summary.json").read_text())
     assert s["aborted"] == "the run did not finish within 4 s of wall time (--timeout)"
-    assert 0.0 <= s["sim_time_s"] < 5.0  # within 4 s the graph may not even have connected
+    assert 0.0 <= s["sim_time_s"] < 60.0  # within 4 s the graph may not even have connected
     assert s["messages_missing"] == {}
 
 
