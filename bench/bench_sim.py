@@ -46,7 +46,7 @@ def _node_run(params: list[str], *, peer_args: list[str], stop_plant: bool) -> d
         out = Path(tmp) / "peer.json"
         peer = subprocess.Popen([sys.executable, __file__, "--peer", "--out", str(out), *peer_args], env=env)
         plant = subprocess.Popen(
-            [str(PLANT), "--ros-args", "-p", "expected_subscribers:=1", *(a for p in params for a in ("-p", p))],
+            [str(PLANT), "--ros-args", "-p", "autostart:=true", "-p", "expected_subscribers:=1", *(a for p in params for a in ("-p", p))],
             env=env,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,

@@ -81,7 +81,7 @@ def run_variant(v: Variant, *, duration_s: float, scenario: str = "paper1") -> d
                     time.sleep(0.05)
             nodes = ["segway_sim", "fxts_controller"] + (["fxts_planner"] if v.planner else [])
             for n in nodes:
-                start(n, [str(executable(n, n)), "--ros-args", "--params-file", str(params)])
+                start(n, [str(executable(n, n)), "--ros-args", "-p", "autostart:=true", "--params-file", str(params)])
             procs["segway_sim"].wait(timeout=300)
             for n in reversed(list(procs)):
                 if procs[n].poll() is None:

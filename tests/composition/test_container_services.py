@@ -34,6 +34,7 @@ def composed():  # noqa: ANN201
     ctl = container.add(ControllerNode)
     planner = container.add(PlannerNode)
     container.wire()
+    assert container.bring_up() is None
     stop = StopFlag()
     loop = threading.Thread(target=container.spin, args=(stop,), daemon=True)
     loop.start()

@@ -60,6 +60,7 @@ def hosted(request):  # noqa: ANN201
     plant = container.add(ScriptedPlant)
     node = container.add(request.param)
     container.wire()
+    assert container.bring_up() is None
     yield container, plant, node
     container.destroy()
     rclpy.shutdown(context=ctx)

@@ -21,8 +21,8 @@ MODE_FXT, MODE_EXPONENTIAL = 0, 1
 def test_lone_controller_answers_bad_states_safely_ignores_out_of_sequence_and_validates_parameters(
     processes, tmp_path: Path
 ) -> None:
-    ctl = processes.start(node_executable("fxts_controller"), "--ros-args", "-p", "reference_timeout_s:=30.0")
-    plant = processes.start(node_executable("segway_sim"), "--ros-args", "-r", "__ns:=/p",
+    ctl = processes.start(node_executable("fxts_controller"), "--ros-args", "-p", "autostart:=true", "-p", "reference_timeout_s:=30.0")
+    plant = processes.start(node_executable("segway_sim"), "--ros-args", "-p", "autostart:=true", "-r", "__ns:=/p",
                             "-p", "expected_subscribers:=0", "-p", "command_timeout_s:=60.0")
     out = tmp_path / "probe.json"
     probe = processes.start(PY, HERE / "probe_nodes.py", "--out", out)
@@ -57,7 +57,8 @@ def test_lone_controller_answers_bad_states_safely_ignores_out_of_sequence_and_v
         assert not ctl_params[key]["successful"], key
         assert ctl_params[key]["reason"], key
     assert "mode" in ctl_params[("mode", "'bogus'")]["reason"]
-    assert "read-only" in ctl_params[("c", "0.7")]["reason"]
+    # c is read at configure: refused while the node is active, with the reason.
+    assert "configured" in ctl_params[("c", "0.7")]["reason"] and "active" in ctl_params[("c", "0.7")]["reason"]
     assert ctl_params[("mode", "'exponential'")]["successful"]
     sim = {(p["name"], p["value"]): p for p in r["params"]["segway_sim"]}
     assert not sim[("command_timeout_s", "-1.0")]["successful"]

@@ -28,7 +28,7 @@ STEPS = 500  # duration_s = 0.05 at dt = 1e-4
 def _run(processes, out: Path, *, profile: str, last: int, params: list[str], timeout: float = 40.0):
     """Start the scripted controller, then the plant; return (controller record, plant output)."""
     ctl = processes.start(sys.executable, CONTROLLER, "--out", out, "--profile", profile, "--last", str(last))
-    plant = processes.start(PLANT, "--ros-args", *(a for p in params for a in ("-p", p)))
+    plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", *(a for p in params for a in ("-p", p)))
     plant_out, _ = plant.communicate(timeout=timeout)
     ctl_out, _ = ctl.communicate(timeout=timeout)
     assert plant.returncode == 0, plant_out
@@ -130,7 +130,7 @@ def test_lockstep_without_controller_fails_clearly_within_the_command_timeout(pr
     # The wait is timed between two lines the node itself logs: rcl's debug line for its first
     # wait set (the node is built, no subscriber is expected, so the wait starts at once) and the
     # error. The process start (rclpy import: 0.5 s, 5 s on a loaded machine) is not counted.
-    plant = processes.start(PLANT, "--ros-args", "-p", f"command_timeout_s:={timeout_s}",
+    plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", "-p", f"command_timeout_s:={timeout_s}",
                             "-p", f"start_timeout_s:={timeout_s}", "--log-level", "rcl:=debug")
     out, _ = plant.communicate(timeout=60)
     assert plant.returncode not in (0, None), out
@@ -150,7 +150,7 @@ def test_lockstep_without_controller_fails_clearly_within_the_command_timeout(pr
     [("dt", "-1.0"), ("dt", "1"), ("u_max", "-5.0"), ("mode", "fast"), ("duration_s", "0.00015"), ("x0", "[0.0, 0.0]")],
 )
 def test_configuration_error_exits_2_with_one_line_naming_the_parameter(processes, param: str, value: str) -> None:
-    plant = processes.start(PLANT, "--ros-args", "-p", f"{param}:={value}")
+    plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", "-p", f"{param}:={value}")
     out, _ = plant.communicate(timeout=20)
     lines = [line for line in out.splitlines() if line.strip()]
     assert plant.returncode == 2, out
@@ -204,7 +204,7 @@ def test_realtime_mode_that_cannot_keep_up_reports_its_lag(processes, tmp_path: 
 
 def test_plant_starts_only_when_expected_subscribers_match(processes, tmp_path: Path) -> None:
     # No subscriber: the start timeout expires before step 0 and the plant exits non-zero.
-    plant = processes.start(PLANT, "--ros-args", "-p", "expected_subscribers:=1", "-p", "start_timeout_s:=0.5")
+    plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", "-p", "expected_subscribers:=1", "-p", "start_timeout_s:=0.5")
     try:
         out, _ = plant.communicate(timeout=20)
     except subprocess.TimeoutExpired:
@@ -216,7 +216,7 @@ def test_plant_starts_only_when_expected_subscribers_match(processes, tmp_path: 
 def test_named_readers_are_waited_for_and_an_outsider_does_not_stand_in(processes, tmp_path: Path) -> None:
     # One subscription matches (the scripted controller), but it is not the node the plant names.
     ctl = processes.start(sys.executable, CONTROLLER, "--out", tmp_path / "unused.json", "--timeout", "15")
-    plant = processes.start(PLANT, "--ros-args", "-p", "expected_subscribers:=1",
+    plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", "-p", "expected_subscribers:=1",
                             "-p", "expected_readers:=[fxts_planner]", "-p", "start_timeout_s:=2.0")
     out, _ = plant.communicate(timeout=30)
     ctl.kill()
@@ -232,7 +232,7 @@ def test_lockstep_waits_for_the_answer_to_the_last_state(processes, tmp_path: Pa
     # A controller that stops answering before the last state: the run does not end as finished.
     ctl = processes.start(sys.executable, CONTROLLER, "--out", tmp_path / "short.json", "--last", str(STEPS),
                           "--timeout", "20")
-    plant = processes.start(PLANT, "--ros-args", "-p", "duration_s:=0.05", "-p", "expected_subscribers:=1",
+    plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", "-p", "duration_s:=0.05", "-p", "expected_subscribers:=1",
                             "-p", "command_timeout_s:=1.0")
     out, _ = plant.communicate(timeout=40)
     ctl.kill()

@@ -6,8 +6,11 @@ exchange messages in-process and stay visible on their topics to outside tools. 
 starts one process per node (each node's own entry point); ``--group`` asks for any grouping.
 
 Order (docs/protocol.md): the recorder's process first (its subscriptions exist before any
-publisher), then the others, the plant's first; the plant waits for its three state subscribers
-(in-process ones count at once, others by discovery). The run ends when the plant stops by
+publisher), then the others, the plant's first. The plant, the planner and the controller are
+managed nodes: the launcher's lifecycle manager (:mod:`fxts_bringup.lifecycle_manager`) waits
+for their lifecycle services, configures them, and activates the controller and the planner,
+then the plant, which waits for its three state subscribers (in-process ones count at once,
+others by discovery). The run ends when the plant stops by
 itself after ``duration_s`` of simulated time; its container then finishes every node it hosts.
 Processes that remain get SIGINT (each node publishes its final /diagnostics and waits for
 acknowledgements), the recorder's last (it drains and finalises).
@@ -49,6 +52,8 @@ STOP_ORDER = tuple(reversed(NODES))
 COMPOSED = "fxts_container"
 """The process name of the default composition (all nodes in one container)."""
 RECORDER_READY_TIMEOUT_S = 20.0
+NODES_READY_TIMEOUT_S = 30.0
+"""How long the managed nodes have to offer their lifecycle services (process start-up)."""
 STOP_TIMEOUT_S = 15.0
 RECORDER_STOP_TIMEOUT_S = 120.0
 RECORDER_CHUNK_BYTES = 256 << 10
@@ -338,7 +343,36 @@ def _start(group: Group, plan: _Plan, *, env: dict[str, str], stop: _StopSignals
     for name in plan.processes:  # in start order (composition() orders them by their first node)
         if name != first:
             graph.processes[name] = group.start(name, plan.argv[name], env=env, log_dir=logs)
+    _bring_up(graph, env=env, stop=stop)
     return graph
+
+
+def _bring_up(graph: _Graph, *, env: dict[str, str], stop: _StopSignals) -> None:
+    """Take the managed nodes to active through their lifecycle services. Raises RunFailed."""
+    from fxts_bringup.lifecycle_manager import MANAGED, LifecycleError, LifecycleManager  # noqa: PLC0415
+
+    def alive() -> str | None:
+        if stop.raised:
+            return "interrupted (SIGINT/SIGTERM) while the nodes were starting"
+        for name, child in graph.processes.items():
+            if child.returncode is not None:
+                return (f"{name} exited with code {child.returncode} while starting "
+                        f"(see {child.log_path}): {child.tail(1)}")
+        return None
+
+    manager = LifecycleManager(int(env["ROS_DOMAIN_ID"]), env=env)
+    try:
+        manager.wait_for(MANAGED, timeout_s=NODES_READY_TIMEOUT_S, alive=alive)
+        refused = manager.bring_up(MANAGED)
+    except LifecycleError as exc:
+        raise RunFailed(str(exc)) from None
+    finally:
+        manager.close()
+    if refused:
+        node, transition = refused[0]
+        child = graph.of(node)
+        msg = f"{node} refused to {transition} (see {child.log_path}): {child.tail(1)}"
+        raise RunFailed(msg)
 
 
 def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> str | None:

@@ -28,6 +28,12 @@ In realtime the controller answers only the newest of the states that arrived to
 older ones are counted as ``superseded_states``): answering a backlog one by one only adds latency.
 
 Every command is finite and within ``|u| <= u_max`` (the core guarantees it).
+
+It is a managed node (:mod:`fxts_ros.managed`): ``configure`` validates the parameters and
+builds the QP; ``activate`` opens its start gate and answers states; while not active it
+publishes nothing at all (no command, no status: the plant then applies 0 V in realtime after
+its ``command_hold_s``, and in lockstep waits for the command and ends the run after its
+``command_timeout_s``); ``cleanup`` drops the QP and the references held.
 """
 
 from __future__ import annotations
@@ -42,10 +48,11 @@ from fxts_controller.controller import ControllerSettings, LowLevelController
 from fxts_controller.fxt_params import FxtParams
 from fxts_controller.status import BAD_INPUT, NAMES, NO_REFERENCE, STALE_REFERENCE
 from fxts_ros import container, diagnostics, qos, topics
-from fxts_ros.component import EARLY_MAX, Component
+from fxts_ros.component import EARLY_MAX
 from fxts_ros.container import Container
 from fxts_ros.gate import Readers, StartGate
-from fxts_ros.params import Param, declare, install_validator
+from fxts_ros.managed import ManagedComponent
+from fxts_ros.params import Param
 from fxts_ros.timebase import NS_PER_S, ns_from_stamp, period_index, seconds_to_ns
 
 _C = ControllerSettings()
@@ -128,18 +135,12 @@ def _valid_reference(ref: PlannerReference) -> bool:
     return len(ref.z_target) == 4 and all(math.isfinite(v) and abs(v) < _PLAUSIBLE for v in values)
 
 
-class ControllerNode(Component):
+class ControllerNode(ManagedComponent):
     """Answers each SegwayState with a VoltageCommand and a ControllerStatus."""
 
     def __init__(self, *, host: Container) -> None:
         super().__init__("fxts_controller", host=host)
-        values = declare(self, PARAMS)
-        self._lockstep = bool(values["lockstep"])
-        self._ref_timeout_s = float(values["reference_timeout_s"])
-        self._expected = list(values["expected_subscribers"])
-        self._start_timeout_s = float(values["start_timeout_s"])
-        self._apply(settings_from(values))
-        install_validator(self, values, settings_from, self._apply)  # type: ignore[arg-type]
+        self.declare_table(PARAMS, settings_from, self._apply)  # type: ignore[arg-type]
         self._cmd_pub = self.stream_publisher(VoltageCommand, topics.VOLTAGE, qos.STREAM)
         self._status_pub = self.stream_publisher(ControllerStatus, topics.CONTROLLER_STATUS, qos.STREAM)
         self.stream_subscription(PlannerReference, topics.REFERENCE, self._on_reference, qos.REFERENCE)
@@ -150,8 +151,24 @@ class ControllerNode(Component):
         self.diag.counters.update(
             rejected_references=0, ignored_states=0, superseded_states=0, output_guard=0, max_solve_us=0.0
         )
-        want = self._expected
-        self._gate = StartGate(self, [Readers(self._cmd_pub, int(want[0])), Readers(self._status_pub, int(want[1]))],
+        self.settings = _C
+        self._mode_code = MODE_CODES[_C.mode]
+        self._configure_from(self.parameter_values(), build=False)
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def configure(self) -> None:
+        """Validate the parameters together and build the QP; forget any earlier run."""
+        self._configure_from(self.parameter_values(), build=True)
+
+    def _configure_from(self, values: dict[str, object], *, build: bool) -> None:
+        if build:
+            self._apply(settings_from(values))
+        self._lockstep = bool(values["lockstep"])
+        self._ref_timeout_s = float(values["reference_timeout_s"])  # type: ignore[arg-type]
+        want = [int(n) for n in values["expected_subscribers"]]  # type: ignore[attr-defined]
+        self._start_timeout_s = float(values["start_timeout_s"])  # type: ignore[arg-type]
+        self._gate = StartGate(self, [Readers(self._cmd_pub, want[0] if want else 0),
+                                      Readers(self._status_pub, want[1] if len(want) > 1 else 0)],
                                timeout_s=self._start_timeout_s)
         self._early: deque[SegwayState] = deque(maxlen=EARLY_MAX)  # before the gate opened: answered then
         self._ref: PlannerReference | None = None  # the newest valid reference
@@ -161,6 +178,15 @@ class ControllerNode(Component):
         self._out_of_sequence_run = 0
         self._last_step = -1  # the newest state taken in sequence (-1: none yet)
         self._last_t_ns = -1
+
+    def activate(self) -> None:
+        # A plan awaited before a deactivate gets its whole wait again.
+        if self._pending is not None:
+            self._pending_deadline = time.monotonic() + self._ref_timeout_s
+
+    def cleanup(self) -> None:
+        self._configure_from(self.parameter_values(), build=False)
+        self.core = None  # type: ignore[assignment]  # rebuilt by the next configure
 
     def _apply(self, settings: ControllerSettings) -> None:
         self.settings = settings
@@ -321,7 +347,7 @@ class ControllerNode(Component):
         return diagnostics.OK, f"mode {self.settings.mode}"
 
     # -- work (driven by the container) -----------------------------------------------------
-    def poll(self, now: float) -> float:
+    def poll_active(self, now: float) -> float:
         """Open the start gate; answer the newest state (realtime); time out a missing plan."""
         wait = self.through_gate(self._gate, now, self._early, self._on_state)
         if wait is not None:

@@ -3,6 +3,11 @@
 A thin adapter around :class:`fxts_planner.mpc.MpcPlanner`, hosted by a container: it converts
 the boundary state to an array, solves, and publishes the plan as a ``PlannerReference``
 (docs/protocol.md).
+
+It is a managed node (:mod:`fxts_ros.managed`): ``configure`` validates the parameters and builds
+the MPC (milliseconds: the problem is parametrised once); ``activate`` opens its start gate and
+plans; while not active it publishes nothing (the controller then holds its last reference, as
+when the planner stalls: ``QP_STALE_REFERENCE``); ``cleanup`` drops the MPC and the periods seen.
 """
 
 from __future__ import annotations
@@ -18,10 +23,11 @@ from fxts_msgs.msg import PlannerReference, SegwayState
 from fxts_planner.mpc import MpcPlanner, MpcSettings
 from fxts_planner.status import OPTIMAL, SHIFTED
 from fxts_ros import container, diagnostics, qos, topics
-from fxts_ros.component import EARLY_MAX, Component
+from fxts_ros.component import EARLY_MAX
 from fxts_ros.container import Container
 from fxts_ros.gate import Readers, StartGate
-from fxts_ros.params import Param, declare, install_validator
+from fxts_ros.managed import ManagedComponent
+from fxts_ros.params import Param
 from fxts_ros.timebase import ns_from_stamp, period_index, seconds_to_ns
 from segway_sim.model import linearization
 
@@ -77,17 +83,12 @@ def settings_from(values: dict[str, object]) -> MpcSettings:
     )
 
 
-class PlannerNode(Component):
+class PlannerNode(ManagedComponent):
     """Solves the MPC on period-boundary states and publishes PlannerReference."""
 
     def __init__(self, *, host: Container) -> None:
         super().__init__("fxts_planner", host=host)
-        values = declare(self, PARAMS)
-        self._lockstep = bool(values["lockstep"])
-        self._expected = int(values["expected_subscribers"])
-        self._start_timeout_s = float(values["start_timeout_s"])
-        self._build(settings_from(values))
-        install_validator(self, values, settings_from, lambda s: self._build(s))  # type: ignore[arg-type]
+        self.declare_table(PARAMS, settings_from, self._build)  # type: ignore[arg-type]
         self._pub = self.stream_publisher(PlannerReference, topics.REFERENCE, qos.REFERENCE, keep_history=True)
         self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, wanted_cdr=self._wanted_cdr)
         self.diag = diagnostics.Diagnostics(self, status=self._status)
@@ -95,10 +96,29 @@ class PlannerNode(Component):
         self.diag.counters.update(
             plans=0, optimal=0, shifted=0, infeasible=0, max_solve_ms=0.0, late_periods=0, ignored_states=0
         )
+        self.planner: MpcPlanner | None = None
+        self._period_ns = seconds_to_ns(_D.period_s)
+        self._last_reason = ""
+        self._configure_from(self.parameter_values())
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def configure(self) -> None:
+        """Validate the parameters together and build the MPC; forget any earlier run."""
+        values = self.parameter_values()
+        self._build(settings_from(values))
+        self._configure_from(values)
+
+    def _configure_from(self, values: dict[str, object]) -> None:
+        self._lockstep = bool(values["lockstep"])
+        self._expected = int(values["expected_subscribers"])  # type: ignore[call-overload]
+        self._start_timeout_s = float(values["start_timeout_s"])  # type: ignore[arg-type]
         self._gate = StartGate(self, [Readers(self._pub, self._expected)], timeout_s=self._start_timeout_s)
         self._early: deque[SegwayState] = deque(maxlen=EARLY_MAX)  # before the gate opened: planned then
         self._last_period = -1
-        self._last_reason = ""
+
+    def cleanup(self) -> None:
+        self._configure_from(self.parameter_values())
+        self.planner = None
 
     def _build(self, settings: MpcSettings) -> None:
         a, b = linearization()
@@ -182,7 +202,7 @@ class PlannerNode(Component):
             return diagnostics.WARN, self._last_reason
         return diagnostics.OK, f"{self.diag.counters['plans']} plans"
 
-    def poll(self, now: float) -> float:
+    def poll_active(self, now: float) -> float:
         """Open the start gate (then plan what came before it); the rest is driven by states."""
         wait = self.through_gate(self._gate, now, self._early, self._on_state)
         return math.inf if wait is None else wait

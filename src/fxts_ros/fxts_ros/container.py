@@ -34,12 +34,14 @@ from typing import Any
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import get_default_context
 
 from fxts_ros.component import Component
+from fxts_ros.managed import ManagedComponent
 from fxts_ros.intra import Bus, ComponentError, Outlet, Route
 
 __all__ = ["Container", "StopFlag", "run"]
@@ -141,6 +143,26 @@ class Container:
         self._watch_foreign()
         for node in self.components:
             node.on_wired()
+
+    def bring_up(self, *, autostart_only: bool = False) -> str | None:
+        """Configure, then activate, the managed nodes (``autostart_only``: those whose
+        ``autostart`` parameter is set), as a lifecycle manager would: configured in creation
+        order, activated in reverse, so the plant (created first of them) starts last. Returns
+        why one refused, or None."""
+        managed = [c for c in self.components if isinstance(c, ManagedComponent) and (c.autostart or not autostart_only)]
+        for node in managed:
+            node.log_refusals = False  # the caller reports the refusal, in one line
+        try:
+            for node in managed:
+                if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                    return node.refusal or f"{node.full_name}: configure refused"
+            for node in reversed(managed):
+                if node.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+                    return node.refusal or f"{node.full_name}: activate refused"
+        finally:
+            for node in managed:
+                node.log_refusals = True
+        return None
 
     def foreign_publishers(self, node: Component, topic: str) -> int:
         """Publishers of ``topic`` outside this process (DDS counts ours too)."""
@@ -348,7 +370,9 @@ def run(factories: Sequence[Callable[..., Component]], args: Sequence[str] | Non
     rclpy's own signal handlers would shut the context down at once, after which nothing can be
     published; ours only ask the loop to stop, so every node can publish its final diagnostics
     and wait for its outside subscribers' acknowledgements. A configuration error (``ValueError``
-    while creating a node) prints one line naming the parameter and exits 2, before anything runs.
+    while creating a node, or an ``autostart`` node refusing to configure) prints one line naming
+    the parameter and exits 2, before anything runs. Managed nodes without ``autostart`` wait,
+    unconfigured, for a lifecycle manager (:mod:`fxts_ros.managed`).
     ``outside_are_tools``: the nodes are the whole graph (see :class:`Container`).
     """
     prog = prog or sys.argv[0].rsplit("/", 1)[-1]
@@ -362,6 +386,9 @@ def run(factories: Sequence[Callable[..., Component]], args: Sequence[str] | Non
             for factory in factories:
                 container.add(factory)
             container.wire()
+            refused = container.bring_up(autostart_only=True)
+            if refused is not None:
+                raise ValueError(refused)
         except ValueError as exc:
             print(f"{prog}: configuration error: {exc}", file=sys.stderr)
             container.destroy()

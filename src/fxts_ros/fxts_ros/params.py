@@ -4,11 +4,15 @@ Each node lists its parameters once as :class:`Param` rows; :func:`declare` decl
 descriptors (description, read-only flag, numeric range) and returns their values. Run-time
 changes go through one set-parameters callback that rebuilds the node's settings and refuses the
 change when ``validate`` raises, so a bad value never reaches the mathematics.
+
+In a managed node (:mod:`fxts_ros.managed`) a ``read_only`` row is a *configure-time* parameter:
+it may change while the node is unconfigured (``configure`` reads it) and is refused, with the
+reason, in any other state.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,14 +35,20 @@ class Param:
     default: Any
     description: str
     read_only: bool = True
+    """Not live: fixed for good (a plain node) or until the next configure (a managed node)."""
     min_value: float | None = None
     max_value: float | None = None
     type: Parameter.Type | None = None
     """For a parameter with no default (``default`` None): its type, e.g. STRING_ARRAY."""
 
 
-def _descriptor(p: Param) -> ParameterDescriptor:
-    d = ParameterDescriptor(name=p.name, description=p.description, read_only=p.read_only)
+CONFIGURE_TIME = "read at configure: may change only while the node is unconfigured"
+
+
+def _descriptor(p: Param, *, managed: bool) -> ParameterDescriptor:
+    d = ParameterDescriptor(name=p.name, description=p.description, read_only=p.read_only and not managed)
+    if managed and p.read_only:
+        d.additional_constraints = CONFIGURE_TIME
     if p.min_value is not None and p.max_value is not None:
         if isinstance(p.default, bool):
             pass
@@ -51,8 +61,10 @@ def _descriptor(p: Param) -> ParameterDescriptor:
     return d
 
 
-def declare(node: Node, table: Sequence[Param]) -> dict[str, Any]:
+def declare(node: Node, table: Sequence[Param], *, managed: bool = False) -> dict[str, Any]:
     """Declare every parameter of ``table`` on ``node``; return ``{name: value}``.
+
+    ``managed``: ``node`` is a lifecycle node; its ``read_only`` rows are configure-time ones.
 
     Raises ValueError naming the parameter when an override is out of range or of the wrong type.
     """
@@ -60,7 +72,7 @@ def declare(node: Node, table: Sequence[Param]) -> dict[str, Any]:
     for p in table:
         try:
             initial = p.type if p.default is None and p.type is not None else p.default
-            param = node.declare_parameter(p.name, initial, _descriptor(p))
+            param = node.declare_parameter(p.name, initial, _descriptor(p, managed=managed))
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
             # rclpy rejects out-of-range or mistyped overrides before any validate() sees them;
             # raise them as configuration errors so the container reports one line and exits 2.
@@ -82,18 +94,33 @@ def install_validator(
     current: Mapping[str, Any],
     validate: Callable[[dict[str, Any]], object],
     on_change: Callable[[object], None] | None = None,
-) -> None:
+    *,
+    configure_time: Collection[str] = (),
+    refuse: Callable[[list[str]], str | None] | None = None,
+    checked: Callable[[], bool] | None = None,
+) -> Callable[[], dict[str, Any]]:
     """Validate run-time parameter changes with ``validate(values) -> settings`` (raises ValueError).
 
     The callback keeps its own copy of ``current`` (updated on every accepted change) and calls
     ``on_change(settings)`` to apply the new settings; a refused change leaves both untouched.
+    ``refuse(names)``: for a change of the ``configure_time`` parameters ``names``, the reason to
+    refuse it now, or None (a managed node's state decides). ``checked()`` False: accept without
+    validating or applying (an unconfigured node: its ``configure`` validates them all). Returns a
+    function giving the current values (what ``configure`` reads).
     """
     values = dict(current)
 
     def callback(params: list[Parameter]) -> SetParametersResult:
+        if refuse is not None:
+            reason = refuse([p.name for p in params if p.name in configure_time])
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
         proposed = dict(values)
         for p in params:
             proposed[p.name] = _plain(p.value)
+        if checked is not None and not checked():
+            values.update((k, v) for k, v in proposed.items() if k in values)
+            return SetParametersResult(successful=True)
         try:
             settings = validate(proposed)
         except ValueError as exc:
@@ -104,3 +131,9 @@ def install_validator(
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(callback)
+    return lambda: dict(values)
+
+
+def configure_time_names(table: Sequence[Param]) -> frozenset[str]:
+    """The rows of ``table`` that a managed node reads at configure."""
+    return frozenset(p.name for p in table if p.read_only)

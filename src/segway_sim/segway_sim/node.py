@@ -4,6 +4,15 @@ The node only moves numbers between messages and :mod:`segway_sim.integrator`; t
 (lockstep or realtime) is described in docs/protocol.md. It is a component: whatever hosts it
 (its own process, or a container with the rest of the graph) calls :meth:`SegwaySimNode.poll`,
 where it steps.
+
+It is a managed node (:mod:`fxts_ros.managed`): ``configure`` validates the parameters and sets
+the state to ``x0``; ``activate`` opens the start gate and steps; ``deactivate`` stops stepping
+and publishing, holding the state (``activate`` resumes from it, the realtime clock re-anchored
+so that no steps are made up); ``cleanup`` forgets the run (the next configure starts at ``x0``).
+Without commands it never applies a stale or unbounded voltage: every command is saturated to
+``u_max``; in lockstep it waits ``command_timeout_s`` for the command of each step and then ends
+the run as failed; in realtime a command is applied for at most ``command_hold_s``, then 0 V
+until a new one arrives (counted as ``stale_steps``).
 """
 
 from __future__ import annotations
@@ -18,10 +27,10 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
 from fxts_ros import container, diagnostics, qos, topics
-from fxts_ros.component import Component
 from fxts_ros.container import Container
 from fxts_ros.gate import Readers, StartGate
-from fxts_ros.params import Param, declare, install_validator
+from fxts_ros.managed import ManagedComponent
+from fxts_ros.params import Param
 from fxts_ros.timebase import NS_PER_S
 from segway_sim.integrator import rk4_step
 from segway_sim.settings import PlantSettings
@@ -34,6 +43,8 @@ PARAMS = (
     Param("mode", _D.mode, "lockstep (wait for each command; deterministic) or realtime (wall clock)."),
     Param("duration_s", _D.duration_s, "Simulated time after which the plant stops by itself [s]; 0: never."),
     Param("command_timeout_s", _D.command_timeout_s, "Lockstep: wall time to wait for a command [s].", read_only=False),
+    Param("command_hold_s", _D.command_hold_s,
+          "Realtime: longest a command is applied without a newer one [s]; then 0 V.", read_only=False),
     Param("expected_subscribers", _D.expected_subscribers, "State subscriptions to wait for before step 0."),
     Param("expected_readers", None, "Node names that must be among those subscriptions (default: any).",
           type=Parameter.Type.STRING_ARRAY),
@@ -41,26 +52,44 @@ PARAMS = (
 )
 
 
-class SegwaySimNode(Component):
+class SegwaySimNode(ManagedComponent):
     """Publishes SegwayState and /clock every step; applies VoltageCommand (saturated)."""
 
     ends_run = True
 
     def __init__(self, *, host: Container) -> None:
         super().__init__("segway_sim", host=host)
-        values = declare(self, PARAMS)
-        self.settings = PlantSettings.from_mapping(values)
-        install_validator(self, values, PlantSettings.from_mapping, self._apply_settings)
+        self.declare_table(PARAMS, PlantSettings.from_mapping, self._apply_settings)
+        self._apply_settings(PlantSettings())
         self._state_pub = self.stream_publisher(SegwayState, topics.STATE, qos.STREAM)
         self._clock_pub = self.stream_publisher(Clock, topics.CLOCK, qos.STREAM)
         self.stream_subscription(VoltageCommand, topics.VOLTAGE, self._on_command, qos.STREAM_SUB_LATE)
         self.diag = diagnostics.Diagnostics(self, status=self._status)
+        self.diag.published.update({topics.STATE: 0, topics.CLOCK: 0})
+        self.diag.counters.update(
+            steps=0, rejected_nonfinite=0, rejected_wrong_step=0, saturated=0, stale_steps=0, lag_s=0.0, finished=0
+        )
+        self._last_error = ""
+        self._reset()
 
+    # -- lifecycle -------------------------------------------------------------------------
+    def configure(self) -> None:
+        """Validate the parameters together; the state starts at ``x0``."""
+        self._apply_settings(PlantSettings.from_mapping(self.parameter_values()))
+        self._reset()
+
+    def activate(self) -> None:
+        self._resumed = self._started
+
+    def cleanup(self) -> None:
+        self._reset()
+
+    def _reset(self) -> None:
         s = self.settings
-        self._lockstep = s.mode == "lockstep"
         self._gate = StartGate(self, [Readers(self._state_pub, s.expected_subscribers, s.expected_readers)],
                                timeout_s=s.start_timeout_s)
         self._started = False
+        self._resumed = False  # activated again after a deactivate: re-anchor the clocks
         self._x = tuple(float(v) for v in s.x0)
         self._k = 0
         self._u_applied = 0.0
@@ -68,14 +97,11 @@ class SegwaySimNode(Component):
         self._command: float | None = None  # lockstep: valid command for step _awaiting
         self._deadline = math.inf  # lockstep: wall time by which that command must have come
         self._wait_s = 0.0
-        self._latest_u = 0.0  # realtime: latest valid command, held
+        self._latest_u = 0.0  # realtime: latest valid command, held for command_hold_s
+        self._latest_at = -math.inf  # realtime: wall time it came
         self._lag_s = 0.0
         self._t_first = time.monotonic()  # wall time of state 0, for the achieved rate
-        self.diag.published.update({topics.STATE: 0, topics.CLOCK: 0})
-        self.diag.counters.update(
-            steps=0, rejected_nonfinite=0, rejected_wrong_step=0, saturated=0, lag_s=0.0, finished=0
-        )
-        self._last_error = ""
+        self.diag.counters["steps"] = 0
 
     # -- parameters ------------------------------------------------------------------------
     def _apply_settings(self, settings: object) -> None:
@@ -116,6 +142,7 @@ class SegwaySimNode(Component):
             self._command = u
         else:
             self._latest_u = u
+            self._latest_at = time.monotonic()
 
     def _saturate(self, u: float) -> float:
         u_max = self.settings.u_max
@@ -131,8 +158,10 @@ class SegwaySimNode(Component):
         self.diag.counters["steps"] = self._k
 
     # -- work (driven by the container) -----------------------------------------------------
-    def poll(self, now: float) -> float:
+    def poll_active(self, now: float) -> float:
         """Open the start gate, then step: on each command (lockstep) or on the wall clock."""
+        if self._resumed:
+            self._resume(now)
         if not self._started:
             if not self._gate.is_open:
                 failed = self._gate.check(now)
@@ -152,6 +181,12 @@ class SegwaySimNode(Component):
         # matching, docs/protocol.md): the graph is still connecting.
         s = self.settings
         self._expect(now, max(s.command_timeout_s, s.start_timeout_s))
+
+    def _resume(self, now: float) -> None:
+        """Activated again: the time spent inactive is not the controller's, nor due steps."""
+        self._resumed = False
+        self._deadline = now + self._wait_s
+        self._t_first = now - self._k * self.settings.dt
 
     def _expect(self, now: float, wait_s: float) -> None:
         self._awaiting = self._k
@@ -183,7 +218,11 @@ class SegwaySimNode(Component):
         due = self._t_first + (self._k + 1) * dt
         if now < due:
             return due
-        self._advance(self._latest_u)
+        u = self._latest_u
+        if now - self._latest_at > self.settings.command_hold_s and self._latest_at > -math.inf:
+            u = 0.0  # the controller went quiet: no stale voltage
+            self.diag.count("stale_steps")
+        self._advance(u)
         self._publish_state()
         self._lag_s = max(0.0, now - due)
         self.diag.counters["lag_s"] = round(self._lag_s, 6)

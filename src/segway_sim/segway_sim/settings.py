@@ -28,6 +28,9 @@ class PlantSettings:
     """Simulated time after which the plant stops by itself [s]; 0 runs until stopped."""
     command_timeout_s: float = 10.0
     """Lockstep: wall time to wait for a valid command before giving up with an error [s]."""
+    command_hold_s: float = 0.05
+    """Realtime: longest a command is applied without a newer one [s]; after it, 0 V (never a
+    stale voltage: the controller stopped, or was deactivated)."""
     expected_subscribers: int = 0
     """Number of /segway/state subscriptions to wait for (by discovery) before step 0."""
     expected_readers: tuple[str, ...] = ()
@@ -68,7 +71,7 @@ class PlantSettings:
         if self.duration_s > 0 and abs(self.duration_s / self.dt - self.steps) > 1e-6:
             msg = f"segway_sim.duration_s must be a multiple of dt={self.dt} (got {self.duration_s})"
             raise ValueError(msg)
-        for name in ("command_timeout_s", "start_timeout_s"):
+        for name in ("command_timeout_s", "command_hold_s", "start_timeout_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 msg = f"segway_sim.{name} must be > 0 s (got {value})"

@@ -1,0 +1,141 @@
+"""The launcher's lifecycle manager: takes a run's managed nodes to active through their services.
+
+As nav2's lifecycle manager does, it is a plain client of the standard services
+(``<node>/get_state``, ``<node>/change_state``): it waits until every node answers, configures
+them all at once, then activates the controller and the planner, and the plant last (the plant's
+first state must find both acting on it). The nodes may live in any process of the run, or on
+another host of its domain: the manager only sees services.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+
+import rclpy
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from fxts_ros.domain import isolated_env
+
+__all__ = ["MANAGED", "ACTIVATION_WAVES", "LifecycleError", "LifecycleManager"]
+
+MANAGED = ("segway_sim", "fxts_planner", "fxts_controller")
+"""The managed nodes of a run (the recorder is a plain node: it records from its start)."""
+ACTIVATION_WAVES = (("fxts_controller", "fxts_planner"), ("segway_sim",))
+"""Activated wave by wave: the plant last."""
+TRANSITION_TIMEOUT_S = 5.0
+"""A transition answers in well under a second; this bounds a node that is stuck."""
+
+_TRANSITIONS = {"configure": Transition.TRANSITION_CONFIGURE, "activate": Transition.TRANSITION_ACTIVATE,
+                "deactivate": Transition.TRANSITION_DEACTIVATE, "cleanup": Transition.TRANSITION_CLEANUP}
+
+
+class LifecycleError(RuntimeError):
+    """A node did not come up; the message is one line for the user."""
+
+
+@contextmanager
+def _discovery_env(env: dict[str, str]) -> Iterator[None]:
+    """rcl reads the discovery settings from the environment at init: this process's, for once."""
+    keys = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY", "ROS_DOMAIN_ID")
+    saved = {k: os.environ.get(k) for k in keys}
+    try:
+        for k in keys:
+            if k in env:
+                os.environ[k] = env[k]
+            else:
+                os.environ.pop(k, None)
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+class LifecycleManager:
+    """A node ``fxts_lifecycle_manager`` on the run's domain, driving its managed nodes."""
+
+    def __init__(self, domain_id: int, *, namespace: str = "/", env: dict[str, str] | None = None) -> None:
+        self._ctx = Context()
+        with _discovery_env(env if env is not None else isolated_env(domain_id)):
+            rclpy.init(context=self._ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        self._node = rclpy.create_node("fxts_lifecycle_manager", namespace=namespace, context=self._ctx,
+                                       start_parameter_services=False)
+        self._executor = SingleThreadedExecutor(context=self._ctx)
+        self._executor.add_node(self._node)
+        self._get: dict[str, object] = {}
+        self._change: dict[str, object] = {}
+
+    def _clients(self, node: str) -> tuple[object, object]:
+        if node not in self._change:
+            self._get[node] = self._node.create_client(GetState, f"{node}/get_state")
+            self._change[node] = self._node.create_client(ChangeState, f"{node}/change_state")
+        return self._get[node], self._change[node]
+
+    def wait_for(self, nodes: Sequence[str], *, timeout_s: float, alive: Callable[[], str | None]) -> None:
+        """Until every node of ``nodes`` offers its lifecycle services; ``alive()`` names a
+        reason to give up (a process that died, a stop request). Raises LifecycleError."""
+        deadline = time.monotonic() + timeout_s
+        waiting = list(nodes)
+        while waiting:
+            waiting = [n for n in waiting if not self._clients(n)[1].service_is_ready()]  # type: ignore[attr-defined]
+            if not waiting:
+                return
+            problem = alive()
+            if problem is not None:
+                raise LifecycleError(problem)
+            if time.monotonic() > deadline:
+                msg = f"{', '.join(waiting)} did not offer lifecycle services within {timeout_s:g} s"
+                raise LifecycleError(msg)
+            self._executor.spin_once(timeout_sec=0.02)
+
+    def state(self, node: str) -> str:
+        """The node's current state label (``unconfigured``, ``inactive``, ``active``, ...)."""
+        future = self._clients(node)[0].call_async(GetState.Request())  # type: ignore[attr-defined]
+        self._executor.spin_until_future_complete(future, timeout_sec=TRANSITION_TIMEOUT_S)
+        if not future.done():
+            msg = f"{node} did not answer get_state within {TRANSITION_TIMEOUT_S:g} s"
+            raise LifecycleError(msg)
+        return str(future.result().current_state.label)
+
+    def change(self, nodes: Sequence[str], transition: str) -> list[str]:
+        """Ask every node of ``nodes`` for ``transition`` at once; the nodes that refused it."""
+        request = ChangeState.Request()
+        request.transition.id = _TRANSITIONS[transition]
+        futures = {n: self._clients(n)[1].call_async(request) for n in nodes}  # type: ignore[attr-defined]
+        deadline = time.monotonic() + TRANSITION_TIMEOUT_S
+        while not all(f.done() for f in futures.values()) and time.monotonic() < deadline:
+            self._executor.spin_once(timeout_sec=0.02)
+        late = [n for n, f in futures.items() if not f.done()]
+        if late:
+            msg = f"{', '.join(late)} did not answer {transition} within {TRANSITION_TIMEOUT_S:g} s"
+            raise LifecycleError(msg)
+        return [n for n, f in futures.items() if not f.result().success]
+
+    def bring_up(self, nodes: Sequence[str] = MANAGED) -> list[tuple[str, str]]:
+        """Configure ``nodes`` at once, then activate them wave by wave (the plant last).
+
+        Returns ``[(node, transition)]`` of the refusals (empty: every node is active).
+        """
+        refused = self.change(nodes, "configure")
+        if refused:
+            return [(n, "configure") for n in refused]
+        for wave in ACTIVATION_WAVES:
+            present = [n for n in wave if n in nodes]
+            refused = self.change(present, "activate") if present else []
+            if refused:
+                return [(n, "activate") for n in refused]
+        return []
+
+    def close(self) -> None:
+        self._executor.shutdown(timeout_sec=0)
+        self._node.destroy_node()
+        rclpy.try_shutdown(context=self._ctx)
