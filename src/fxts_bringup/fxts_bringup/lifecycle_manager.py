@@ -19,6 +19,7 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from fxts_ros.domain import isolated_env
@@ -73,6 +74,20 @@ class LifecycleManager:
         self._executor.add_node(self._node)
         self._get: dict[str, object] = {}
         self._change: dict[str, object] = {}
+
+    @property
+    def node(self) -> Node:
+        """The manager's own rclpy node (for more clients on the run's domain)."""
+        return self._node
+
+    def spin_until(self, done: Callable[[], bool], timeout_s: float) -> bool:
+        """Serve the manager's node until ``done()`` or ``timeout_s``; whether ``done()``."""
+        deadline = time.monotonic() + timeout_s
+        while not done():
+            if time.monotonic() > deadline:
+                return False
+            self._executor.spin_once(timeout_sec=0.01)
+        return True
 
     def _clients(self, node: str) -> tuple[object, object]:
         if node not in self._change:

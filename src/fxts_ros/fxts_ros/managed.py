@@ -35,8 +35,9 @@ from typing import Any
 
 from collections.abc import Sequence
 
-from lifecycle_msgs.msg import State
+from lifecycle_msgs.msg import State, Transition
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallbackReturn
 
 from fxts_ros.component import Component
@@ -47,6 +48,9 @@ __all__ = ["ManagedComponent", "UNCONFIGURED", "INACTIVE", "ACTIVE"]
 UNCONFIGURED = "unconfigured"
 INACTIVE = "inactive"
 ACTIVE = "active"
+
+_TRANSITION_NAMES = {v: k.removeprefix("TRANSITION_").lower() for k, v in vars(Transition).items()
+                     if k.startswith("TRANSITION_") and isinstance(v, int)}
 
 SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE
@@ -74,6 +78,26 @@ class ManagedComponent(LifecycleNodeMixin, Component):
         self.autostart = bool(self.declare_parameter("autostart", False, ParameterDescriptor(
             description="Configure and activate at start, without a lifecycle manager.", read_only=True)).value)
         self._values: Callable[[], dict[str, Any]] = dict
+        self._answer_invalid_transitions()
+
+    def _answer_invalid_transitions(self) -> None:
+        """rclpy's change_state service raises on a transition the current state does not have
+        (rclcpp answers ``success: false``); raising would end the node, so answer like rclcpp."""
+        service = self._service_change_state
+        answer = service.callback
+
+        def change_state(request: Any, response: Any) -> Any:
+            try:
+                return answer(request, response)
+            except _rclpy.RCLError:
+                t = request.transition
+                name = t.label or _TRANSITION_NAMES.get(t.id, str(t.id))
+                self.refusal = f"no transition {name} from the {self.lifecycle_state} state"
+                self.get_logger().warn(f"refused: {self.refusal}")
+                response.success = False
+                return response
+
+        service.callback = change_state
 
     def declare_table(self, table: Sequence[Param], settings_from: Callable[[dict[str, Any]], object],
                       apply: Callable[[Any], None]) -> dict[str, Any]:
