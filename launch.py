@@ -65,6 +65,10 @@ def parser() -> argparse.ArgumentParser:
                      help="wall-clock limit of the run [s] (default 60 + 60 x duration)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures and report.md")
     run.add_argument("--quiet", action="store_true", help="no progress lines")
+    run.add_argument("--namespace", default="/", metavar="NS",
+                     help="put every node and our relative topics under NS (e.g. /robot1); /clock and "
+                          "/diagnostics stay global, and two runs on one domain under different namespaces "
+                          "record only their own messages")
     run.add_argument("--force", action="store_true",
                      help="replace the files of an earlier run in --out (without it such a directory is refused)")
     comp = run.add_argument_group(
@@ -154,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
                            duration_s=args.duration, mode=args.mode, domain_id=args.domain_id,
                            timeout_s=args.timeout, plots=not args.no_plots, quiet=args.quiet,
                            isolated=args.isolated, groups=args.groups, components=components,
-                           force=args.force))
+                           force=args.force, namespace=args.namespace))
     if args.command == "compare":
         from fxts_bringup.plots import compare
 

@@ -156,7 +156,7 @@ def compare(dirs: list[Path], out: Path) -> Path:
     runs = []
     for d in dirs:
         summary = json.loads((d / "summary.json").read_text())
-        runs.append((d, summary, numbers_from_summary(summary), load_run(d / "run.mcap")))
+        runs.append((d, summary, numbers_from_summary(summary), load_run(d / "run.mcap", summary.get("namespace", "/"))))
     n = len(runs)
     fig, axes = plt.subplots(3, n, figsize=(6.5 * n, 12), squeeze=False)
     for col, (d, summary, numbers, run) in enumerate(runs):

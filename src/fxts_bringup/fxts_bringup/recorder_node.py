@@ -51,6 +51,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from fxts_bringup import bagqos, msgdefs
+from fxts_bringup.own_messages import in_namespace, owner_filter, publishers_in
 from fxts_ros import container, diagnostics, qos, topics
 from fxts_ros.component import Component
 from fxts_ros.container import Container
@@ -89,22 +90,29 @@ PARAMS = (
 )
 
 
-def known_topics() -> dict[str, tuple[str, DurabilityPolicy]]:
-    """Topics subscribed up front: ``{absolute name: (type, durability their publishers offer)}``."""
+def known_topics(namespace: str = "/") -> dict[str, tuple[str, DurabilityPolicy]]:
+    """Topics subscribed up front: ``{absolute name: (type, durability their publishers offer)}``;
+    our relative topics under ``namespace``, the ROS-wide ones as they are."""
 
     def absolute(name: str) -> str:
-        return name if name.startswith("/") else "/" + name
+        return name if name.startswith("/") else f"{namespace.rstrip('/')}/{name}"
 
     return {
         absolute(topics.STATE): ("fxts_msgs/msg/SegwayState", qos.STREAM.durability),
         absolute(topics.VOLTAGE): ("fxts_msgs/msg/VoltageCommand", qos.STREAM.durability),
         absolute(topics.CONTROLLER_STATUS): ("fxts_msgs/msg/ControllerStatus", qos.STREAM.durability),
         absolute(topics.REFERENCE): ("fxts_msgs/msg/PlannerReference", qos.REFERENCE.durability),
-        topics.CLOCK: ("rosgraph_msgs/msg/Clock", qos.STREAM.durability),
-        topics.DIAGNOSTICS: ("diagnostic_msgs/msg/DiagnosticArray", qos.DIAGNOSTICS.durability),
-        "/rosout": ("rcl_interfaces/msg/Log", DurabilityPolicy.TRANSIENT_LOCAL),
-        "/parameter_events": ("rcl_interfaces/msg/ParameterEvent", DurabilityPolicy.VOLATILE),
+        **{name: (type_name, durability) for name, (type_name, durability) in SHARED_TOPICS.items()},
     }
+
+
+SHARED_TOPICS = {
+    topics.CLOCK: ("rosgraph_msgs/msg/Clock", qos.STREAM.durability),
+    topics.DIAGNOSTICS: ("diagnostic_msgs/msg/DiagnosticArray", qos.DIAGNOSTICS.durability),
+    "/rosout": ("rcl_interfaces/msg/Log", DurabilityPolicy.TRANSIENT_LOCAL),
+    "/parameter_events": ("rcl_interfaces/msg/ParameterEvent", DurabilityPolicy.VOLATILE),
+}
+"""The ROS-wide topics every graph on a domain shares, whatever its namespace."""
 
 
 def import_type(type_name: str) -> Any:
@@ -179,6 +187,9 @@ class Recorder(Component):
         self._skipped: dict[str, str] = {}
         self._latest_clock_ns: int | None = None
         self._clock_topic = topics.CLOCK
+        self._namespace = self.get_namespace()
+        """The run's namespace: its topics, and on the shared ones its nodes' messages only."""
+        self._not_ours = 0
         self._t_start = time.monotonic()
         self._finished = False
         self._bus = host.bus
@@ -195,7 +206,7 @@ class Recorder(Component):
         self._writer = Writer(self._file, chunk_size=self._chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library=LIBRARY)
         self._add = self._writer.add_message
-        for name, (type_name, durability) in known_topics().items():
+        for name, (type_name, durability) in known_topics(self._namespace).items():
             if not self._bus.outlets(name):
                 self._subscribe(name, type_name, ReliabilityPolicy.RELIABLE, durability)
         self._write_status(state="ready")
@@ -277,11 +288,14 @@ class Recorder(Component):
 
     def poll_graph(self) -> None:
         """Subscribe to new topics; re-subscribe where a publisher's offer is incompatible."""
+        ns = self._namespace
         for name, types in self.get_topic_names_and_types():
-            if len(types) != 1 or name in self._skipped:
+            if len(types) != 1 or name in self._skipped or not in_namespace(name, ns):
                 continue
-            if name not in self._topics and self._bus.outlets(name) and self.host.foreign_publishers(self, name) <= 0:
-                continue  # published in this process only: the bus delivers it
+            outlets = self._bus.outlets(name)
+            if name not in self._topics and outlets and publishers_in(
+                    self.get_publishers_info_by_topic(name), ns) <= len(outlets):
+                continue  # published in this process only (in this namespace): the bus delivers it
             infos = self.get_publishers_info_by_topic(name)
             topic = self._topics.get(name)
             if topic is not None and topic.retired:
@@ -338,6 +352,7 @@ class Recorder(Component):
         # Only after the retired subscriptions are gone: a newer message ends the de-duplication.
         dedupe_end = None if topic.retired_newest_ns is None else topic.retired_newest_ns + DEDUPE_MARGIN_NS
         kind = self._kind(topic.name)
+        ours = owner_filter(topic.name, self._namespace, cls)
         n = taken = 0
         while taken < limit:
             got = take(cls, True)
@@ -347,6 +362,9 @@ class Recorder(Component):
             data, info = got
             if is_echo is not None and is_echo(topic.name, data):
                 continue  # this process's own message, recorded from the bus already
+            if ours is not None and not ours(data):
+                self._not_ours += 1  # another namespace's node on a shared topic
+                continue
             source = info["source_timestamp"]
             if written is not None and source:
                 key = (source, info["publication_sequence_number"])
@@ -432,6 +450,7 @@ class Recorder(Component):
             "counts": self.counts(),
             "subscribed": sorted({*self._topics, *self._local}),
             "skipped": self._skipped,
+            "other_namespaces": self._not_ours,
         }
         tmp = f"{self._status_path}.tmp"
         with open(tmp, "w") as f:

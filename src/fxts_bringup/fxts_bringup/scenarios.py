@@ -105,9 +105,11 @@ class Scenario:
             mode=str(sim.get("mode", "lockstep")),
         )
 
-    def params_yaml(self) -> str:
-        """The parameter file handed to every node."""
-        doc = {n: {"ros__parameters": self.params[n]} for n in NODES}
+    def params_yaml(self, namespace: str = "/") -> str:
+        """The parameter file handed to every node (under ``namespace``, its sections are named
+        ``/ns/node``: a plain ``node`` section matches only a node in the root namespace)."""
+        ns = "" if namespace == "/" else namespace
+        doc = {f"{ns}/{n}" if ns else n: {"ros__parameters": self.params[n]} for n in NODES}
         return yaml.safe_dump(doc, sort_keys=False, default_flow_style=False)
 
 

@@ -114,8 +114,15 @@ def _decode_mcap_ros2(cache: dict[str, Any], conn: Any, raw: bytes) -> Any:
     return decoder(raw)
 
 
-def load_run(path: str | Path) -> Run:
-    """Decode the topics the summary and plots need."""
+def run_topics(namespace: str = "/") -> tuple[str, str, str, str]:
+    """The state, voltage, reference and controller-status topics of a run under ``namespace``."""
+    ns = namespace.rstrip("/")
+    return tuple(ns + t for t in (STATE, VOLTAGE, REFERENCE, STATUS))  # type: ignore[return-value]
+
+
+def load_run(path: str | Path, namespace: str = "/") -> Run:
+    """Decode the topics the summary and plots need (the run's nodes under ``namespace``)."""
+    STATE, VOLTAGE, REFERENCE, STATUS = run_topics(namespace)  # noqa: N806 - the module's names, resolved
     path = Path(path)
     run = Run()
     run.recorded, run.log_span_s = recorded_counts(path)
@@ -266,14 +273,14 @@ def loop_speed(run: Run) -> tuple[float | None, float | None]:
 
 def summarize(
     path: str | Path, numbers: Numbers, *, wall_time_s: float | None = None, run: Run | None = None,
-    aborted: str | None = None, composition: dict[str, list[str]] | None = None,
+    aborted: str | None = None, composition: dict[str, list[str]] | None = None, namespace: str = "/",
 ) -> dict[str, Any]:
     """The summary of the run recorded at ``path`` (see the module docstring and docs/interfaces.md).
 
     ``aborted`` is the reason the run was stopped early (None: it completed); ``composition`` is
-    ``{process name: node names}`` as the launcher started them.
+    ``{process name: node names}`` as the launcher started them; ``namespace`` the nodes'.
     """
-    run = run if run is not None else load_run(path)
+    run = run if run is not None else load_run(path, namespace)
     period_ns = round(numbers.period_s * NS_PER_S)
     bounds = np.array(numbers.x_t_bounds, dtype=float)
     c, d, u_max = numbers.c, numbers.d, numbers.u_max
@@ -324,6 +331,7 @@ def summarize(
         "controller_mode": numbers.controller_mode,
         "mode": numbers.mode,
         "composition": composition,
+        "namespace": namespace,
         "loop_real_time_factor": loop_rtf,
         "exchanges_per_s": exchanges,
         "sim_time_s": sim_time_s,

@@ -53,7 +53,11 @@ class Diagnostics:
         level, message = self._status()
         self.published[topics.DIAGNOSTICS] = self.published.get(topics.DIAGNOSTICS, 0) + 1
         values = [KeyValue(key=k, value=str(v)) for k, v in self.counters.items()]
-        values += [KeyValue(key=published_key(t), value=str(n)) for t, n in self.published.items()]
+        resolve = self._node.resolve_topic_name  # the topics as recorded (under the node's namespace)
+        values += [KeyValue(key=published_key(resolve(t)), value=str(n)) for t, n in self.published.items()]
+        lifecycle = getattr(self._node, "lifecycle_state", None)
+        if lifecycle is not None:
+            values.append(KeyValue(key="lifecycle_state", value=lifecycle))
         if self._final:
             # Marks the node's last message: its published counts are complete (a node that was
             # killed never sends one, and the summary then knows its counts are not final).

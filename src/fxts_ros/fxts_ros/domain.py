@@ -42,19 +42,22 @@ def _port_free(domain_id: int) -> bool:
 
 
 @contextlib.contextmanager
-def reserve_domain_id(preferred: int | None = None) -> Iterator[int]:
+def reserve_domain_id(preferred: int | None = None, *, namespace: str = "/") -> Iterator[int]:
     """Hold a domain id for the duration of the ``with`` block.
 
     ``preferred`` is used when given (and locked, so two runs asking for it are told at once);
-    otherwise the first free id of :data:`DOMAIN_IDS` is taken.
+    otherwise the first free id of :data:`DOMAIN_IDS` is taken. A run under a ``namespace`` other
+    than the root shares ``preferred`` with runs under other namespaces (its nodes and topics are
+    its own), not with another run under the same namespace.
     """
     lock_dir = Path(tempfile.gettempdir())
     candidates = [preferred] if preferred is not None else list(DOMAIN_IDS)
+    tag = "" if preferred is None or namespace == "/" else namespace.replace("/", "_")
     for domain_id in candidates:
         if not 0 <= domain_id <= 232:
             msg = f"ROS domain id must be in 0..232, got {domain_id}"
             raise ValueError(msg)
-        fd = os.open(lock_dir / f"fxts-ros-domain-{domain_id}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+        fd = os.open(lock_dir / f"fxts-ros-domain-{domain_id}{tag}.lock", os.O_CREAT | os.O_RDWR, 0o666)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -69,7 +72,8 @@ def reserve_domain_id(preferred: int | None = None) -> Iterator[int]:
             os.close(fd)
         return
     if preferred is not None:
-        msg = f"ROS domain id {preferred} is in use by another fxts run on this machine"
+        under = "" if namespace == "/" else f" under {namespace}"
+        msg = f"ROS domain id {preferred} is in use by another fxts run{under} on this machine"
         raise RuntimeError(msg)
     msg = "no free ROS domain id in 1..101 on this machine"
     raise RuntimeError(msg)

@@ -1,0 +1,73 @@
+"""Which messages on a domain belong to a run under a namespace (what its recorder keeps).
+
+Two runs on one ROS domain under ``/robot1`` and ``/robot2`` have their own topics
+(``/robot1/segway/state``, ...) but share the ROS-wide ones. The recorder of ``/robot1``
+therefore records
+
+* topics under ``/robot1`` only (and, in the root namespace, every topic, as before);
+* on ``/diagnostics``, ``/rosout`` and ``/parameter_events``, only messages of nodes under
+  ``/robot1``: each such message names its node (a ``DiagnosticStatus.name``, a ``Log.name``,
+  the logger ``robot1.segway_sim``, a ``ParameterEvent.node``);
+* on ``/clock``, which names nobody, only what publishers under ``/robot1`` send when it can tell
+  them apart: in a composed run the plant's clock comes in-process and another run's plant is
+  never subscribed; a recorder in a process of its own (``--isolated``) receives every
+  ``/clock`` of the domain, as any ROS node would (give such runs their own domain id).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from rclpy.serialization import deserialize_message
+
+from fxts_ros import topics
+
+__all__ = ["in_namespace", "owner_filter", "publishers_in"]
+
+SHARED = (topics.CLOCK, topics.DIAGNOSTICS, "/rosout", "/parameter_events")
+
+
+def _prefix(namespace: str) -> str:
+    return namespace.rstrip("/") + "/"
+
+
+def in_namespace(topic: str, namespace: str) -> bool:
+    """Whether a run in ``namespace`` records ``topic`` at all."""
+    return namespace == "/" or topic.startswith(_prefix(namespace)) or topic in SHARED
+
+
+def publishers_in(infos: Iterable[Any], namespace: str) -> int:
+    """How many of the publishers ``infos`` (rclpy TopicEndpointInfo) are nodes of ``namespace``."""
+    if namespace == "/":
+        return sum(1 for _ in infos)
+    prefix = _prefix(namespace)
+    return sum(1 for i in infos if _prefix(i.node_namespace).startswith(prefix))
+
+
+def owner_filter(topic: str, namespace: str, msg_type: Any) -> Callable[[bytes], bool] | None:
+    """For a shared topic that names its nodes, a test of a serialised message: whether a node of
+    ``namespace`` sent it. None when every message is kept (the root namespace, other topics)."""
+    if namespace == "/":
+        return None
+    prefix = _prefix(namespace)
+    if topic == topics.DIAGNOSTICS:
+        def node_names(msg: Any) -> list[str]:
+            return [st.name for st in msg.status]
+    elif topic == "/rosout":
+        def node_names(msg: Any) -> list[str]:
+            return ["/" + msg.name.replace(".", "/")]  # the logger of /robot1/segway_sim: robot1.segway_sim
+    elif topic == "/parameter_events":
+        def node_names(msg: Any) -> list[str]:
+            return [msg.node]
+    else:
+        return None
+
+    def ours(data: bytes) -> bool:
+        try:
+            names = node_names(deserialize_message(data, msg_type))
+        except Exception:  # noqa: BLE001 - a malformed message names nobody of ours
+            return False
+        return bool(names) and all(n.startswith(prefix) for n in names)
+
+    return ours
