@@ -9,6 +9,7 @@
     launch.py topics list [--domain-id N]
     launch.py echo TOPIC [--domain-id N] [--count N]
     launch.py hz TOPIC [--domain-id N]
+    launch.py node NAME [--domain-id N] [--namespace NS] [--manual] [--ros-args ...]
     launch.py repair DIR/run.mcap [--out FILE]
     launch.py sweep [--scenario paper1] [--n 200] [--modes fxt exponential] [--out DIR] ...
 
@@ -39,6 +40,13 @@ def _add_domain(p: argparse.ArgumentParser, *, default: int | None) -> None:
     else:
         p.add_argument("--domain-id", type=int, default=default,
                        help=f"ROS domain id of the graph to join (default: $ROS_DOMAIN_ID or 0, now {default})")
+
+
+def _add_discovery(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--discovery", choices=["localhost", "subnet", "off"], default="localhost",
+                   help="how far DDS discovery looks for the rest of the graph (ROS_AUTOMATIC_DISCOVERY_RANGE)")
+    p.add_argument("--peer", dest="peers", action="append", default=None, metavar="HOST",
+                   help="also discover the graph on HOST (ROS_STATIC_PEERS); repeatable (default: none)")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -121,6 +129,20 @@ def parser() -> argparse.ArgumentParser:
     hz.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (0: never)")
     _add_domain(hz, default=_domain_default())
 
+    one = command("node", "start one node on its own, joining a running graph (remap it with --ros-args)")
+    one.add_argument("name", metavar="NAME", choices=["segway_sim", "fxts_controller", "fxts_planner", "fxts_recorder"],
+                     help="segway_sim, fxts_controller, fxts_planner or fxts_recorder")
+    one.add_argument("--namespace", default="/", metavar="NS", help="the node's namespace (its relative topics follow)")
+    one.add_argument("--manual", action="store_true",
+                     help="leave a managed node unconfigured for a lifecycle manager (default: it configures "
+                          "and activates itself)")
+    _add_discovery(one)
+    _add_domain(one, default=_domain_default())
+    one.usage = "launch.py node NAME [--domain-id N] [--namespace NS] [--manual] [--discovery ...] [--peer HOST]... " \
+                "[--ros-args ARG...]"
+    one.epilog = ("Everything after --ros-args goes to the node as is: -r FROM:=TO remaps a topic, "
+                  "-p NAME:=VALUE sets a parameter, --params-file FILE reads a parameter file.")
+
     fix = command("repair", "rebuild a valid MCAP from a truncated one (recorder or launcher killed)")
     fix.add_argument("bag", type=Path, help="the MCAP file, or a run directory (its run.mcap)")
     fix.add_argument("--out", type=Path, default=None,
@@ -138,7 +160,13 @@ def _bag(path: Path) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     ap = parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # ``--ros-args ...`` belongs to the node (launch.py node): everything after it is passed on.
+    ros_args = argv[argv.index("--ros-args") + 1:] if "--ros-args" in argv else []
+    argv = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
     args, rest = ap.parse_known_args(argv)
+    if ros_args and args.command != "node":
+        ap.error("--ros-args is for launch.py node (run takes --set NODE.PARAM=VALUE)")
     if args.command == "sweep":
         from fxts_bringup.sweep import main as sweep_main
 
@@ -169,6 +197,11 @@ def main(argv: list[str] | None = None) -> int:
         path = compare(args.dirs, args.out or args.dirs[0])
         print(f"[launch] comparison: {path}")
         return 0
+    if args.command == "node":
+        from fxts_bringup.single_node import main as node_main
+
+        return node_main(args.name, domain_id=args.domain_id, namespace=args.namespace, manual=args.manual,
+                         ros_args=ros_args, discovery=args.discovery, peers=args.peers or ())
     if args.command == "repair":
         from fxts_bringup.repair import main as repair_main
 

@@ -53,7 +53,7 @@ def main() -> int:
     plans.publish(plan)
     time.sleep(0.2)
     for step in range(1, args.steps + 1):
-        s = SegwayState(step=step, p=-0.5, v=0.0, theta=0.05, omega=0.0, lockstep=False)
+        s = SegwayState(step=step, p=0.3, v=0.5, theta=0.1, omega=0.5, lockstep=False)  # moving away: u_l != 0
         s.header.stamp.sec, s.header.stamp.nanosec = divmod(step * DT_NS, 1_000_000_000)
         s.header.frame_id = "base_link"
         states.publish(s)

@@ -347,7 +347,7 @@ def _check_namespace(namespace: str) -> None:
     try:
         validate_namespace(namespace)
     except InvalidNamespaceException as exc:
-        reason = str(exc).splitlines()[0].split(": ", 1)[-1]
+        reason = str(exc).splitlines()[0].split(": ", 1)[-1].rstrip(":; ")
         msg = f"--namespace {namespace!r} is not a ROS namespace ({reason}; e.g. /robot1)"
         raise ValueError(msg) from None
 

@@ -14,21 +14,46 @@ import fcntl
 import os
 import socket
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 # Domain ids whose RTPS ports stay below the Linux ephemeral range (ROS 2 guidance: 0-101).
 DOMAIN_IDS = range(1, 102)
 
 
-def isolated_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
-    """Environment of a process on ``domain_id`` with discovery limited to this machine."""
+DISCOVERY = ("localhost", "subnet", "off")
+"""``ROS_AUTOMATIC_DISCOVERY_RANGE`` choices: this machine (the default of every run), the local
+subnet, or none (static peers only)."""
+
+
+def discovery_env(domain_id: int, base: dict[str, str] | None = None, *, discovery: str = "localhost",
+                  peers: Sequence[str] = ()) -> dict[str, str]:
+    """Environment of a process on ``domain_id`` discovering ``discovery``-wide, and also the
+    hosts ``peers`` (``ROS_STATIC_PEERS``: addresses or names of machines of the same graph).
+
+    Raises ValueError for an unknown ``discovery`` or a malformed peer.
+    """
+    if discovery not in DISCOVERY:
+        msg = f"--discovery must be one of {', '.join(DISCOVERY)}, got {discovery!r}"
+        raise ValueError(msg)
+    bad = [p for p in peers if not p or any(c in p for c in "; \t")]
+    if bad:
+        msg = f"--peer takes a host name or address, got {bad[0]!r}"
+        raise ValueError(msg)
     env = dict(os.environ if base is None else base)
     env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery.upper()
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; conflicts with the range above
-    env.pop("ROS_STATIC_PEERS", None)
+    if peers:
+        env["ROS_STATIC_PEERS"] = ";".join(peers)
+    else:
+        env.pop("ROS_STATIC_PEERS", None)
     return env
+
+
+def isolated_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment of a process on ``domain_id`` with discovery limited to this machine."""
+    return discovery_env(domain_id, base)
 
 
 def _port_free(domain_id: int) -> bool:

@@ -1,0 +1,70 @@
+"""``launch.py node NAME``: one fxts node on its own, joining a graph that is already there.
+
+It runs the node's entry point in this process's place (``exec``: Ctrl-C and the exit code are
+the node's own) on the given domain, under the given namespace, with ``--ros-args`` passed
+through, so the node can be remapped onto another robot's topics::
+
+    launch.py node fxts_controller --domain-id 7 --ros-args \\
+        -r segway/state:=/other/odom -r segway/voltage:=/other/cmd -p lockstep:=false
+
+A managed node configures and activates itself (``-p autostart:=true``), as a node that joins a
+graph without a lifecycle manager must; ``--manual`` leaves it unconfigured for one (``ros2
+lifecycle set``, nav2's lifecycle manager). Discovery stays on this machine unless asked
+otherwise (:mod:`fxts_ros.domain`).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Sequence
+
+from fxts_bringup.processes import executable
+from fxts_ros.domain import discovery_env
+from fxts_ros.workspace import ament_env
+
+__all__ = ["NODES", "main"]
+
+NODES = {"segway_sim": ("segway_sim", "segway_sim"),
+         "fxts_controller": ("fxts_controller", "fxts_controller"),
+         "fxts_planner": ("fxts_planner", "fxts_planner"),
+         "fxts_recorder": ("fxts_bringup", "fxts_recorder")}
+MANAGED = ("segway_sim", "fxts_controller", "fxts_planner")
+
+
+def command(name: str, *, namespace: str = "/", manual: bool = False, ros_args: Sequence[str] = ()) -> list[str]:
+    """The node's command line (raises ValueError for an unknown node)."""
+    if name not in NODES:
+        msg = f"unknown node {name!r}: choose from {', '.join(NODES)}"
+        raise ValueError(msg)
+    argv = [str(executable(*NODES[name])), "--ros-args"]
+    if namespace != "/":
+        argv += ["-r", f"__ns:={namespace}"]
+    if name in MANAGED and not manual:
+        argv += ["-p", "autostart:=true"]
+    return [*argv, *(a for a in ros_args if a != "--ros-args")]
+
+
+def main(name: str, *, domain_id: int, namespace: str = "/", manual: bool = False,
+         ros_args: Sequence[str] = (), discovery: str = "localhost", peers: Sequence[str] = ()) -> int:
+    """Validate, say what runs where, and become the node. Returns 2 for invalid input."""
+    from fxts_bringup.launcher import _check_namespace  # noqa: PLC0415
+
+    try:
+        if not 0 <= domain_id <= 232:
+            msg = f"--domain-id must be in 0..232, got {domain_id}"
+            raise ValueError(msg)
+        _check_namespace(namespace)
+        argv = command(name, namespace=namespace, manual=manual, ros_args=ros_args)
+        env = discovery_env(domain_id, ament_env(), discovery=discovery, peers=peers)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"launch.py node: {exc}", file=sys.stderr)
+        return 2
+    where = f"namespace {namespace}, " if namespace != "/" else ""
+    state = "left unconfigured for a lifecycle manager" if manual and name in MANAGED else "active once configured"
+    print(f"[launch] {name} on ROS domain {domain_id} ({where}discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}"
+          f"{', peers ' + env['ROS_STATIC_PEERS'] if env.get('ROS_STATIC_PEERS') else ''}); {state}; Ctrl-C stops it",
+          flush=True)
+    env["PYTHONUNBUFFERED"] = "1"
+    os.execve(argv[0], argv, env)
+    return 0  # not reached
