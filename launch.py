@@ -43,8 +43,9 @@ def _add_domain(p: argparse.ArgumentParser, *, default: int | None) -> None:
 
 
 def _add_discovery(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--discovery", choices=["localhost", "subnet", "off"], default="localhost",
-                   help="how far DDS discovery looks for the rest of the graph (ROS_AUTOMATIC_DISCOVERY_RANGE)")
+    p.add_argument("--discovery", choices=["localhost", "subnet"], default="localhost",
+                   help="how far DDS discovery looks by itself (ROS_AUTOMATIC_DISCOVERY_RANGE); --peer hosts "
+                        "are reached either way")
     p.add_argument("--peer", dest="peers", action="append", default=None, metavar="HOST",
                    help="also discover the graph on HOST (ROS_STATIC_PEERS); repeatable (default: none)")
 
@@ -90,6 +91,11 @@ def parser() -> argparse.ArgumentParser:
     comp.add_argument("--component", dest="components", action="append", default=[], metavar="NODE=MODULE:CLASS",
                       help="host a Component subclass of your own in NODE's place (importable by the node's "
                            "process, e.g. on PYTHONPATH)")
+    hosts = run.add_argument_group("across hosts", "the graph on more than one machine (see README)")
+    hosts.add_argument("--remote", action="append", default=[], metavar="NODE", choices=["fxts_planner", "fxts_controller"],
+                       help="NODE runs on another host (launch.py node NODE --manual there): wait for it, "
+                            "set its parameters, drive its lifecycle; repeatable")
+    _add_discovery(hosts)
     _add_domain(run, default=None)
 
     cmp_ = command("compare", "plot runs side by side (e.g. FxT vs exponential)")
@@ -186,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
                            duration_s=args.duration, mode=args.mode, domain_id=args.domain_id,
                            timeout_s=args.timeout, plots=not args.no_plots, quiet=args.quiet,
                            isolated=args.isolated, groups=args.groups, components=components,
-                           force=args.force, namespace=args.namespace))
+                           force=args.force, namespace=args.namespace, remote=args.remote,
+                           discovery=args.discovery, peers=args.peers or []))
     if args.command == "compare":
         from fxts_bringup.plots import compare
 

@@ -105,6 +105,16 @@ class Options:
     components: dict[str, str] = field(default_factory=dict)
     """``{node: MODULE:CLASS}`` (``--component``): a class of your own hosted in that role."""
 
+    remote: list[str] = field(default_factory=list)
+    """Nodes started on another host (``launch.py node NAME --manual`` there): not started here;
+    the run waits for them, sets their parameters, and drives their lifecycle like the others."""
+
+    discovery: str = "localhost"
+    """``ROS_AUTOMATIC_DISCOVERY_RANGE`` of the run's processes: ``localhost`` or ``subnet``."""
+
+    peers: list[str] = field(default_factory=list)
+    """Hosts to discover besides (``ROS_STATIC_PEERS``): where the remote nodes run."""
+
     namespace: str = "/"
     """ROS namespace of every node and of the relative topics (``/clock`` and ``/diagnostics``
     stay global); two runs on one domain under different namespaces record only their own."""
@@ -150,8 +160,18 @@ def _output_dir(out: Path, *, force: bool) -> None:
         raise ValueError(msg) from None
 
 
+REMOTE_ABLE = ("fxts_planner", "fxts_controller")
+"""Nodes that may run on another host (the recorder writes here, and the plant ends the run)."""
+
+
 def composition(opts: Options) -> dict[str, list[str]]:
-    """``{process name: [node names]}`` asked for by ``opts`` (raises ValueError when invalid)."""
+    """``{process name: [node names]}`` asked for by ``opts`` (raises ValueError when invalid);
+    the nodes of ``opts.remote`` are in no process of this host."""
+    bad = [n for n in opts.remote if n not in REMOTE_ABLE]
+    if bad:
+        msg = f"--remote {bad[0]}: only {' and '.join(REMOTE_ABLE)} can run on another host"
+        raise ValueError(msg)
+    local = [n for n in NODES if n not in opts.remote]
     for role in opts.components:
         if role not in NODES:
             msg = f"--component {role}=...: unknown node {role!r} (choose from {', '.join(NODES)})"
@@ -165,8 +185,12 @@ def composition(opts: Options) -> dict[str, list[str]]:
         if unknown:
             msg = f"--group: unknown node {', '.join(unknown)} (choose from {', '.join(NODES)})"
             raise ValueError(msg)
+        elsewhere = [n for n in named if n in opts.remote]
+        if elsewhere:
+            msg = f"--group names {elsewhere[0]}, which --remote puts on another host"
+            raise ValueError(msg)
         twice = sorted({n for n in named if named.count(n) > 1})
-        missing = [n for n in NODES if n not in named]
+        missing = [n for n in local if n not in named]
         if twice or missing:
             msg = ("--group must name every node exactly once: "
                    + (f"named twice: {', '.join(twice)}; " if twice else "")
@@ -176,8 +200,8 @@ def composition(opts: Options) -> dict[str, list[str]]:
         ordered.sort(key=lambda g: NODES.index(g[0]))
         return {(g[0] if len(g) == 1 else f"{COMPOSED}_{k}"): g for k, g in enumerate(ordered, 1)}
     if opts.isolated:
-        return {n: [n] for n in NODES}
-    return {COMPOSED: list(NODES)}
+        return {n: [n] for n in local}
+    return {COMPOSED: local}
 
 
 @dataclass(frozen=True)
@@ -196,6 +220,8 @@ class _Plan:
     status_path: Path
     timeout_s: float
     namespace: str = "/"
+    remote: tuple[str, ...] = ()
+    """Nodes on other hosts (see :attr:`Options.remote`)."""
 
 
 @dataclass
@@ -207,6 +233,8 @@ class _Graph:
     """``{node name: process name}``."""
     started_at: float = 0.0
     """``time.monotonic()`` just before the nodes were started (the run's wall time counts from it)."""
+    manager: Any = None
+    """The lifecycle manager, kept while nodes on other hosts must be released at the end."""
 
     def of(self, node: str) -> Child:
         return self.processes[self.host[node]]
@@ -269,19 +297,24 @@ def run(opts: Options) -> int:
         say(f"scenario {sc.name} ({sc.description or sc.source}); {sc.duration_s:g} s simulated, "
             f"{sc.params['segway_sim']['mode']}, controller {plan.numbers.controller_mode}")
         where = "" if opts.namespace == "/" else f", namespace {opts.namespace}"
-        say(f"ROS domain id {domain_id} (localhost only{where}); output in {plan.out}")
+        reach = opts.discovery + "".join(f" + {p}" for p in opts.peers)
+        say(f"ROS domain id {domain_id} (discovery: {reach}{where}); output in {plan.out}")
         try:
             # Entered last, so it exits first: every child still alive is killed before the
             # signal handlers and the domain id are given back.
             group = stack.enter_context(Group())
-            graph = _start(group, plan, env=ros_env(domain_id), stop=stop)
+            env = ros_env(domain_id, discovery=opts.discovery, peers=opts.peers)
+            graph = _start(group, plan, env=env, stop=stop)
+            if plan.remote:
+                say(f"{', '.join(plan.remote)} joined from another host")
             try:
                 failure = _monitor(graph, plan, stop=stop, quiet=opts.quiet)
                 if failure is not None:
                     say(f"stopping the run: {failure}")
             finally:
                 wall_time_s = time.monotonic() - graph.started_at
-                failure = _stop(graph, failure=failure)
+                released = _release_remote(graph, plan)
+                failure = _stop(graph, failure=failure or released)
         except RunFailed as exc:
             failure = str(exc)
     return _report(plan, failure=failure, interrupted=stop.raised, wall_time_s=wall_time_s, plots=opts.plots)
@@ -322,8 +355,11 @@ def _prepare(opts: Options) -> _Plan:
     # ``--scenario DIR/params.yaml`` runs again.
     recorder_params = out / "recorder.yaml"
     recorder_key = "fxts_recorder" if ns == "/" else f"{ns}/fxts_recorder"
-    recorder_params.write_text(yaml.safe_dump({recorder_key: {"ros__parameters": {
-        "out": str(bag), "status_file": str(status_path), "chunk_size": RECORDER_CHUNK_BYTES}}}, sort_keys=False))
+    recorder_values: dict[str, Any] = {"out": str(bag), "status_file": str(status_path),
+                                       "chunk_size": RECORDER_CHUNK_BYTES}
+    if opts.remote:  # their final diagnostics come when the launcher releases them, at the end
+        recorder_values["expect_final"] = [f"{ns.rstrip('/')}/{n}" for n in opts.remote]
+    recorder_params.write_text(yaml.safe_dump({recorder_key: {"ros__parameters": recorder_values}}, sort_keys=False))
     argv: dict[str, list[str]] = {}
     for name, nodes in processes.items():
         if len(nodes) == 1 and nodes[0] not in opts.components:
@@ -336,7 +372,8 @@ def _prepare(opts: Options) -> _Plan:
                       "--params-file", str(recorder_params)]
     timeout_s = opts.timeout_s if opts.timeout_s is not None else 60.0 + 60.0 * scenario.duration_s
     return _Plan(scenario=scenario, numbers=scenario.numbers(), processes=processes, argv=argv, out=out, bag=bag,
-                 params=params, status_path=status_path, timeout_s=timeout_s, namespace=opts.namespace)
+                 params=params, status_path=status_path, timeout_s=timeout_s, namespace=opts.namespace,
+                 remote=tuple(opts.remote))
 
 
 def _check_namespace(namespace: str) -> None:
@@ -372,12 +409,14 @@ def _start(group: Group, plan: _Plan, *, env: dict[str, str], stop: _StopSignals
     for name in plan.processes:  # in start order (composition() orders them by their first node)
         if name != first:
             graph.processes[name] = group.start(name, plan.argv[name], env=env, log_dir=logs)
-    _bring_up(graph, env=env, stop=stop, namespace=plan.namespace)
+    _bring_up(graph, plan, env=env, stop=stop)
     return graph
 
 
-def _bring_up(graph: _Graph, *, env: dict[str, str], stop: _StopSignals, namespace: str) -> None:
-    """Take the managed nodes to active through their lifecycle services. Raises RunFailed."""
+def _bring_up(graph: _Graph, plan: _Plan, *, env: dict[str, str], stop: _StopSignals) -> None:
+    """Take the managed nodes to active through their lifecycle services; a remote node first gets
+    the scenario's parameters. Raises RunFailed. With remote nodes the manager stays (in
+    ``graph.manager``) to release them at the end."""
     from fxts_bringup.lifecycle_manager import MANAGED, LifecycleError, LifecycleManager  # noqa: PLC0415
 
     def alive() -> str | None:
@@ -389,19 +428,61 @@ def _bring_up(graph: _Graph, *, env: dict[str, str], stop: _StopSignals, namespa
                         f"(see {child.log_path}): {child.tail(1)}")
         return None
 
-    manager = LifecycleManager(int(env["ROS_DOMAIN_ID"]), namespace=namespace, env=env)
+    manager = LifecycleManager(int(env["ROS_DOMAIN_ID"]), namespace=plan.namespace, env=env)
     try:
-        manager.wait_for(MANAGED, timeout_s=NODES_READY_TIMEOUT_S, alive=alive)
+        try:
+            manager.wait_for(MANAGED, timeout_s=NODES_READY_TIMEOUT_S, alive=alive)
+        except LifecycleError as exc:
+            if plan.remote:
+                raise LifecycleError(f"{exc} (a --remote node is started on its host with "
+                                     "launch.py node NAME --manual, on this domain and with --peer)") from None
+            raise
+        for node in plan.remote:
+            state = manager.state(node)
+            if state != "unconfigured":
+                msg = (f"{node} on the other host is {state}: the run configures it itself "
+                       f"(start it with launch.py node {node} --manual, or clean it up)")
+                raise LifecycleError(msg)
+            problems = manager.set_parameters(node, plan.scenario.params[node])
+            if problems:
+                raise LifecycleError(f"{node} refused the scenario's parameters: {problems[0]}")
         refused = manager.bring_up(MANAGED)
+        if refused:
+            node, transition = refused[0]
+            if node in plan.remote:
+                msg = f"{node} (on another host) refused to {transition}: see its own output"
+            else:
+                child = graph.of(node)
+                msg = f"{node} refused to {transition} (see {child.log_path}): {child.tail(1)}"
+            raise LifecycleError(msg)
     except LifecycleError as exc:
+        manager.close()
         raise RunFailed(str(exc)) from None
+    if plan.remote:
+        graph.manager = manager
+    else:
+        manager.close()
+
+
+def _release_remote(graph: _Graph, plan: _Plan) -> str | None:
+    """Deactivate the remote nodes (their diagnostics then give their final counts) and clean them
+    up for the next run. Returns a problem, or None."""
+    manager = graph.manager
+    if manager is None:
+        return None
+    from fxts_bringup.lifecycle_manager import LifecycleError  # noqa: PLC0415
+
+    graph.manager = None
+    try:
+        for transition in ("deactivate", "cleanup"):
+            refused = manager.change(list(plan.remote), transition)
+            if refused:
+                return f"{', '.join(refused)} refused to {transition} at the end of the run"
+        return None
+    except LifecycleError as exc:
+        return str(exc)
     finally:
         manager.close()
-    if refused:
-        node, transition = refused[0]
-        child = graph.of(node)
-        msg = f"{node} refused to {transition} (see {child.log_path}): {child.tail(1)}"
-        raise RunFailed(msg)
 
 
 def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> str | None:
@@ -410,7 +491,14 @@ def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> 
     t0 = time.monotonic()
     next_print = t0 + 1.0
     last_sim, last_wall = 0.0, t0
+    plant_name = f"{plan.namespace.rstrip('/')}/segway_sim"
     while True:
+        if graph.manager is not None and plant_name in (_read_status(plan.status_path) or {}).get("final", ()):
+            # The plant has finished: the nodes on other hosts are released now, so that the
+            # recorder (which may be finishing in the plant's process) gets their final counts.
+            problem = _release_remote(graph, plan)
+            if problem is not None:
+                return problem
         code = plant.returncode
         if code is not None:
             if code == 0:
@@ -448,8 +536,8 @@ def _stop(graph: _Graph, *, failure: str | None) -> str | None:
     """
     order: list[str] = []
     for node in STOP_ORDER:
-        name = graph.host[node]
-        if name not in order:
+        name = graph.host.get(node)
+        if name is not None and name not in order:
             order.append(name)
     recorder = order.pop(order.index(graph.host["fxts_recorder"]))
     for name in order:

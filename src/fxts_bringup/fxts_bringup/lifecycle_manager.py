@@ -11,15 +11,19 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from typing import Any
 
 import rclpy
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from fxts_ros.domain import isolated_env
@@ -134,6 +138,38 @@ class LifecycleManager:
             msg = f"{', '.join(late)} did not answer {transition} within {TRANSITION_TIMEOUT_S:g} s"
             raise LifecycleError(msg)
         return [n for n, f in futures.items() if not f.result().success]
+
+    def set_parameters(self, node: str, values: Mapping[str, Any]) -> list[str]:
+        """Set ``values`` on ``node`` (unconfigured: its configure validates them); the problems,
+        one line each. A whole number is sent as a float where the node declared a float."""
+        names = list(values)
+        got = self._call(GetParameters, f"{node}/get_parameters", GetParameters.Request(names=names))
+        declared = dict(zip(names, (v.type for v in got.values), strict=True))
+        params = []
+        for name, value in values.items():
+            kind = declared[name]
+            if kind == ParameterType.PARAMETER_DOUBLE and isinstance(value, int):
+                value = float(value)
+            elif kind == ParameterType.PARAMETER_DOUBLE_ARRAY:
+                value = [float(v) for v in value]
+            params.append(Parameter(name, value=value).to_parameter_msg())
+        result = self._call(SetParameters, f"{node}/set_parameters", SetParameters.Request(parameters=params))
+        return [f"{node}.{p.name}: {r.reason}" for p, r in zip(params, result.results, strict=True) if not r.successful]
+
+    def _call(self, srv_type: Any, name: str, request: Any) -> Any:
+        client = self._node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=TRANSITION_TIMEOUT_S):
+                msg = f"{name} is not offered"
+                raise LifecycleError(msg)
+            future = client.call_async(request)
+            self._executor.spin_until_future_complete(future, timeout_sec=TRANSITION_TIMEOUT_S)
+            if not future.done():
+                msg = f"{name} did not answer within {TRANSITION_TIMEOUT_S:g} s"
+                raise LifecycleError(msg)
+            return future.result()
+        finally:
+            self._node.destroy_client(client)
 
     def bring_up(self, nodes: Sequence[str] = MANAGED) -> list[tuple[str, str]]:
         """Configure ``nodes`` at once, then activate them wave by wave (the plant last).

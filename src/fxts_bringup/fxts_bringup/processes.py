@@ -14,7 +14,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from fxts_ros.domain import isolated_env
+from fxts_ros.domain import discovery_env
 from fxts_ros.workspace import ament_env, node_executable
 
 PR_SET_PDEATHSIG = 1
@@ -30,9 +30,10 @@ def executable(pkg: str, exe: str) -> Path:
     return node_executable(pkg, exe)
 
 
-def ros_env(domain_id: int) -> dict[str, str]:
-    """Environment of a node on ``domain_id``: localhost discovery, our prefix for ament_index."""
-    env = isolated_env(domain_id, ament_env())
+def ros_env(domain_id: int, *, discovery: str = "localhost", peers: Sequence[str] = ()) -> dict[str, str]:
+    """Environment of a node on ``domain_id``: localhost discovery (and the hosts ``peers``, see
+    :func:`fxts_ros.domain.discovery_env`), our prefix for ament_index."""
+    env = discovery_env(domain_id, ament_env(), discovery=discovery, peers=peers)
     env["PYTHONUNBUFFERED"] = "1"
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
     return env

@@ -58,6 +58,7 @@ from fxts_ros.container import Container
 from fxts_ros.diagnostic_keys import FINAL, published_counts
 from fxts_ros.intra import Outlet, Tap
 from fxts_ros.params import Param, declare
+from rclpy.parameter import Parameter
 
 LIBRARY = "fxts_recorder 0.1 (mcap python)"
 OVERLAP_S = 0.5
@@ -87,6 +88,9 @@ PARAMS = (
     Param("poll_s", 0.001, "While traffic flows, how often DDS subscriptions are drained [s].",
           min_value=0.0, max_value=1.0),
     Param("depth", 0, "History of the DDS subscriptions; 0: KEEP_ALL.", min_value=0, max_value=1_000_000),
+    Param("expect_final", None, "Nodes (full names) whose final diagnostics the end of the recording waits for "
+          "(up to owed_wait_s): nodes on other hosts, released by the launcher at the end.",
+          type=Parameter.Type.STRING_ARRAY),
 )
 
 
@@ -174,6 +178,7 @@ class Recorder(Component):
         self._chunk_size = int(values["chunk_size"])
         self._poll_s = float(values["poll_s"])
         self._depth = int(values["depth"])
+        self._expect_final = set(values["expect_final"] or ())
         self._idle_polls = 0
         self._path = Path(values["out"])
         # The file is opened once the container is wired: a configuration error of a node created
@@ -451,6 +456,7 @@ class Recorder(Component):
             "subscribed": sorted({*self._topics, *self._local}),
             "skipped": self._skipped,
             "other_namespaces": self._not_ours,
+            "final": sorted(self._promised),
         }
         tmp = f"{self._status_path}.tmp"
         with open(tmp, "w") as f:
@@ -486,22 +492,31 @@ class Recorder(Component):
         return [sub for t in self._topics.values() for sub in t.subscriptions()]
 
     def _drain_to_the_end(self) -> None:
-        """After the stop: publishers that are shutting down may still be delivering."""
+        """After the stop: publishers that are shutting down may still be delivering, and nodes on
+        other hosts send their final diagnostics once the launcher releases them (it reads the
+        status file: ``final``)."""
         idle_since = time.monotonic()
         give_up = idle_since + self._owed_wait_s
+        next_status = idle_since
         while True:
             if self.drain():
                 idle_since = time.monotonic()
                 continue
             now = time.monotonic()
+            if now >= next_status:
+                self._write_status(state="draining")
+                next_status = now + 0.2
             if now - idle_since >= self._drain_idle_s:
                 # Owed by a publisher that is still there (one that exited can send nothing more).
                 owed = {t: n for t, n in self.owed().items() if self.count_publishers(t) > 0}
-                if not owed:
+                unfinished = sorted(self._expect_final - set(self._promised))
+                if not owed and not unfinished:
                     break
                 if now > give_up:
+                    lacking = [f"{t} {n}" for t, n in sorted(owed.items())]
+                    lacking += [f"the final diagnostics of {n}" for n in unfinished]
                     print(f"fxts_recorder: stopped with messages still owed after {self._owed_wait_s:g} s: "
-                          + ", ".join(f"{t} {n}" for t, n in sorted(owed.items())), file=sys.stderr)
+                          + ", ".join(lacking), file=sys.stderr)
                     break
             self.poll_graph()
             time.sleep(0.005)

@@ -48,8 +48,12 @@ class Diagnostics:
         """Add ``n`` to counter ``key``."""
         self.counters[key] = int(self.counters.get(key, 0)) + n
 
-    def publish(self) -> None:
-        """Publish the current status and counters (also called for the final message)."""
+    def publish(self, *, complete: bool = False) -> None:
+        """Publish the current status and counters (also called for the final message).
+
+        ``complete``: mark the counts complete although the node goes on (it was deactivated:
+        it publishes nothing more until activated again).
+        """
         level, message = self._status()
         self.published[topics.DIAGNOSTICS] = self.published.get(topics.DIAGNOSTICS, 0) + 1
         values = [KeyValue(key=k, value=str(v)) for k, v in self.counters.items()]
@@ -58,7 +62,7 @@ class Diagnostics:
         lifecycle = getattr(self._node, "lifecycle_state", None)
         if lifecycle is not None:
             values.append(KeyValue(key="lifecycle_state", value=lifecycle))
-        if self._final:
+        if self._final or complete:
             # Marks the node's last message: its published counts are complete (a node that was
             # killed never sends one, and the summary then knows its counts are not final).
             values.append(KeyValue(key=FINAL, value="1"))

@@ -21,9 +21,10 @@ from pathlib import Path
 DOMAIN_IDS = range(1, 102)
 
 
-DISCOVERY = ("localhost", "subnet", "off")
-"""``ROS_AUTOMATIC_DISCOVERY_RANGE`` choices: this machine (the default of every run), the local
-subnet, or none (static peers only)."""
+DISCOVERY = ("localhost", "subnet")
+"""``ROS_AUTOMATIC_DISCOVERY_RANGE`` choices: this machine (the default of every run) or the local
+subnet (multicast). Static peers are reached from either: two hosts that name each other as
+peers find each other with ``localhost``, and nothing else on their network does."""
 
 
 def discovery_env(domain_id: int, base: dict[str, str] | None = None, *, discovery: str = "localhost",

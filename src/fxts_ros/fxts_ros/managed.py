@@ -198,7 +198,13 @@ class ManagedComponent(LifecycleNodeMixin, Component):
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         del state
         self.is_active = False
-        return self._hook("deactivate", self.deactivate)
+        result = self._hook("deactivate", self.deactivate)
+        diag = getattr(self, "diag", None)
+        if diag is not None:
+            # Nothing more is published until an activate: the counts are complete (a recorder
+            # on another host waits for what they promise, as for a node that stops).
+            diag.publish(complete=True)
+        return result
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         del state

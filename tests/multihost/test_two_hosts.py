@@ -1,0 +1,100 @@
+"""The graph across two hosts: the planner on one, the rest of the run on the other.
+
+Two network namespaces joined by a veth pair stand for two machines (only addresses inside those
+namespaces are used; both are deleted afterwards). In one, ``launch.py node fxts_planner
+--manual --peer A`` waits, unconfigured; in the other, ``launch.py run --remote fxts_planner
+--peer B`` starts the rest, waits for the planner, sets its parameters and drives its lifecycle.
+The lockstep trajectory recorded must be the one a single-host run records, bit for bit.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fxts_bringup.processes import ros_env
+from fxts_bringup.summary import load_run
+from fxts_ros.domain import reserve_domain_id
+
+ROOT = Path(__file__).resolve().parents[2]
+LAUNCH = ROOT / "launch.py"
+DURATION = "0.4"
+
+pytestmark = pytest.mark.skipif(os.geteuid() != 0 or shutil.which("ip") is None,
+                                reason="network namespaces need root and iproute2")
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True, text=True)
+
+
+@pytest.fixture
+def two_hosts() -> Iterator[tuple[tuple[str, str], tuple[str, str]]]:
+    """``((netns, address), (netns, address))`` of two "hosts" on one private link."""
+    tag = os.getpid() % 100_000
+    subnet = f"10.231.{tag % 200 + 20}"
+    hosts = ((f"fxtsA{tag}", f"{subnet}.1"), (f"fxtsB{tag}", f"{subnet}.2"))
+    veth = (f"fxa{tag}", f"fxb{tag}")
+    try:
+        for ns, _addr in hosts:
+            _ip("netns", "add", ns)
+        _ip("link", "add", veth[0], "type", "veth", "peer", "name", veth[1])
+        for (ns, addr), dev in zip(hosts, veth, strict=True):
+            _ip("link", "set", dev, "netns", ns)
+            _ip("-n", ns, "addr", "add", f"{addr}/24", "dev", dev)
+            _ip("-n", ns, "link", "set", dev, "up")
+            _ip("-n", ns, "link", "set", "lo", "up")
+        yield hosts
+    finally:
+        for ns, _addr in hosts:
+            pids = subprocess.run(["ip", "netns", "pids", ns], capture_output=True, text=True).stdout.split()
+            for pid in pids:
+                try:
+                    os.kill(int(pid), 9)
+                except (ProcessLookupError, ValueError):
+                    pass
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+
+
+def _run(argv: list[str], env: dict[str, str], timeout_s: float = 240) -> subprocess.CompletedProcess:
+    return subprocess.run([str(a) for a in argv], env=env, capture_output=True, text=True, timeout=timeout_s)
+
+
+def test_the_planner_on_another_host_gives_the_same_lockstep_trajectory(two_hosts, tmp_path) -> None:
+    (ns_a, addr_a), (ns_b, addr_b) = two_hosts
+    one_host = _run([sys.executable, LAUNCH, "run", "--scenario", "paper1", "--duration", DURATION, "--no-plots",
+                     "--quiet", "--out", tmp_path / "one"], env=ros_env(0))
+    assert one_host.returncode == 0, one_host.stderr
+    with reserve_domain_id() as domain_id:
+        pass  # a free id for the launcher to lock (the two namespaces see no other network anyway)
+    env = ros_env(domain_id)
+    planner = subprocess.Popen(
+        ["ip", "netns", "exec", ns_b, sys.executable, str(LAUNCH), "node", "fxts_planner", "--manual",
+         "--domain-id", str(domain_id), "--peer", addr_a],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        two = _run(["ip", "netns", "exec", ns_a, sys.executable, LAUNCH, "run", "--scenario", "paper1",
+                    "--duration", DURATION, "--no-plots", "--quiet", "--out", tmp_path / "two",
+                    "--domain-id", domain_id, "--remote", "fxts_planner", "--peer", addr_b], env=env)
+        assert two.returncode == 0, two.stdout + two.stderr
+        assert planner.poll() is None, "the remote planner exited"  # released, ready for another run
+    finally:
+        planner.kill()
+        planner.communicate(timeout=10)
+    summary = json.loads((tmp_path / "two" / "summary.json").read_text())
+    assert summary["composition"] == {"fxts_container": ["fxts_recorder", "segway_sim", "fxts_controller"]}
+    assert summary["messages_missing"] == {} and summary["messages_extra"] == {}
+    assert "/fxts_planner" in summary["nodes_final_diagnostics"]
+    a, b = load_run(tmp_path / "one" / "run.mcap"), load_run(tmp_path / "two" / "run.mcap")
+    assert a.x.shape == b.x.shape == (4001, 4)
+    assert np.array_equal(a.x, b.x)  # bit for bit
+    assert np.array_equal(a.u, b.u)
+    assert {k: r["z_target"] for k, r in a.references.items()} == {k: r["z_target"] for k, r in b.references.items()}
