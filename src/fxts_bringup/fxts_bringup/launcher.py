@@ -428,6 +428,7 @@ def _bring_up(graph: _Graph, plan: _Plan, *, env: dict[str, str], stop: _StopSig
                         f"(see {child.log_path}): {child.tail(1)}")
         return None
 
+    t0 = time.monotonic()
     manager = LifecycleManager(int(env["ROS_DOMAIN_ID"]), namespace=plan.namespace, env=env)
     try:
         try:
@@ -458,6 +459,7 @@ def _bring_up(graph: _Graph, plan: _Plan, *, env: dict[str, str], stop: _StopSig
     except LifecycleError as exc:
         manager.close()
         raise RunFailed(str(exc)) from None
+    say(f"{', '.join(MANAGED)} configured and active (lifecycle bring-up {time.monotonic() - t0:.2f} s)")
     if plan.remote:
         graph.manager = manager
     else:
