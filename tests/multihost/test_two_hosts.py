@@ -22,7 +22,6 @@ import pytest
 
 from fxts_bringup.processes import ros_env
 from fxts_bringup.summary import load_run
-from fxts_ros.domain import reserve_domain_id
 
 ROOT = Path(__file__).resolve().parents[2]
 LAUNCH = ROOT / "launch.py"
@@ -73,17 +72,19 @@ def test_the_planner_on_another_host_gives_the_same_lockstep_trajectory(two_host
     one_host = _run([sys.executable, LAUNCH, "run", "--scenario", "paper1", "--duration", DURATION, "--no-plots",
                      "--quiet", "--out", tmp_path / "one"], env=ros_env(0))
     assert one_host.returncode == 0, one_host.stderr
-    with reserve_domain_id() as domain_id:
-        pass  # a free id for the launcher to lock (the two namespaces see no other network anyway)
+    # Any id does (the two network namespaces see no other network); the ROS namespace, this test's
+    # own, keeps the launcher's lock on the id from meeting another run's.
+    domain_id, ns = 7, f"/two_hosts_{os.getpid()}"
     env = ros_env(domain_id)
     planner = subprocess.Popen(
         ["ip", "netns", "exec", ns_b, sys.executable, str(LAUNCH), "node", "fxts_planner", "--manual",
-         "--domain-id", str(domain_id), "--peer", addr_a],
+         "--domain-id", str(domain_id), "--namespace", ns, "--peer", addr_a],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         two = _run(["ip", "netns", "exec", ns_a, sys.executable, LAUNCH, "run", "--scenario", "paper1",
                     "--duration", DURATION, "--no-plots", "--quiet", "--out", tmp_path / "two",
-                    "--domain-id", domain_id, "--remote", "fxts_planner", "--peer", addr_b], env=env)
+                    "--domain-id", domain_id, "--namespace", ns, "--remote", "fxts_planner", "--peer", addr_b],
+                   env=env)
         assert two.returncode == 0, two.stdout + two.stderr
         assert planner.poll() is None, "the remote planner exited"  # released, ready for another run
     finally:
@@ -92,8 +93,8 @@ def test_the_planner_on_another_host_gives_the_same_lockstep_trajectory(two_host
     summary = json.loads((tmp_path / "two" / "summary.json").read_text())
     assert summary["composition"] == {"fxts_container": ["fxts_recorder", "segway_sim", "fxts_controller"]}
     assert summary["messages_missing"] == {} and summary["messages_extra"] == {}
-    assert "/fxts_planner" in summary["nodes_final_diagnostics"]
-    a, b = load_run(tmp_path / "one" / "run.mcap"), load_run(tmp_path / "two" / "run.mcap")
+    assert f"{ns}/fxts_planner" in summary["nodes_final_diagnostics"]
+    a, b = load_run(tmp_path / "one" / "run.mcap"), load_run(tmp_path / "two" / "run.mcap", ns)
     assert a.x.shape == b.x.shape == (4001, 4)
     assert np.array_equal(a.x, b.x)  # bit for bit
     assert np.array_equal(a.u, b.u)

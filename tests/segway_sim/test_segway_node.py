@@ -89,7 +89,7 @@ def test_lockstep_runs_are_bit_identical_and_equal_offline_simulation(processes,
         assert _counter(record, "steps") == STEPS
         assert _counter(record, "saturated") == saturated
         assert _counter(record, "rejected_nonfinite") == _counter(record, "rejected_wrong_step") == 0
-        assert record["diagnostics"]["published:segway/state"] == str(STEPS + 1)
+        assert record["diagnostics"]["published:/segway/state"] == str(STEPS + 1)
 
 
 def test_commands_beyond_u_max_are_applied_saturated_and_counted(processes, tmp_path: Path) -> None:

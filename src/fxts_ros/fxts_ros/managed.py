@@ -69,6 +69,7 @@ class ManagedComponent(LifecycleNodeMixin, Component):
         LifecycleNodeMixin.__init__(self, enable_communication_interface=True)
         self.is_active = False
         """True in the active state (read on every message: a plain attribute)."""
+        self._configured = False
         self.refusal = ""
         """Why the last refused transition was refused (empty after a successful one)."""
         self.log_refusals = True
@@ -124,7 +125,8 @@ class ManagedComponent(LifecycleNodeMixin, Component):
 
     @property
     def is_configured(self) -> bool:
-        return self.lifecycle_state in (INACTIVE, ACTIVE)
+        """Inactive or active (read on every kept message: a plain attribute behind it)."""
+        return self._configured
 
     # -- hooks for subclasses --------------------------------------------------------------------
     def configure(self) -> None:
@@ -149,8 +151,18 @@ class ManagedComponent(LifecycleNodeMixin, Component):
         return self.poll_active(now) if self.is_active else math.inf
 
     def stream_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: Any, *,
-                            wanted_cdr: Callable[[bytes], bool] | None = None) -> None:
-        """As :meth:`Component.stream_subscription`; messages are ignored unless active."""
+                            wanted_cdr: Callable[[bytes], bool] | None = None, while_inactive: bool = False) -> None:
+        """As :meth:`Component.stream_subscription`; messages are ignored unless active, or, with
+        ``while_inactive``, unless configured (the callback must then only store them)."""
+        if while_inactive:
+            def when_configured(msg: Any) -> None:
+                if self.is_configured:
+                    callback(msg)
+                else:
+                    self.dropped_inactive += 1
+
+            super().stream_subscription(msg_type, topic, when_configured, qos, wanted_cdr=wanted_cdr)
+            return
 
         def when_active(msg: Any) -> None:
             if self.is_active:
@@ -187,7 +199,9 @@ class ManagedComponent(LifecycleNodeMixin, Component):
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         del state
-        return self._hook("configure", self.configure)
+        result = self._hook("configure", self.configure)
+        self._configured = result == SUCCESS
+        return result
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         del state
@@ -208,17 +222,18 @@ class ManagedComponent(LifecycleNodeMixin, Component):
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         del state
+        self._configured = False
         return self._hook("cleanup", self.cleanup)
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         was_configured = state.state_id in (State.PRIMARY_STATE_INACTIVE, State.PRIMARY_STATE_ACTIVE)
-        self.is_active = False
+        self.is_active = self._configured = False
         result = self._hook("shutdown", self.cleanup) if was_configured else SUCCESS
         self.end(0)
         return result
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
         del state
-        self.is_active = False
+        self.is_active = self._configured = False
         self._hook("cleanup after an error", self.cleanup)
         return SUCCESS  # back to unconfigured: a new configure may succeed

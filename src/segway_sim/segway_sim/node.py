@@ -63,7 +63,10 @@ class SegwaySimNode(ManagedComponent):
         self._apply_settings(PlantSettings())
         self._state_pub = self.stream_publisher(SegwayState, topics.STATE, qos.STREAM)
         self._clock_pub = self.stream_publisher(Clock, topics.CLOCK, qos.STREAM)
-        self.stream_subscription(VoltageCommand, topics.VOLTAGE, self._on_command, qos.STREAM_SUB_LATE)
+        # A command that comes while the plant is inactive is kept (never applied until it is active
+        # again): in lockstep it answers the state the plant holds.
+        self.stream_subscription(VoltageCommand, topics.VOLTAGE, self._on_command, qos.STREAM_SUB_LATE,
+                                 while_inactive=True)
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published.update({topics.STATE: 0, topics.CLOCK: 0})
         self.diag.counters.update(

@@ -1,0 +1,71 @@
+"""Deactivating the plant mid-run holds it; activating it again resumes the same trajectory.
+
+The plant, planner and controller are hosted in-process in lockstep and driven step by step (as
+the container's loop drives them). Half-way the plant is deactivated: it makes no step while
+inactive, whatever the others do; once activated again the run goes on, and its trajectory is
+the one-process closed loop's, bit for bit, as if it had never paused.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.lifecycle import TransitionCallbackReturn
+
+from fxts_bringup.closed_loop import LoopSettings, run_closed_loop
+from fxts_controller.node import ControllerNode
+from fxts_planner.node import PlannerNode
+from fxts_ros.container import Container
+from segway_sim.node import SegwaySimNode
+
+DURATION_S = 0.4
+STEPS = 4000
+
+
+def _drive(container: Container, until, max_rounds: int = 200_000) -> None:  # noqa: ANN001
+    """The container's loop, one round at a time, until ``until()``."""
+    for _ in range(max_rounds):
+        if until():
+            return
+        container.bus.dispatch()
+        now = time.monotonic()
+        for c in container.components:
+            if not c.done:
+                c.poll(now)
+                if container.bus.pending:
+                    container.bus.dispatch()
+    raise AssertionError("the run did not get there")
+
+
+def test_a_deactivated_plant_holds_and_resumes_the_same_trajectory() -> None:
+    ctx = Context()
+    rclpy.init(args=["--ros-args", "-p", f"segway_sim:duration_s:={DURATION_S}"], context=ctx, domain_id=228)
+    container = Container(context=ctx)
+    try:
+        plant = container.add(SegwaySimNode)
+        container.add(PlannerNode)
+        container.add(ControllerNode)
+        container.wire()
+        assert container.bring_up() is None
+        _drive(container, lambda: plant._k >= 1234)  # noqa: SLF001
+        assert plant.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+        k, x = plant._k, plant._x  # noqa: SLF001
+        for _ in range(2000):  # the others go on being polled; the plant stays where it is
+            container.bus.dispatch()
+            for c in container.components:
+                c.poll(time.monotonic())
+        assert (plant._k, plant._x) == (k, x)  # noqa: SLF001
+        assert plant.lifecycle_state == "inactive"
+        assert plant.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        _drive(container, lambda: plant.done)
+        final = np.array(plant._x)  # noqa: SLF001
+    finally:
+        container.finish()
+        container.destroy()
+        rclpy.shutdown(context=ctx)
+    reference = run_closed_loop(LoopSettings(duration_s=DURATION_S))
+    assert plant._k == STEPS  # noqa: SLF001
+    assert np.array_equal(final, reference.x[STEPS])
