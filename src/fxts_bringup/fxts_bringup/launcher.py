@@ -36,6 +36,7 @@ import yaml
 
 from fxts_bringup import scenarios
 from fxts_bringup.processes import Child, Group, executable, ros_env
+from fxts_bringup.progress import Progress, RateWindow
 from fxts_ros.domain import reserve_domain_id
 
 NODE_EXES = {"fxts_recorder": ("fxts_bringup", "fxts_recorder"),
@@ -342,11 +343,23 @@ def _start(group: Group, plan: _Plan, *, env: dict[str, str], stop: _StopSignals
 
 
 def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> str | None:
-    """Wait for the plant to finish; print progress once a second. Returns a failure or None."""
+    """Wait for the plant to finish, showing progress (:mod:`fxts_bringup.progress`: a bar on a
+    terminal, a line a second elsewhere). Returns a failure or None."""
+
+    with Progress(plan.scenario.duration_s, label="t", unit="s sim", count_text=lambda v: f"{v:.3f}",
+                  total_text=f"{plan.scenario.duration_s:g}", prefix="[launch] ") as progress:
+        return _watch(graph, plan, stop=stop, progress=None if quiet else progress)
+
+
+STATUS_POLL_S = 0.2
+"""How often the progress reads the recorder's status file (it rewrites it every 0.5 s)."""
+
+
+def _watch(graph: _Graph, plan: _Plan, *, stop: _StopSignals, progress: Any) -> str | None:
     plant = graph.plant
     t0 = time.monotonic()
-    next_print = t0 + 1.0
-    last_sim, last_wall = 0.0, t0
+    next_poll = t0 + STATUS_POLL_S
+    rate = RateWindow()
     while True:
         code = plant.returncode
         if code is not None:
@@ -362,19 +375,18 @@ def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> 
             return "interrupted (SIGINT/SIGTERM); the recording up to now was kept"
         if now - t0 > plan.timeout_s:
             return f"the run did not finish within {plan.timeout_s:g} s of wall time (--timeout)"
-        if now >= next_print:
+        if progress is not None and now >= next_poll:
+            next_poll = now + STATUS_POLL_S
             st = _read_status(plan.status_path) or {}
             clock_ns = st.get("clock_ns")
-            sim = (clock_ns or 0) / 1e9
-            rtf = (sim - last_sim) / (now - last_wall) if now > last_wall else 0.0
-            if not quiet:
-                if clock_ns is None:
-                    say(f"waiting for the graph to connect ({now - t0:.0f} s)")
-                else:
-                    say(f"t = {sim:6.3f} / {plan.scenario.duration_s:g} s sim   real-time factor {rtf:5.3f}   "
-                        f"{st.get('messages', 0)} messages recorded")
-            last_sim, last_wall = sim, now
-            next_print = now + 1.0
+            if clock_ns is None:
+                if now - t0 >= 1.0:  # said once, and only when the wait is noticeable
+                    progress.waiting("waiting for the graph to connect")
+            else:
+                sim = clock_ns / 1e9
+                rtf = rate.add(now, sim)
+                progress.update(sim, f"real-time factor {'…' if rtf is None else f'{rtf:.2f}'}, "
+                                     f"{st.get('messages', 0):,} messages recorded")
         time.sleep(0.05)
 
 

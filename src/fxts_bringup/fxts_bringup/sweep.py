@@ -28,7 +28,6 @@ import math
 import multiprocessing as mp
 import os
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -43,6 +42,7 @@ from segway_sim.settings import PlantSettings
 from fxts_bringup.chattering import chattering
 from fxts_bringup.closed_loop import LoopResult, LoopSettings, run_closed_loop
 from fxts_bringup.helpfmt import DefaultsHelp
+from fxts_bringup.progress import Progress
 from fxts_bringup.safety import SafetyVerdict, verdict
 
 __all__ = ["OUTCOMES", "judge", "loop_settings", "main", "sample_initial_conditions"]
@@ -53,6 +53,8 @@ _COLOURS = {"safe": "tab:green", "not_periodically_safe": "tab:orange", "mpc_inf
 # Fraction of each X_T half-width sampled (p, v, theta, omega): a sub-box around the origin where
 # the paper's 25-step MPC is usually feasible at t = 0 (|v| <= 0.5 m/s and |omega| <= 1 rad/s
 # keep the reference's first move within d - c); the remaining infeasible draws are rejected.
+SWEEP_LINE_EVERY_S = 5.0
+"""Off a terminal, at most one progress line per this many seconds."""
 DEFAULT_SUB_BOX = (0.2, 0.1, 0.8, 0.1 / math.pi)
 
 
@@ -224,8 +226,8 @@ def _plot(runs: list[dict[str, Any]], modes: Sequence[str], path: Path, title: s
 def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
     """CLI: ``sweep [--scenario paper1] [--n 200] [--seed 0] [--modes fxt exponential] [--out DIR]``.
 
-    Also ``launch.py sweep ...``. Progress lines go to stderr (``[sweep] k/M runs ...`` about every
-    5 % of the runs and at least every 10 s of wall time), the result lines to stdout.
+    Also ``launch.py sweep ...``. Progress goes to stderr: a bar on a terminal, otherwise a line
+    ``[sweep] runs = k / M done ...`` at most every 5 s of wall time; the result lines to stdout.
     """
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0],
                                  formatter_class=DefaultsHelp)
@@ -256,20 +258,15 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
           f"modes {args.modes}, {len(jobs)} runs of {base.duration_s:g} s on {args.workers} workers",
           file=sys.stderr, flush=True)
     runs: list[dict[str, Any]] = []
-    t0 = last = time.monotonic()
-    every = max(1, len(jobs) // 20)
     ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
-    with ctx.Pool(args.workers, initializer=_init_worker, initargs=(base,)) as pool:
+    with (ctx.Pool(args.workers, initializer=_init_worker, initargs=(base,)) as pool,
+          Progress(len(jobs), label="runs", unit="done", stream=sys.stderr, line_every_s=SWEEP_LINE_EVERY_S,
+                   prefix="[sweep] ") as progress):
+        progress.update(0, "")
         for k, res in enumerate(pool.imap_unordered(_run_one, jobs, chunksize=2), start=1):
             runs.append(res)
-            now = time.monotonic()
-            if k % every == 0 or k == len(jobs) or now - last >= 10.0:
-                last = now
-                elapsed = now - t0
-                eta = elapsed / k * (len(jobs) - k)
-                safe = {m: sum(r["outcome"] == "safe" for r in runs if r["mode"] == m) for m in args.modes}
-                print(f"[sweep] {k}/{len(jobs)} runs, {elapsed:.0f} s elapsed, ~{eta:.0f} s left, "
-                      f"periodically safe so far {safe}", file=sys.stderr, flush=True)
+            safe = {m: sum(r["outcome"] == "safe" for r in runs if r["mode"] == m) for m in args.modes}
+            progress.update(k, "periodically safe so far: " + ", ".join(f"{m} {n}" for m, n in safe.items()))
     runs.sort(key=lambda r: (args.modes.index(r["mode"]), r["index"]))
     summary: dict[str, Any] = {}
     for m in args.modes:
