@@ -6,9 +6,9 @@
                   [--isolated | --group NODE,NODE... ...] [--component NODE=MODULE:CLASS]
     launch.py compare DIR1 DIR2 [--out DIR]
     launch.py replay DIR/run.mcap [--rate X] [--clock log|sim] [--domain-id N]
-    launch.py topics list [--domain-id N]
-    launch.py echo TOPIC [--domain-id N] [--count N]
-    launch.py hz TOPIC [--domain-id N]
+    launch.py topics list [-v] [--run DIR | --domain-id N]
+    launch.py echo TOPIC [--run DIR | --domain-id N] [--count N] [--history]
+    launch.py hz TOPIC [--run DIR | --domain-id N]
     launch.py repair DIR/run.mcap [--out FILE]
     launch.py sweep [--scenario paper1] [--n 200] [--modes fxt exponential] [--out DIR] ...
 
@@ -39,6 +39,17 @@ def _add_domain(p: argparse.ArgumentParser, *, default: int | None) -> None:
     else:
         p.add_argument("--domain-id", type=int, default=default,
                        help=f"ROS domain id of the graph to join (default: $ROS_DOMAIN_ID or 0, now {default})")
+
+
+def _add_live_domain(p: argparse.ArgumentParser) -> None:
+    """The inspection tools find the run to look at (fxts_bringup.live)."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--run", type=Path, default=None, metavar="DIR",
+                       help="look at the live run writing into DIR (default: the newest live run on this machine)")
+    where.add_argument("--domain-id", type=int, default=None,
+                       help="look at this ROS domain instead (default: the domain of the run --run names, or of "
+                            "the newest live run; with no live run, $ROS_DOMAIN_ID or 0); the tool says on "
+                            "stderr which domain it uses and why")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -100,22 +111,27 @@ def parser() -> argparse.ArgumentParser:
     top = command("topics", "list the topics of a running graph")
     top.add_argument("action", choices=["list"], help="what to do (list: names and types, -v: endpoints)")
     top.add_argument("-v", "--verbose", action="store_true", help="publishers, subscribers and QoS")
-    top.add_argument("--wait", type=float, default=1.0,
-                     help="discovery time before listing [s]; with -v, up to 5 s more for endpoints whose node "
-                          "is not named yet")
-    _add_domain(top, default=_domain_default())
+    top.add_argument("--wait", type=float, default=10.0,
+                     help="longest wait for discovery to settle [s]: the list is printed once the graph has not "
+                          "changed for 0.75 s and every endpoint's node is named (at least 1 s after joining)")
+    _add_live_domain(top)
 
     echo = command("echo", "print a topic's messages as YAML")
     echo.add_argument("topic", help="the topic's name, e.g. /segway/state")
     echo.add_argument("--count", type=int, default=0, help="stop after N messages (0: never)")
-    echo.add_argument("--timeout", type=float, default=0.0, help="give up after S seconds (0: never)")
-    _add_domain(echo, default=_domain_default())
+    echo.add_argument("--timeout", type=float, default=0.0,
+                      help="give up after S seconds, waiting for a publisher included (0: never)")
+    echo.add_argument("--history", action="store_true",
+                      help="also print what TRANSIENT_LOCAL publishers have stored from before echo joined "
+                           "(default: live messages only, as ros2 topic echo)")
+    _add_live_domain(echo)
 
     hz = command("hz", "print a topic's message rate once a second")
     hz.add_argument("topic", help="the topic's name, e.g. /segway/voltage")
     hz.add_argument("--window", type=float, default=1.0, help="averaging window [s]")
-    hz.add_argument("--duration", type=float, default=0.0, help="stop after S seconds (0: never)")
-    _add_domain(hz, default=_domain_default())
+    hz.add_argument("--duration", type=float, default=0.0,
+                    help="stop after S seconds, waiting for a publisher included (0: never)")
+    _add_live_domain(hz)
 
     fix = command("repair", "rebuild a valid MCAP from a truncated one (recorder or launcher killed)")
     fix.add_argument("bag", type=Path, help="the MCAP file, or a run directory (its run.mcap)")
@@ -141,6 +157,14 @@ def main(argv: list[str] | None = None) -> int:
         return sweep_main(rest, prog="launch.py sweep")
     if rest:
         ap.error(f"unrecognized arguments: {' '.join(rest)}")
+    if args.command != "run" and getattr(args, "domain_id", None) is not None:  # run checks its own
+        from fxts_ros.domain import check_domain_id
+
+        try:
+            check_domain_id(args.domain_id)
+        except ValueError as exc:
+            print(f"launch.py: {exc}", file=sys.stderr)
+            return 2
     if args.command == "run":
         from fxts_bringup.launcher import Options, run
 
@@ -175,11 +199,20 @@ def main(argv: list[str] | None = None) -> int:
         return replay.main(_bag(args.bag), rate=args.rate, domain_id=args.domain_id, topics=args.topics,
                            wait_subscribers=args.wait_subscribers, wait_timeout_s=args.wait_timeout,
                            clock=args.clock)
+    from fxts_bringup.live import NoLiveRun, resolve_domain
+
+    try:
+        domain_id, why = resolve_domain(args.domain_id, args.run)
+    except NoLiveRun as exc:
+        print(f"launch.py: {exc}", file=sys.stderr)
+        return 2
+    print(f"[{args.command}] ROS domain {domain_id}: {why}", file=sys.stderr, flush=True)
     if args.command == "topics":
-        return inspect_cli.topics_list(domain_id=args.domain_id, verbose=args.verbose, wait_s=args.wait)
+        return inspect_cli.topics_list(domain_id=domain_id, verbose=args.verbose, wait_s=args.wait)
     if args.command == "echo":
-        return inspect_cli.echo(args.topic, domain_id=args.domain_id, count=args.count, timeout_s=args.timeout)
-    return inspect_cli.hz(args.topic, domain_id=args.domain_id, window_s=args.window, duration_s=args.duration)
+        return inspect_cli.echo(args.topic, domain_id=domain_id, count=args.count, timeout_s=args.timeout,
+                                history=args.history)
+    return inspect_cli.hz(args.topic, domain_id=domain_id, window_s=args.window, duration_s=args.duration)
 
 
 if __name__ == "__main__":

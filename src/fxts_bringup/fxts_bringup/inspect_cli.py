@@ -21,45 +21,82 @@ def _start(domain_id: int, name: str) -> tuple[Any, Any, Stop]:
 
 
 def _qos_text(q: Any) -> str:
-    depth = f"({q.depth})" if q.depth else ""
-    return f"{q.reliability.name.lower()}, {q.durability.name.lower()}, {q.history.name.lower()}{depth}"
+    # History and depth are a reader's or writer's own: DDS discovery does not announce them
+    # (rmw reports them as unknown), so they are left out rather than printed as "unknown".
+    return f"{q.reliability.name.lower()}, {q.durability.name.lower()}"
 
 
 _UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
-_NAME_GRACE_S = 5.0
+SETTLE_S = 0.75
+"""Discovery has settled when the graph has not changed for this long."""
+MIN_DISCOVERY_S = 1.0
+"""Never list before this (a fresh participant needs a moment to hear the others at all)."""
+_SELF = "fxts_topics"
 
 
-def _unnamed_endpoints(node: Any) -> int:
-    """Endpoints discovered before the node that owns them (rmw_fastrtps learns node names from
-    its own discovery topic, which can arrive later than the DDS endpoints)."""
-    n = 0
-    for name, _types in node.get_topic_names_and_types():
-        for info in (*node.get_publishers_info_by_topic(name), *node.get_subscriptions_info_by_topic(name)):
-            n += info.node_name == _UNKNOWN_NODE
-    return n
+def _graph(node: Any) -> dict[str, tuple[list[str], list[Any], list[Any]]]:
+    """``{topic: (types, publishers, subscriptions)}`` without this tool's own endpoints."""
+    out = {}
+    for name, types in node.get_topic_names_and_types():
+        pubs = [i for i in node.get_publishers_info_by_topic(name) if i.node_name != _SELF]
+        subs = [i for i in node.get_subscriptions_info_by_topic(name) if i.node_name != _SELF]
+        if pubs or subs:
+            out[name] = (list(types), pubs, subs)
+    return out
 
 
-def topics_list(*, domain_id: int, verbose: bool = False, wait_s: float = 1.0) -> int:
-    rclpy, node, stop = _start(domain_id, "fxts_topics")
+def _fingerprint(graph: dict[str, tuple[list[str], list[Any], list[Any]]]) -> tuple:
+    def ends(infos: list[Any]) -> tuple:
+        return tuple(sorted((i.node_namespace, i.node_name, _qos_text(i.qos_profile)) for i in infos))
+
+    return tuple(sorted((n, tuple(t), ends(p), ends(s)) for n, (t, p, s) in graph.items()))
+
+
+def _settled_graph(node: Any, stop: Stop, wait_s: float) -> tuple[dict, bool]:
+    """The graph once discovery has settled (unchanged for SETTLE_S, every endpoint's node named),
+    or as it is after ``wait_s``; and whether it settled."""
+    start = time.monotonic()
+    last, since = None, start
+    while not stop.requested:
+        graph = _graph(node)
+        now = time.monotonic()
+        mark = _fingerprint(graph)
+        if mark != last:
+            last, since = mark, now
+        named = all(i.node_name != _UNKNOWN_NODE for _t, p, s in graph.values() for i in (*p, *s))
+        # An empty graph is not settled: a fresh participant can take over a second to hear any.
+        if graph and now - start >= MIN_DISCOVERY_S and now - since >= SETTLE_S and named:
+            return graph, True
+        if now - start >= wait_s:
+            return graph, False
+        time.sleep(0.05)
+    return _graph(node), False
+
+
+def topics_list(*, domain_id: int, verbose: bool = False, wait_s: float = 10.0) -> int:
+    rclpy, node, stop = _start(domain_id, _SELF)
     try:
-        deadline = time.monotonic() + wait_s
-        while time.monotonic() < deadline and not stop.requested:
-            time.sleep(0.05)
-        if verbose:  # give endpoints seen without their node a moment to be named
-            deadline = time.monotonic() + _NAME_GRACE_S
-            while _unnamed_endpoints(node) and time.monotonic() < deadline and not stop.requested:
-                time.sleep(0.05)
-        for name, types in sorted(node.get_topic_names_and_types()):
+        graph, settled = _settled_graph(node, stop, wait_s)
+        if not graph and not stop.requested:
+            print(f"launch.py topics: nothing discovered on domain {domain_id} within {wait_s:g} s (--wait)",
+                  file=sys.stderr)
+        elif not settled and not stop.requested:
+            print(f"launch.py topics: discovery was still changing after {wait_s:g} s (--wait); "
+                  "this list may be incomplete", file=sys.stderr)
+        for name, (types, pubs, subs) in sorted(graph.items()):
             if not verbose:
                 print(f"{name} [{', '.join(types)}]")
                 continue
-            pubs = node.get_publishers_info_by_topic(name)
-            subs = node.get_subscriptions_info_by_topic(name)
             print(f"{name} [{', '.join(types)}]  publishers: {len(pubs)}  subscribers: {len(subs)}")
             for kind, infos in (("pub", pubs), ("sub", subs)):
                 for i in infos:
-                    if i.node_name != "fxts_topics":
-                        print(f"    {kind} {i.node_namespace.rstrip('/')}/{i.node_name}: {_qos_text(i.qos_profile)}")
+                    who = ("(node not named yet)" if i.node_name == _UNKNOWN_NODE
+                           else f"{i.node_namespace.rstrip('/')}/{i.node_name}")
+                    print(f"    {kind} {who}: {_qos_text(i.qos_profile)}")
+        if verbose and graph:
+            print("(QoS as DDS discovery announces it: reliability, durability; history and depth are not "
+                  "announced. Nodes composed in one process subscribe to each other in-process, which DDS "
+                  "does not list.)")
         return 0
     finally:
         node.destroy_node()
@@ -84,54 +121,72 @@ def _yaml(msg: Any) -> str:
     return yaml.safe_dump(to_plain(msg), sort_keys=False, default_flow_style=None, width=100).rstrip()
 
 
-def _wait_for_topic(node: Any, topic: str, stop: Stop, timeout_s: float) -> tuple[str, list[Any]] | None:
+def _wait_for_topic(node: Any, topic: str, stop: Stop, timeout_s: float, tool: str,
+                    domain_id: int) -> tuple[str, list[Any]] | None:
+    """The topic's type and publishers once it has one; says once on stderr that it waits (as
+    ``ros2 topic echo`` does), and gives up after ``timeout_s`` (0: never)."""
     start = time.monotonic()
+    said = False
     while not stop.requested:
-        for name, types in node.get_topic_names_and_types():
-            if name == topic:
-                infos = node.get_publishers_info_by_topic(topic)
-                if infos:
-                    return types[0], infos
-        if timeout_s and time.monotonic() - start > timeout_s:
+        infos = node.get_publishers_info_by_topic(topic)
+        if infos:
+            types = dict(node.get_topic_names_and_types()).get(topic)
+            if types:
+                return types[0], infos
+        now = time.monotonic()
+        if not said and now - start >= 1.0:
+            bound = f"up to {timeout_s:g} s" if timeout_s else "Ctrl-C to stop"
+            print(f"[{tool}] waiting for a publisher on {topic} (domain {domain_id}; {bound}) ...",
+                  file=sys.stderr, flush=True)
+            said = True
+        if timeout_s and now - start > timeout_s:
+            print(f"launch.py {tool}: no publisher of {topic} on domain {domain_id} within {timeout_s:g} s",
+                  file=sys.stderr)
             return None
         time.sleep(0.05)
     return None
 
 
-def _compatible_qos(infos: list[Any]) -> Any:
+def _subscription_qos(infos: list[Any], *, history: bool) -> Any:
+    """Reliable when every publisher is; VOLATILE (live data only, as ``ros2 topic echo``) unless
+    ``history`` asks for what TRANSIENT_LOCAL publishers have stored."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: PLC0415
 
     reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
     latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
     return QoSProfile(
-        history=HistoryPolicy.KEEP_ALL,
+        history=HistoryPolicy.KEEP_LAST, depth=LIVE_DEPTH if not history else HISTORY_DEPTH,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if history and latched else DurabilityPolicy.VOLATILE,
     )
+
+
+LIVE_DEPTH = 100
+"""Messages a tool's subscription queues (``ros2 topic echo``'s default depth)."""
+HISTORY_DEPTH = 20000
+"""With ``--history``: as deep as the graph's deepest publisher (fxts_ros.qos.STREAM_DEPTH)."""
 
 
 def _resolve(topic: str) -> str:
     return topic if topic.startswith("/") else "/" + topic
 
 
-def echo(topic: str, *, domain_id: int, count: int = 0, timeout_s: float = 0.0) -> int:
+def echo(topic: str, *, domain_id: int, count: int = 0, timeout_s: float = 0.0, history: bool = False) -> int:
     from fxts_bringup.recorder_node import import_type  # noqa: PLC0415
 
     topic = _resolve(topic)
     rclpy, node, stop = _start(domain_id, "fxts_echo")
     try:
-        found = _wait_for_topic(node, topic, stop, timeout_s)
+        found = _wait_for_topic(node, topic, stop, timeout_s, "echo", domain_id)
         if found is None:
-            if not stop.requested:
-                print(f"launch.py echo: no publisher of {topic} on domain {domain_id} within {timeout_s:g} s",
-                      file=sys.stderr)
             return 1 if not stop.requested else 0
         type_name, infos = found
         cls = import_type(type_name)
         # The subscription's callback keeps every message: spin_once dispatches what it takes, so
         # a no-op callback would silently drop each message that arrives while it waits.
         received: deque[Any] = deque()
-        node.create_subscription(cls, topic, lambda m: received.append(m), _compatible_qos(infos))
+        node.create_subscription(cls, topic, lambda m: received.append(m),
+                                 _subscription_qos(infos, history=history))
         seen = 0
         start = time.monotonic()
         while not stop.requested and (not count or seen < count):
@@ -155,14 +210,15 @@ def hz(topic: str, *, domain_id: int, window_s: float = 1.0, duration_s: float =
     topic = _resolve(topic)
     rclpy, node, stop = _start(domain_id, "fxts_hz")
     try:
-        found = _wait_for_topic(node, topic, stop, duration_s)
+        found = _wait_for_topic(node, topic, stop, duration_s, "hz", domain_id)
         if found is None:
-            if not stop.requested:
-                print(f"launch.py hz: no publisher of {topic} on domain {domain_id}", file=sys.stderr)
             return 1 if not stop.requested else 0
         type_name, infos = found
         cls = import_type(type_name)
-        sub = node.create_subscription(cls, topic, lambda _m: None, _compatible_qos(infos), raw=True)
+        # Live data only: a TRANSIENT_LOCAL publisher's stored history, delivered in a burst on
+        # joining, would read as thousands of Hz in the first second.
+        sub = node.create_subscription(cls, topic, lambda _m: None, _subscription_qos(infos, history=False),
+                                       raw=True)
         take = sub.handle.take_message
         stamps: deque[int] = deque()
         total = 0

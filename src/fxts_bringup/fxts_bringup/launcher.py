@@ -37,7 +37,7 @@ import yaml
 from fxts_bringup import scenarios
 from fxts_bringup.processes import Child, Group, executable, ros_env
 from fxts_bringup.progress import Progress, RateWindow
-from fxts_ros.domain import reserve_domain_id
+from fxts_ros.domain import check_domain_id, reserve_domain_id
 
 NODE_EXES = {"fxts_recorder": ("fxts_bringup", "fxts_recorder"),
              "segway_sim": ("segway_sim", "segway_sim"),
@@ -250,7 +250,10 @@ def run(opts: Options) -> int:
     wall_time_s = 0.0
     with contextlib.ExitStack() as stack:
         try:
-            domain_id = stack.enter_context(reserve_domain_id(opts.domain_id))
+            # The note lets `launch.py topics/echo/hz` find this run's domain (fxts_bringup.live).
+            note = {"out": str(plan.out.resolve()), "scenario": plan.scenario.name, "pid": os.getpid(),
+                    "started": time.time()}
+            domain_id = stack.enter_context(reserve_domain_id(opts.domain_id, note=note))
         except (RuntimeError, ValueError) as exc:
             print(f"launch.py: {exc}", file=sys.stderr)
             return 1
@@ -288,9 +291,8 @@ def _prepare(opts: Options) -> _Plan:
         from fxts_bringup.container_main import load  # noqa: PLC0415 - imports rclpy
 
         load(f"{role}={target}")  # SpecError (a ValueError) names what cannot be hosted
-    if opts.domain_id is not None and not 0 <= opts.domain_id <= 232:
-        msg = f"--domain-id must be in 0..232, got {opts.domain_id}"
-        raise ValueError(msg)
+    if opts.domain_id is not None:
+        check_domain_id(opts.domain_id)
     if opts.timeout_s is not None and not (math.isfinite(opts.timeout_s) and opts.timeout_s > 0):
         msg = f"--timeout must be a positive number of seconds of wall time, got {opts.timeout_s:g}"
         raise ValueError(msg)

@@ -5,20 +5,35 @@ uses the id, so parallel launcher runs and tests on one machine never share a do
 discovery port of the id must also be bindable, which skips ids
 that other ROS software on the machine is already using (we probe 7410 + 250 id, the unicast
 discovery port of participant 0; a probe, not a guarantee: the lock file is what isolates our runs).
+
+The lock file is also the registry of live runs: a holder may write a note into it (``launch.py
+run`` writes its output directory, scenario and start time), which it empties on release; the
+inspection tools find a live run by its note (:func:`live_notes`), and an id is live exactly while
+its lock is held, so a run killed with SIGKILL leaves a note nobody reads.
 """
 
 from __future__ import annotations
 
 import contextlib
 import fcntl
+import json
 import os
 import socket
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 # Domain ids whose RTPS ports stay below the Linux ephemeral range (ROS 2 guidance: 0-101).
 DOMAIN_IDS = range(1, 102)
+
+
+def check_domain_id(domain_id: int, option: str = "--domain-id") -> int:
+    """``domain_id`` if DDS can use it (0..232); else ValueError naming ``option``, in one line."""
+    if not 0 <= domain_id <= 232:
+        msg = f"{option} must be in 0..232, got {domain_id}"
+        raise ValueError(msg)
+    return domain_id
 
 
 def isolated_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
@@ -41,20 +56,25 @@ def _port_free(domain_id: int) -> bool:
     return True
 
 
+_LOCK_PREFIX = "fxts-ros-domain-"
+
+
+def _lock_path(domain_id: int) -> Path:
+    return Path(tempfile.gettempdir()) / f"{_LOCK_PREFIX}{domain_id}.lock"
+
+
 @contextlib.contextmanager
-def reserve_domain_id(preferred: int | None = None) -> Iterator[int]:
+def reserve_domain_id(preferred: int | None = None, *, note: dict[str, Any] | None = None) -> Iterator[int]:
     """Hold a domain id for the duration of the ``with`` block.
 
     ``preferred`` is used when given (and locked, so two runs asking for it are told at once);
-    otherwise the first free id of :data:`DOMAIN_IDS` is taken.
+    otherwise the first free id of :data:`DOMAIN_IDS` is taken. ``note`` (JSON) is what
+    :func:`live_notes` tells about this holder while it holds the id.
     """
-    lock_dir = Path(tempfile.gettempdir())
     candidates = [preferred] if preferred is not None else list(DOMAIN_IDS)
     for domain_id in candidates:
-        if not 0 <= domain_id <= 232:
-            msg = f"ROS domain id must be in 0..232, got {domain_id}"
-            raise ValueError(msg)
-        fd = os.open(lock_dir / f"fxts-ros-domain-{domain_id}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+        check_domain_id(domain_id, "ROS domain id")
+        fd = os.open(_lock_path(domain_id), os.O_CREAT | os.O_RDWR, 0o666)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -64,8 +84,13 @@ def reserve_domain_id(preferred: int | None = None) -> Iterator[int]:
             os.close(fd)
             continue
         try:
+            if note is not None:
+                os.ftruncate(fd, 0)
+                os.pwrite(fd, json.dumps(note).encode(), 0)
             yield domain_id
         finally:
+            if note is not None:
+                os.ftruncate(fd, 0)
             os.close(fd)
         return
     if preferred is not None:
@@ -73,3 +98,34 @@ def reserve_domain_id(preferred: int | None = None) -> Iterator[int]:
         raise RuntimeError(msg)
     msg = "no free ROS domain id in 1..101 on this machine"
     raise RuntimeError(msg)
+
+
+def live_notes() -> dict[int, dict[str, Any]]:
+    """``{domain id: note}`` of every id held now by a holder that left a note (see the module)."""
+    out: dict[int, dict[str, Any]] = {}
+    for path in Path(tempfile.gettempdir()).glob(f"{_LOCK_PREFIX}*.lock"):
+        try:
+            domain_id = int(path.stem[len(_LOCK_PREFIX):])
+            text = path.read_text()
+        except (OSError, ValueError):
+            continue
+        if not text.strip():
+            continue  # free, or held without a note (a test's reservation)
+        try:
+            fd = os.open(path, os.O_RDONLY)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError:  # held: the note is live
+            try:
+                note = json.loads(text)
+            except ValueError:
+                note = None
+            if isinstance(note, dict):
+                out[domain_id] = note
+        else:  # nobody holds it: a note left by a killed holder
+            fcntl.flock(fd, fcntl.LOCK_UN)
+        finally:
+            os.close(fd)
+    return out

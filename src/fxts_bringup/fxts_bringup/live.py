@@ -1,0 +1,58 @@
+"""Which ROS domain ``topics``, ``echo`` and ``hz`` look at: the run you mean, found for you.
+
+``launch.py run`` picks a free domain id and leaves a note with the id's lock
+(:func:`fxts_ros.domain.live_notes`): its output directory, scenario and start time. The tools
+take, in this order: ``--domain-id N``; ``--run DIR``, the live run writing into DIR; the newest
+live run on this machine; and when there is none, ``$ROS_DOMAIN_ID`` (or 0). Each says on stderr
+which domain it uses and why, so a tool that shows nothing is never a mystery.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+from fxts_ros.domain import live_notes
+
+__all__ = ["NoLiveRun", "resolve_domain"]
+
+
+class NoLiveRun(ValueError):
+    """``--run DIR`` names no live run (one line for the user)."""
+
+
+def _env_domain() -> int:
+    try:
+        return int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    except ValueError:
+        return 0
+
+
+def _describe(note: dict) -> str:
+    started = time.strftime("%H:%M:%S", time.localtime(float(note.get("started", 0))))
+    return f"the live run of {note.get('scenario', '?')} writing {note.get('out', '?')} (started {started})"
+
+
+def resolve_domain(domain_id: int | None, run_dir: Path | None) -> tuple[int, str]:
+    """``(domain id, why)``: the domain the tool should join and a sentence saying why."""
+    if domain_id is not None:
+        return domain_id, "as given by --domain-id"
+    notes = live_notes()
+    if run_dir is not None:
+        want = run_dir.resolve()
+        for d, note in notes.items():
+            if Path(note.get("out", "")) == want:
+                return d, _describe(note)
+        msg = (f"--run {run_dir}: no live run is writing there (its graph is gone once it has finished; "
+               "`launch.py replay DIR` republishes a recorded run)")
+        raise NoLiveRun(msg)
+    if notes:
+        newest = max(notes, key=lambda d: float(notes[d].get("started", 0)))
+        others = len(notes) - 1
+        more = f"; {others} other live run{'s' if others > 1 else ''}: --run DIR picks one" if others else ""
+        return newest, _describe(notes[newest]) + more
+    env = _env_domain()
+    source = "$ROS_DOMAIN_ID" if "ROS_DOMAIN_ID" in os.environ else "the default, 0"
+    return env, (f"{source}: no live fxts run on this machine (`launch.py run` prints its domain id; "
+                 "pass --domain-id N or --run DIR)")

@@ -1,0 +1,135 @@
+"""``topics``, ``echo`` and ``hz`` as a user meets them on a live graph.
+
+Live data by default (a VOLATILE subscription, as ``ros2 topic echo``), the publishers' stored
+history only with ``echo --history``; ``hz``'s first second is the live rate, not a burst of
+history; a topic without publisher is said to be waited for; a domain id out of range is one line
+with exit 2; and ``topics list -v`` during a run finds the run by itself, lists every node's
+endpoints once discovery has settled, with counts that match the lines and no ``unknown``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from conftest import HERE, LAUNCH, PY, ROOT
+
+from fxts_bringup.processes import ros_env
+
+STORED = 5000  # states published before any tool joins (the plant's TRANSIENT_LOCAL history)
+RATE = 200.0  # live states a second afterwards
+
+
+@pytest.fixture
+def history_pub(procs, domain_id):
+    pub = procs.start([PY, HERE / "history_pub.py", str(STORED), str(RATE)], domain_id=domain_id)
+    assert pub.stdout.readline().strip() == "live"
+    return pub
+
+
+def _tool(domain_id: int, *args: str | Path, timeout: float = 90) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([PY, LAUNCH, *map(str, args)], env=ros_env(domain_id), cwd=ROOT, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def _steps(text: str) -> list[int]:
+    return [int(s) for s in re.findall(r"^step: (\d+)$", text, re.M)]
+
+
+def test_echo_shows_live_data_and_the_stored_history_only_on_request(history_pub, domain_id) -> None:
+    live = _tool(domain_id, "echo", "/segway/state", "--count", "3", "--timeout", "60", "--domain-id", domain_id)
+    assert live.returncode == 0, live.stderr
+    steps = _steps(live.stdout)
+    assert len(steps) == 3 and min(steps) >= STORED, live.stdout  # published after echo joined
+    stored = _tool(domain_id, "echo", "/segway/state", "--count", "3", "--timeout", "60", "--history",
+                   "--domain-id", domain_id)
+    assert stored.returncode == 0, stored.stderr
+    assert _steps(stored.stdout) == [0, 1, 2], stored.stdout  # the history, from its start
+
+
+def test_hz_measures_the_live_rate_from_its_first_second(history_pub, domain_id) -> None:
+    cp = _tool(domain_id, "hz", "/segway/state", "--duration", "3.5", "--domain-id", domain_id)
+    assert cp.returncode == 0, cp.stderr
+    rates = [float(r) for r in re.findall(r"average rate: ([\d.]+) Hz", cp.stdout)]
+    assert len(rates) >= 2, cp.stdout
+    # The stored 5,000 states would read as thousands of Hz in the first second.
+    assert all(r < 2 * RATE for r in rates) and rates[-1] > 0.5 * RATE, cp.stdout
+
+
+@pytest.mark.parametrize("tool", [("echo", "--timeout"), ("hz", "--duration")])
+def test_a_topic_without_publisher_is_said_to_be_waited_for_within_the_bound(domain_id, tool) -> None:
+    name, bound = tool
+    t0 = time.monotonic()
+    cp = _tool(domain_id, name, "/nobody/here", bound, "2", "--domain-id", domain_id)
+    assert cp.returncode == 1, (cp.stdout, cp.stderr)
+    assert f"[{name}] waiting for a publisher on /nobody/here (domain {domain_id}; up to 2 s) ..." in cp.stderr
+    assert cp.stderr.strip().splitlines()[-1] == (
+        f"launch.py {name}: no publisher of /nobody/here on domain {domain_id} within 2 s")
+    assert "Traceback" not in cp.stderr and time.monotonic() - t0 < 60
+
+
+@pytest.mark.parametrize("command", [["echo", "/segway/state"], ["hz", "/clock"], ["topics", "list"],
+                                     ["replay", "x.mcap"]])
+def test_a_domain_id_out_of_range_is_one_line_with_exit_2(command: list[str]) -> None:
+    cp = subprocess.run([PY, LAUNCH, *command, "--domain-id", "300"], cwd=ROOT, capture_output=True, text=True,
+                        timeout=60)
+    assert cp.returncode == 2, (cp.stdout, cp.stderr)
+    assert cp.stderr == "launch.py: --domain-id must be in 0..232, got 300\n"
+
+
+def test_run_dir_that_is_not_live_is_one_line_with_exit_2(tmp_path: Path) -> None:
+    cp = subprocess.run([PY, LAUNCH, "echo", "/segway/state", "--run", tmp_path], cwd=ROOT, capture_output=True,
+                        text=True, timeout=60)
+    assert cp.returncode == 2, (cp.stdout, cp.stderr)
+    assert cp.stderr.startswith(f"launch.py: --run {tmp_path}: no live run is writing there") and \
+        len(cp.stderr.splitlines()) == 1, cp.stderr
+
+
+GRAPH_NODES = ("/segway_sim", "/fxts_controller", "/fxts_planner", "/fxts_recorder")
+
+
+def test_topics_list_during_a_run_finds_it_and_is_complete_and_consistent(tmp_path: Path) -> None:
+    out = tmp_path / "live"
+    run = subprocess.Popen([PY, LAUNCH, "run", "--scenario", "paper1", "--out", out, "--duration", "600",
+                            "--no-plots", "--quiet"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while True:  # running: the recorder has seen the plant's clock
+            assert run.poll() is None and time.monotonic() < deadline, run.communicate()
+            try:
+                if json.loads((out / ".recorder_status.json").read_text()).get("clock_ns"):
+                    break
+            except (OSError, ValueError):
+                pass
+            time.sleep(0.1)
+        # No --domain-id: the tool finds the run by its directory (the newest live run is another
+        # test's, when tests run side by side).
+        cp = subprocess.run([PY, LAUNCH, "topics", "list", "-v", "--run", out], cwd=ROOT, capture_output=True,
+                            text=True, timeout=120)
+    finally:
+        run.send_signal(signal.SIGINT)
+        stdout, stderr = run.communicate(timeout=120)
+    assert cp.returncode == 0, cp.stderr
+    domain = re.search(r"ROS domain id (\d+)", stdout).group(1)
+    assert re.match(rf"\[topics\] ROS domain {domain}: the live run of paper1 writing {out.resolve()} ",
+                    cp.stderr), cp.stderr
+    blocks = re.findall(r"^(/\S+) \[[^\]]+\]  publishers: (\d+)  subscribers: (\d+)\n((?:    .*\n)*)",
+                        cp.stdout, re.M)
+    topics = {name: (int(np_), int(ns), body.splitlines()) for name, np_, ns, body in blocks}
+    for name, (n_pub, n_sub, lines) in topics.items():  # the counts are the lines listed
+        assert sum(x.startswith("    pub ") for x in lines) == n_pub, (name, cp.stdout)
+        assert sum(x.startswith("    sub ") for x in lines) == n_sub, (name, cp.stdout)
+    for topic, node in (("/segway/state", "/segway_sim"), ("/segway/voltage", "/fxts_controller"),
+                        ("/fxts/reference", "/fxts_planner"), ("/fxts/controller_status", "/fxts_controller"),
+                        ("/clock", "/segway_sim")):
+        assert f"    pub {node}: reliable, transient_local" in topics[topic][2], (topic, cp.stdout)
+    rosout = "\n".join(topics["/rosout"][2])
+    assert all(f"pub {n}:" in rosout for n in GRAPH_NODES), cp.stdout  # every node, the recorder included
+    assert "unknown" not in cp.stdout and "not named" not in cp.stdout, cp.stdout
+    assert "fxts_topics" not in cp.stdout  # the tool itself is not part of the graph it lists
