@@ -91,7 +91,8 @@ def parser() -> argparse.ArgumentParser:
                            "process, e.g. on PYTHONPATH)")
     _add_domain(run, default=None)
 
-    cmp_ = command("compare", "plot runs side by side (e.g. FxT vs exponential)")
+    cmp_ = command("compare", "overlay runs on shared axes (e.g. FxT vs exponential): p-θ plane, zoom on the deciding "
+                   "period, h_i, ‖x(iT) − z_i‖/c per period, u")
     cmp_.add_argument("dirs", nargs="+", type=Path, help="run directories (with run.mcap and summary.json)")
     cmp_.add_argument("--out", type=Path, default=None, help="where compare.png goes (default: the first DIR)")
 

@@ -85,10 +85,16 @@ def _line(ax, label: str):
     return found[0]
 
 
+def _shown(path: Path, **kw) -> plots.Shown:
+    bag_path = _write(path, **kw)
+    return plots.Shown(summary.load_run(bag_path), NUM, summary.summarize(bag_path, NUM, wall_time_s=3.0))
+
+
 def test_fig2_shows_h_u_u_m_the_bounds_and_the_period_boundaries(tmp_path: Path) -> None:
-    run = summary.load_run(_write(tmp_path / "run.mcap"))
-    fig, (ax_h, ax_u) = plt.subplots(2, 1)
-    plots.fig2(run, NUM, ax_h, ax_u)
+    shown = _shown(tmp_path / "run.mcap")
+    fig, (ax_h, ax_u) = plt.subplots(2, 1, figsize=(10, 7))
+    plots.h_axis(ax_h, [shown])
+    plots.u_axis(ax_u, [shown])
     h = _line(ax_h, "h_i")
     np.testing.assert_allclose(h.get_xdata(), [k * 0.01 for k in range(STEPS + 1)], atol=1e-12)
     np.testing.assert_allclose(h.get_ydata(), [h_of(k) for k in range(STEPS + 1)], rtol=1e-12)
@@ -97,7 +103,7 @@ def test_fig2_shows_h_u_u_m_the_bounds_and_the_period_boundaries(tmp_path: Path)
     assert vertical == pytest.approx([0.1, 0.2, 0.3])  # one dashed line per boundary iT
     assert any(list(ln.get_ydata()) == [0.0, 0.0] for ln in ax_h.get_lines())  # the h = 0 line
     assert "h_i" in ax_h.get_ylabel()
-    u = _line(ax_u, "u total")
+    u = _line(ax_u, "u")
     np.testing.assert_allclose(u.get_ydata(), [u_of(k) for k in range(STEPS + 1)], rtol=1e-12)
     um = _line(ax_u, "u_m (planner)")
     np.testing.assert_allclose(um.get_ydata(), [min(k // 10, 2) for k in range(STEPS + 1)])
@@ -107,10 +113,30 @@ def test_fig2_shows_h_u_u_m_the_bounds_and_the_period_boundaries(tmp_path: Path)
     plt.close(fig)
 
 
+def test_the_h_axis_gives_h_above_0_only_its_room_and_its_tick_labels_do_not_overlap(tmp_path: Path) -> None:
+    shown = _shown(tmp_path / "run.mcap")
+    shown.run.h = np.linspace(-2.0, NUM.c**2 / 2, shown.run.h.size)  # h reaches its maximum, c²/2, and -2
+    fig, ax = plt.subplots(figsize=(10, 3.5))
+    plots.h_axis(ax, [shown])
+    fig.canvas.draw()
+    lo, hi = ax.get_ylim()
+    assert hi == pytest.approx(NUM.c**2 / 2 * 1.05) and lo <= -2.0  # h never exceeds c²/2; the data fit
+    to_px = ax.transData.transform
+    height = to_px((0, hi))[1] - to_px((0, lo))[1]
+    above = to_px((0, hi))[1] - to_px((0, 0.0))[1]
+    assert above < 0.2 * height, (above, height)  # not half the panel for the band h in [0, c²/2]
+    boxes = sorted((t.get_window_extent() for t in ax.get_yticklabels() if t.get_text()), key=lambda b: b.y0)
+    assert len(boxes) >= 4
+    assert all(a.y1 <= b.y0 for a, b in zip(boxes, boxes[1:])), [(b.y0, b.y1) for b in boxes]
+    assert [t.get_text() for t in ax.get_yticklabels()][-2:] == ["0", "c²/2"]
+    plt.close(fig)
+
+
 def test_fig3_plane_shows_the_trajectory_the_box_and_the_circles_of_each_target(tmp_path: Path) -> None:
-    run = summary.load_run(_write(tmp_path / "run.mcap", theta_at_20=0.01))
+    shown = _shown(tmp_path / "run.mcap", theta_at_20=0.01)
+    run = shown.run
     fig, ax = plt.subplots()
-    plots.fig3_plane(run, NUM, ax)
+    plots.plane_axis(ax, [shown])
     traj = _line(ax, "x(t)")
     np.testing.assert_allclose(traj.get_xdata(), run.x[:, 0])
     np.testing.assert_allclose(traj.get_ydata(), run.x[:, 2])
@@ -129,34 +155,124 @@ def test_fig3_plane_shows_the_trajectory_the_box_and_the_circles_of_each_target(
     plt.close(fig)
 
 
-def test_run_plots_write_two_figures(tmp_path: Path) -> None:
-    run = summary.load_run(_write(tmp_path / "run.mcap"))
-    files = plots.run_plots(run, NUM, tmp_path)
-    assert [f.name for f in files] == ["fig2.png", "fig3.png"]
+def test_the_deciding_period_is_the_first_that_fails_else_the_nearest_to_failing() -> None:
+    def period(i: int, dist: float, in_xt: bool = True) -> dict:
+        return {"i": i, "dist_to_target": dist, "within_c": dist <= 1.0, "x_in_XT": in_xt}
+
+    assert plots.deciding_period({"periods": [period(1, 0.2), period(2, 1.5), period(3, 2.0)]}) == 2
+    assert plots.deciding_period({"periods": [period(1, 0.2), period(2, 0.5, in_xt=False), period(3, 2.0)]}) == 2
+    assert plots.deciding_period({"periods": [period(1, 0.2), period(2, 0.9), period(3, 0.4)]}) == 2
+    assert plots.deciding_period({"periods": []}) is None
+
+
+def test_the_zoom_frames_x_iT_against_C_i_and_magnifies_a_close_call_at_the_edge_of_X_T(tmp_path: Path) -> None:
+    # x(0.2) at θ = 0.2995, 0.5 mrad inside X_T's 0.3 and 0.35 rad from z_2: period 2 decides.
+    shown = _shown(tmp_path / "run.mcap", theta_at_20=0.2995)
+    assert plots.deciding_period(shown.summary) == 2
+    fig, ax = plt.subplots(figsize=(6, 6))
+    plots.zoom_axis(ax, [shown], 2)
+    x, z = shown.run.x[20], np.array(TARGETS[1])
+    (lo_p, hi_p), (lo_th, hi_th) = ax.get_xlim(), ax.get_ylim()
+    for p, th in ((x[0], x[2]), (z[0], z[2])):
+        assert lo_p + NUM.c <= p <= hi_p - NUM.c and lo_th + NUM.c <= th <= hi_th - NUM.c
+    assert hi_th - lo_th <= 2 * (abs(x[2] - z[2]) / 2 + 1.5 * NUM.c) + 1e-12  # framed, not the whole plane
+    assert _line(ax, "x(2T)").get_ydata()[0] == pytest.approx(0.2995)
+    (inset,) = ax.child_axes  # the close call at θ_max is magnified
+    i_lo, i_hi = inset.get_ylim()
+    assert i_lo < 0.2995 < 0.3 < i_hi and i_hi - i_lo < 0.01
+    assert "θ_max = 0.3" in inset.get_title()
+    plt.close(fig)
+    far = _shown(tmp_path / "far.mcap", theta_at_20=0.2)  # 0.1 rad inside: nothing to magnify
+    fig, ax = plt.subplots()
+    plots.zoom_axis(ax, [far], 2)
+    assert ax.child_axes == []
+    plt.close(fig)
+
+
+def test_the_states_over_time_with_the_planning_instants_and_the_targets(tmp_path: Path) -> None:
+    from fxts_bringup.plots_states import states_figure
+
+    shown = _shown(tmp_path / "run.mcap")
+    fig = states_figure([shown], "synthetic")
+    axes = fig.get_axes()
+    assert [ax.get_ylabel() for ax in axes] == ["p [m]", "ṗ [m/s]", "θ [rad]", "θ̇ [rad/s]"]
+    t = np.arange(STEPS + 1) * 0.01
+    for j, ax in enumerate(axes):
+        traj = _line(ax, "x(t)")
+        np.testing.assert_allclose(traj.get_xdata(), t, atol=1e-12)
+        np.testing.assert_allclose(traj.get_ydata(), shown.run.x[:, j])
+        at = _line(ax, "x(iT)")
+        np.testing.assert_allclose(at.get_xdata(), [0.1, 0.2, 0.3])
+        np.testing.assert_allclose(at.get_ydata(), shown.run.x[[10, 20, 30], j])
+        np.testing.assert_allclose(_line(ax, "z_i (target)").get_ydata(), [z[j] for z in TARGETS.values()])
+    plt.close(fig)
+
+
+def test_the_return_condition_per_period_is_the_verdicts_own_ratio_against_1(tmp_path: Path) -> None:
+    from fxts_bringup.plots_states import periods_axis
+
+    shown = _shown(tmp_path / "run.mcap", theta_at_20=0.2)
+    fig, ax = plt.subplots()
+    periods_axis(ax, [shown])
+    bars = sorted(ax.patches, key=lambda b: b.get_x())
+    expected = [p["dist_to_target"] / NUM.c for p in shown.summary["periods"]]
+    assert [b.get_height() for b in bars] == pytest.approx(expected)
+    assert expected[1] > 1  # period 2 ends 0.25 rad from its target
+    assert any(list(ln.get_ydata()) == [1.0, 1.0] for ln in ax.get_lines())  # the line 1
+    assert ax.get_ylabel() == "‖x(iT) − z_i‖ / c"
+    plt.close(fig)
+
+
+def test_run_plots_write_four_figures(tmp_path: Path) -> None:
+    shown = _shown(tmp_path / "run.mcap")
+    files = plots.run_plots(shown.run, NUM, tmp_path, shown.summary)
+    assert [f.name for f in files] == ["fig2.png", "fig3.png", "states.png", "periods.png"]
     for f in files:
         head = f.read_bytes()[:24]
         assert head[:8] == b"\x89PNG\r\n\x1a\n"
         width, height = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
-        assert width > 800 and height > 500, (f, width, height)
+        assert width > 800 and height > 400, (f, width, height)
 
 
 @pytest.mark.parametrize(("theta_at_20", "verdict"), [(None, "periodically safe"), (0.2, "NOT periodically safe")])
 def test_report_states_the_verdict_and_one_row_per_period(tmp_path: Path, theta_at_20, verdict: str) -> None:
+    from fxts_bringup.report import write_report
+
     s = summary.summarize(_write(tmp_path / "run.mcap", theta_at_20=theta_at_20), NUM, wall_time_s=3.0)
-    report = plots.write_report(tmp_path, s, [tmp_path / "fig2.png"]).read_text()
+    report = write_report(tmp_path, s, [tmp_path / "fig2.png"]).read_text()
     lines = report.splitlines()
-    assert lines[0] == "# Run report: synthetic (fxt)"
+    assert lines[0] == "# Run report: synthetic (fxt, lockstep)"
     assert lines[2].startswith(f"**Verdict: {verdict}**")
     ratio = s["max_dist_ratio"]
     assert f"max ‖x(iT) − z_i‖ / c = {ratio:.3g}" in lines[2]
-    assert f"max |u| = {round(s['max_abs_u'], 4)} V (bound 25.0 V)" in lines[2]
+    assert f"max |u| = {s['max_abs_u']:.4g} V (bound 25 V)" in lines[2]
+    assert "left the safe set X: no, MPC feasible at every period." in lines[2]
+    assert "- mode: lockstep (the plant waits for each command" in report
+    assert "- controller statuses: solved 31" in report
     rows = [ln for ln in lines if ln.startswith("| ") and ln[2].isdigit()]
     assert [r.split("|")[1].strip() for r in rows] == ["1", "2", "3"]
+    assert {r.split("|")[5].strip() for r in rows} <= {"yes", "no"}
     if theta_at_20 is not None:  # x(0.2) is 0.25 rad from z_2 = (0.2, -0.05) in theta, and p is off by 0
         dist = math.hypot(p_of(20) - 0.2, 0.2 - (-0.05))
         assert rows[1].split("|")[3].strip() == f"{dist:.3g}"
         assert rows[1].split("|")[4].strip() == f"{dist / NUM.c:.3g}"
     assert "![fig2](fig2.png)" in lines
+    for python in ("None", "True", "False", "{", "}"):  # values are written for people
+        assert python not in report, (python, report)
+    assert "Warning" not in report  # every command had a plan
+
+
+def test_report_flags_commands_sent_before_the_first_plan(tmp_path: Path) -> None:
+    from fxts_bringup.report import write_report
+
+    s = summary.summarize(_write(tmp_path / "run.mcap"), NUM, wall_time_s=3.0)
+    s.update(commands_without_reference=12, without_reference_until_s=0.11,
+             controller_status_counts={"no_reference": 12, "solved": 19}, mode="realtime")
+    report = write_report(tmp_path, s, []).read_text()
+    assert report.splitlines()[0] == "# Run report: synthetic (fxt, realtime)"
+    assert ("> **Warning:** 12 of 31 commands (39%) were sent with u = 0 because no plan had arrived yet "
+            "(controller status `no_reference`, up to t = 0.11 s)") in report
+    assert "- controller statuses: no reference 12, solved 19" in report
 
 
 def _run_dir(path: Path, mode: str, theta_at_20: float | None) -> Path:
@@ -167,20 +283,25 @@ def _run_dir(path: Path, mode: str, theta_at_20: float | None) -> Path:
     return path
 
 
-def test_compare_puts_each_run_in_a_column_with_its_verdict(tmp_path: Path, monkeypatch) -> None:
+def test_compare_overlays_the_runs_on_shared_axes_with_their_verdicts(tmp_path: Path, monkeypatch) -> None:
     dirs = [_run_dir(tmp_path / "fxt", "fxt", None), _run_dir(tmp_path / "exp", "exponential", 0.2)]
     figures = []
     monkeypatch.setattr(plots.plt, "close", figures.append)
     path = plots.compare(dirs, tmp_path / "out")
     assert path == tmp_path / "out" / "compare.png" and path.is_file()
     (fig,) = figures
-    axes = fig.get_axes()
-    assert len(axes) == 6  # three rows (p-theta, h, u) by two runs
-    titles = sorted(ax.get_title() for ax in axes if ax.get_title().startswith(("fxt:", "exp:")))
-    assert titles == ["exp: exponential: NOT periodically safe, first infeasible MPC period None",
-                      "fxt: fxt: periodically safe, first infeasible MPC period None"]
-    labels = {ln.get_label() for ax in axes for ln in ax.get_lines()}
-    assert {"h_i fxt", "h_i exponential", "u total fxt", "u total exponential"} <= labels
+    axes = [ax for ax in fig.get_axes() if ax not in {c for a in fig.get_axes() for c in a.child_axes}]
+    assert len(axes) == 5  # p-theta plane, zoom, h, ratio per period, u: each run on each
+    for kind in ("x(t)", "h_i", "u"):
+        holders = [ax for ax in axes if {f"{kind} fxt (fxt)", f"{kind} exponential (exp)"}
+                   <= {ln.get_label() for ln in ax.get_lines()}]
+        assert len(holders) == 1, kind  # both runs on one axis
+    ratio_axis = next(ax for ax in axes if ax.get_ylabel() == "‖x(iT) − z_i‖ / c")
+    assert len(ratio_axis.patches) == 6  # three periods of each run
+    title = fig._suptitle.get_text()
+    assert title == ("fxt (fxt): periodically safe, MPC feasible at every period; "
+                     "exponential (exp): NOT periodically safe, MPC feasible at every period")
+    assert "zoom on period 2" in [ax.get_title().lower()[:16] for ax in axes][1]
 
 
 def test_launch_compare_command_line(tmp_path: Path) -> None:

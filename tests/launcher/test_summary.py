@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from fxts_msgs.msg import PlannerReference, SegwayState, VoltageCommand
+from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, VoltageCommand
 from synthetic_bag import bag
 
 from fxts_bringup import summary
@@ -17,12 +17,16 @@ NUM = Numbers(name="synthetic", controller_mode="fxt", period_s=0.2, dt_s=0.1, c
               x_t_bounds=(10.0, 5.0, 0.3, 31.4), u_max=25.0, um_max=15.0, duration_s=0.6)
 
 
-def _write(path: Path, *, u_peak: float, theta_at_04: float, foreign: bool = False) -> None:
+def _write(path: Path, *, u_peak: float, theta_at_04: float, foreign: bool = False, plant_wall_s: float | None = None,
+           no_reference_steps: int = 0) -> None:
     """Three periods of dt = 0.1 s. ``foreign``: an outside publisher adds two states (one with a
-    step the plant also sends, one with another frame) and three commands of another frame."""
+    step the plant also sends, one with another frame) and three commands of another frame.
+    ``plant_wall_s``: the plant's final diagnostics say its loop took that long; with
+    ``no_reference_steps`` the controller's statuses say the first steps had no plan yet."""
     with bag(path, (("/segway/state", "fxts_msgs/msg/SegwayState"),
                     ("/segway/voltage", "fxts_msgs/msg/VoltageCommand"),
                     ("/fxts/reference", "fxts_msgs/msg/PlannerReference"),
+                    ("/fxts/controller_status", "fxts_msgs/msg/ControllerStatus"),
                     ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"))) as add:
         for period in range(3):  # plans at 0, 0.2, 0.4 with targets at (period+1) * 0.001 in p
             ref = PlannerReference(period=period, feasible=period != 2, status=0 if period != 2 else 2)
@@ -35,6 +39,11 @@ def _write(path: Path, *, u_peak: float, theta_at_04: float, foreign: bool = Fal
             s.header.stamp = stamp_from_ns(k * 100_000_000)
             add("/segway/state", s)
             add("/segway/voltage", VoltageCommand(step=k, u=u_peak if k == 3 else 1.0))
+            if no_reference_steps:
+                status = ControllerStatus(step=k, qp_status=ControllerStatus.QP_NO_REFERENCE if k < no_reference_steps
+                                          else ControllerStatus.QP_SOLVED)
+                status.header.stamp = s.header.stamp
+                add("/fxts/controller_status", status)
         if foreign:
             intruder = SegwayState(step=3, p=5.0)  # the plant's frame, a step already recorded
             intruder.header.frame_id = "base_link"
@@ -47,6 +56,8 @@ def _write(path: Path, *, u_peak: float, theta_at_04: float, foreign: bool = Fal
                 cmd.header.frame_id = "injector"
                 add("/segway/voltage", cmd)
         values = [KeyValue(key="published:segway/state", value="7"), KeyValue(key="published:/diagnostics", value="1")]
+        if plant_wall_s is not None:
+            values += [KeyValue(key="wall_s", value=str(plant_wall_s)), KeyValue(key="steps", value="6")]
         add("/diagnostics", DiagnosticArray(status=[DiagnosticStatus(name="/segway_sim", values=values)]))
 
 
@@ -114,9 +125,25 @@ def test_outside_messages_are_counted_and_kept_out_of_the_verdict(tmp_path: Path
     assert s["max_dist_ratio"] == pytest.approx(0.5)
 
 
-def test_real_time_factor_is_simulated_over_wall_time(tmp_path: Path) -> None:
+def test_the_real_time_factor_is_the_loops_as_the_plant_reports_it_and_the_whole_runs_beside_it(
+        tmp_path: Path) -> None:
     bag = tmp_path / "run.mcap"
+    _write(bag, u_peak=1.0, theta_at_04=0.0, plant_wall_s=0.5)
+    s = summary.summarize(bag, NUM, wall_time_s=2.0)
+    # The plant's loop: 0.6 s simulated in 0.5 s (what its log says); the run: in 2 s with start-up.
+    assert s["real_time_factor"] == pytest.approx(0.6 / 0.5) == s["loop_real_time_factor"]
+    assert s["run_real_time_factor"] == pytest.approx(0.6 / 2.0)
+    assert summary.summarize(bag, NUM, wall_time_s=0.15)["run_real_time_factor"] == pytest.approx(0.6 / 0.15)
+    assert summary.summarize(bag, NUM)["run_real_time_factor"] is None  # no wall time given
+    _write(bag, u_peak=1.0, theta_at_04=0.0)  # a plant without final diagnostics (killed): no loop speed
+    assert summary.summarize(bag, NUM, wall_time_s=2.0)["real_time_factor"] is None
+
+
+def test_commands_sent_before_the_first_plan_are_counted(tmp_path: Path) -> None:
+    bag = tmp_path / "run.mcap"
+    _write(bag, u_peak=1.0, theta_at_04=0.0, no_reference_steps=3)
+    s = summary.summarize(bag, NUM)
+    assert s["commands_without_reference"] == 3 and s["without_reference_until_s"] == pytest.approx(0.2)
+    assert s["controller_status_counts"] == {"no_reference": 3, "solved": 4}
     _write(bag, u_peak=1.0, theta_at_04=0.0)
-    assert summary.summarize(bag, NUM, wall_time_s=2.0)["real_time_factor"] == pytest.approx(0.6 / 2.0)
-    assert summary.summarize(bag, NUM, wall_time_s=0.15)["real_time_factor"] == pytest.approx(0.6 / 0.15)
-    assert summary.summarize(bag, NUM)["real_time_factor"] is None  # no wall time given
+    assert summary.summarize(bag, NUM)["commands_without_reference"] == 0

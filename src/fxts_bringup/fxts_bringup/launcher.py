@@ -107,7 +107,7 @@ class Options:
 
 
 RUN_FILES = ("run.mcap", "run.mcap.damaged", "summary.json", "summary.json.tmp", "params.yaml", "recorder.yaml",
-             "report.md", "fig2.png", "fig3.png", ".recorder_status.json", ".recorder_status.json.tmp", "logs")
+             "report.md", "fig2.png", "fig3.png", "states.png", "periods.png", ".recorder_status.json", ".recorder_status.json.tmp", "logs")
 """What a run writes into its directory (``--force`` removes exactly these)."""
 
 
@@ -386,7 +386,9 @@ def _watch(graph: _Graph, plan: _Plan, *, stop: _StopSignals, progress: Any) -> 
                     progress.waiting("waiting for the graph to connect")
             else:
                 sim = clock_ns / 1e9
-                rtf = rate.add(now, sim)
+                # Timed by the recorder's own clock at the write (it rewrites the file every 0.5 s;
+                # timing by when we read it would add up to a poll's jitter to each sample).
+                rtf = rate.add(float(st.get("wall_elapsed_s", now)), sim)
                 progress.update(sim, f"real-time factor {'…' if rtf is None else f'{rtf:.2f}'}, "
                                      f"{st.get('messages', 0):,} messages recorded")
         time.sleep(0.05)
@@ -492,8 +494,10 @@ def _outputs(plan: _Plan, *, wall_time_s: float, plots: bool, aborted: str | Non
     if plots:
         from fxts_bringup import plots as plotting  # noqa: PLC0415 - matplotlib is slow to import
 
-        files = plotting.run_plots(run_data, numbers, out)
-        report = plotting.write_report(out, result, files)
+        from fxts_bringup.report import write_report  # noqa: PLC0415
+
+        files = plotting.run_plots(run_data, numbers, out, result)
+        report = write_report(out, result, files)
         for f in files:
             say(f"plot:    {f}")
         say(f"report:  {report}")

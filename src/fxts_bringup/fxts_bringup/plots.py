@@ -1,14 +1,18 @@
-"""The paper's figures from a recorded run (matplotlib, Agg) and the run's ``report.md``.
+"""The paper's figures from a recorded run (matplotlib, Agg), and the comparison of runs.
 
 Fig. 2: ``h_i`` over time with the 0 line and the period boundaries; the total input ``u`` with
 ``±u_max`` and the planner's ``u_m``. Fig. 3: the p-θ-t trajectory with the circles of ``D_i``
-(radius d) and ``C_i`` (radius c) around each target ``z_i`` projected to p-θ, and the p-θ plane
-with the box ``X_T``. ``compare`` puts two runs (FxT and exponential) side by side.
+(radius d) and ``C_i`` (radius c) around each target ``z_i``, the p-θ plane with the box ``X_T``,
+and a zoom on what the verdict turns on: the period that decides it (the first that fails, else
+the one nearest to failing), with ``x(iT)``, ``z_i``, ``C_i`` and the edge of ``X_T``. The states
+over time and the per-period ratio are in :mod:`fxts_bringup.plots_states`. ``compare`` overlays
+several runs (e.g. FxT and exponential) on shared axes.
 """
 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -17,18 +21,31 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullLocator  # noqa: E402
 
+from fxts_bringup.report import first_infeasible_text, verdict_text  # noqa: E402
 from fxts_bringup.scenarios import Numbers  # noqa: E402
 from fxts_bringup.summary import NS_PER_S, Run, load_run  # noqa: E402
 
 MAX_POINTS = 6000
 
 
+@dataclass
+class Shown:
+    """One run as the figures show it: its data, its summary, a label and a colour."""
+
+    run: Run
+    numbers: Numbers
+    summary: dict[str, Any]
+    label: str = ""
+    color: str = "tab:blue"
+
+
 def _stride(n: int) -> int:
     return max(1, n // MAX_POINTS)
 
 
-def _targets(run: Run, numbers: Numbers) -> list[tuple[int, float, np.ndarray]]:
+def targets(run: Run, numbers: Numbers) -> list[tuple[int, float, np.ndarray]]:
     """``(i, iT, z_i)`` for every period whose target is known (z_i from the plan made at (i-1)T)."""
     last_t = run.state_t_ns[-1] / NS_PER_S if run.state_t_ns.size else 0.0
     out = []
@@ -40,65 +57,199 @@ def _targets(run: Run, numbers: Numbers) -> list[tuple[int, float, np.ndarray]]:
     return out
 
 
+def boundary_state(run: Run, numbers: Numbers, i: int) -> np.ndarray | None:
+    """``x(iT)``, the recorded state at the boundary step (None when it is not in the run)."""
+    hit = np.nonzero(run.state_t_ns == round(i * numbers.period_s * NS_PER_S))[0]
+    return run.x[hit[0]] if hit.size else None
+
+
+def deciding_period(*summaries: dict[str, Any]) -> int | None:
+    """The period the verdict turns on, over one or more runs: the first that fails in any of
+    them (ends outside ``C_i`` or ``X_T``), else the one with the largest ``||x(iT) − z_i|| / c``
+    (None: no completed period)."""
+    periods = [p for s in summaries for p in s["periods"] if p["dist_to_target"] is not None]
+    failed = [int(p["i"]) for p in periods if not (p["within_c"] and p["x_in_XT"])]
+    if failed:
+        return min(failed)
+    return int(max(periods, key=lambda p: p["dist_to_target"])["i"]) if periods else None
+
+
 def _circle(center: tuple[float, float], r: float) -> tuple[np.ndarray, np.ndarray]:
     a = np.linspace(0, 2 * np.pi, 120)
     return center[0] + r * np.cos(a), center[1] + r * np.sin(a)
 
 
-def fig2(run: Run, numbers: Numbers, ax_h: Any, ax_u: Any, label: str = "") -> None:
-    """h_i(t) and u(t) on two axes."""
-    T = numbers.period_s
-    if run.h.size:
-        s = _stride(run.h.size)
-        t = run.status_t_ns[::s] / NS_PER_S
-        ax_h.plot(t, run.h[::s], lw=1.0, label=f"h_i {label}".strip())
-    ax_h.axhline(0.0, color="k", lw=0.8)
-    t_end = run.state_t_ns[-1] / NS_PER_S if run.state_t_ns.size else numbers.duration_s
-    for i in range(1, int(t_end / T + 1e-9) + 1):
-        ax_h.axvline(i * T, color="0.6", lw=0.6, ls="--")
-    ax_h.set_ylabel("h_i(x) = c²/2 − (x − z_i)ᵀW(x − z_i)/2")
-    ax_h.set_title("Fig. 2 (top): barrier h_i; dashed: period boundaries iT")
-    ax_h.set_yscale("symlog", linthresh=max(numbers.c**2 / 2, 1e-9))
-    ax_h.grid(alpha=0.3)
-    if run.u.size and run.state_t_ns.size:
-        dt = numbers.dt_s
-        s = _stride(run.u.size)
-        t = run.cmd_step[::s] * dt
-        ax_u.plot(t, run.u[::s], lw=1.0, label=f"u total {label}".strip())
-        ax_u.plot(t, run.u_m[::s], lw=1.0, ls="-.", label=f"u_m (planner) {label}".strip())
+def _boundaries(ax: Any, numbers: Numbers, t_end: float) -> None:
+    for i in range(1, int(t_end / numbers.period_s + 1e-9) + 1):
+        ax.axvline(i * numbers.period_s, color="0.75", lw=0.6, ls="--", zorder=0)
+
+
+def _t_end(run: Run, numbers: Numbers) -> float:
+    return run.state_t_ns[-1] / NS_PER_S if run.state_t_ns.size else numbers.duration_s
+
+
+def h_axis(ax: Any, shown: list[Shown]) -> None:
+    """h_i(t) of each run. h <= c²/2 always (its value at x = z_i), so the axis stops there; below
+    0 it is logarithmic in −h from c²/2 to the data's minimum, with one labelled tick a decade."""
+    numbers = shown[0].numbers
+    top = numbers.c**2 / 2
+    low = top
+    for s in shown:
+        if s.run.h.size:
+            k = _stride(s.run.h.size)
+            ax.plot(s.run.status_t_ns[::k] / NS_PER_S, s.run.h[::k], lw=1.0, color=s.color,
+                    label=f"h_i {s.label}".strip())
+            finite = s.run.h[np.isfinite(s.run.h)]
+            if finite.size:
+                low = max(low, -float(finite.min()))
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.axhspan(0.0, top, color="tab:green", alpha=0.08, lw=0, label="h ≥ 0: x in C_i")
+    _boundaries(ax, numbers, max(_t_end(s.run, s.numbers) for s in shown))
+    decades = np.arange(np.floor(np.log10(top)) + 1, np.floor(np.log10(low)) + 1)
+    ax.set_yscale("symlog", linthresh=top, linscale=0.5)
+    ax.set_ylim(-low * 1.5 if low > top else -2 * top, top * 1.05)
+    ax.yaxis.set_major_locator(FixedLocator([*(-(10.0**d) for d in decades), 0.0, top]))
+    ax.yaxis.set_minor_locator(NullLocator())
+    ax.yaxis.set_major_formatter(FuncFormatter(
+        lambda v, _pos: "0" if v == 0 else ("c²/2" if np.isclose(v, top) else f"−1e{np.log10(-v):.0f}")))
+    ax.set_ylabel("h_i(x)")
+    ax.set_title("Fig. 2 (top): barrier h_i(x) = c²/2 − (x − z_i)ᵀW(x − z_i)/2; dashed: iT", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+
+
+def u_axis(ax: Any, shown: list[Shown]) -> None:
+    """The total input u and the planner's u_m of each run, with ±u_max."""
+    numbers = shown[0].numbers
+    for s in shown:
+        if s.run.u.size:
+            k = _stride(s.run.u.size)
+            t = s.run.cmd_step[::k] * s.numbers.dt_s
+            ax.plot(t, s.run.u[::k], lw=1.0, color=s.color, label=f"u {s.label}".strip())
+            ax.plot(t, s.run.u_m[::k], lw=1.0, ls=":", color=s.color, label=f"u_m (planner) {s.label}".strip())
     for sgn in (1, -1):
-        ax_u.axhline(sgn * numbers.u_max, color="r", lw=0.9, ls="--",
-                     label="±u_max" if sgn > 0 else None)
-    ax_u.set_xlabel("t [s]")
-    ax_u.set_ylabel("voltage [V]")
-    ax_u.set_title("Fig. 2 (bottom): total input u with its bounds, and u_m")
-    ax_u.grid(alpha=0.3)
-    ax_u.legend(loc="upper right", fontsize=8)
+        ax.axhline(sgn * numbers.u_max, color="r", lw=0.9, ls="--", label="±u_max" if sgn > 0 else None)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("voltage [V]")
+    ax.set_title("Fig. 2 (bottom): total input u with its bounds, and u_m", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8, ncol=2)
 
 
-def fig3_plane(run: Run, numbers: Numbers, ax: Any, label: str = "") -> None:
-    """The p-θ plane: trajectory, X_T box, targets z_i with the circles of D_i and C_i."""
+def plane_axis(ax: Any, shown: list[Shown]) -> None:
+    """The p-θ plane: trajectories, X_T box, targets z_i with the circles of D_i and C_i."""
+    numbers = shown[0].numbers
     bp, bth = numbers.x_t_bounds[0], numbers.x_t_bounds[2]
-    if run.x.size:
-        s = _stride(len(run.x))
-        ax.plot(run.x[::s, 0], run.x[::s, 2], lw=1.2, label=f"x(t) {label}".strip())
-        ax.plot(run.x[0, 0], run.x[0, 2], "go", ms=5, label="x(0)")
-    ax.add_patch(plt.Rectangle((-bp, -bth), 2 * bp, 2 * bth, fill=False, ec="k", lw=1.2, label="X_T"))
-    for k, (_i, _t, z) in enumerate(_targets(run, numbers)):
-        ax.plot(*_circle((z[0], z[2]), numbers.d), color="tab:orange", lw=0.6, alpha=0.6,
-                label="D_i (radius d)" if k == 0 else None)
-        ax.plot(*_circle((z[0], z[2]), numbers.c), color="tab:red", lw=0.8,
-                label="C_i (radius c)" if k == 0 else None)
-        ax.plot(z[0], z[2], "r.", ms=3)
-    if run.x.size:
-        pad_p = max(0.3, np.ptp(run.x[:, 0]) * 0.2)
-        ax.set_xlim(min(run.x[:, 0].min(), -0.1) - pad_p, max(run.x[:, 0].max(), 0.1) + pad_p)
+    for s in shown:
+        if s.run.x.size:
+            k = _stride(len(s.run.x))
+            ax.plot(s.run.x[::k, 0], s.run.x[::k, 2], lw=1.2, color=s.color, label=f"x(t) {s.label}".strip())
+        for n, (_i, _t, z) in enumerate(targets(s.run, s.numbers)):
+            ax.plot(*_circle((z[0], z[2]), s.numbers.d), color="tab:orange", lw=0.5, alpha=0.4,
+                    label="D_i (radius d)" if n == 0 and s is shown[0] else None)
+            ax.plot(*_circle((z[0], z[2]), s.numbers.c), color=s.color, lw=0.8, alpha=0.8,
+                    label=f"C_i (radius c) {s.label}".strip() if n == 0 else None)
+    run0 = shown[0].run
+    if run0.x.size:
+        ax.plot(run0.x[0, 0], run0.x[0, 2], "go", ms=5, label="x(0)")
+        ps = np.concatenate([s.run.x[:, 0] for s in shown if s.run.x.size])
+        pad = max(0.3, np.ptp(ps) * 0.2)
+        ax.set_xlim(min(ps.min(), -0.1) - pad, max(ps.max(), 0.1) + pad)
         ax.set_ylim(-1.4 * bth, 1.4 * bth)
+    ax.add_patch(plt.Rectangle((-bp, -bth), 2 * bp, 2 * bth, fill=False, ec="k", lw=1.2, label="X_T"))
     ax.set_xlabel("p [m]")
     ax.set_ylabel("θ [rad]")
-    ax.set_title(f"Fig. 3: p-θ plane with X_T {label}".strip())
+    ax.set_title("Fig. 3: p-θ plane with X_T", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=7)
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.9)
+
+
+def zoom_axis(ax: Any, shown: list[Shown], i: int | None) -> None:
+    """The p-θ plane around x(iT) and z_i of period ``i``: C_i, the edge of X_T, and the numbers."""
+    numbers = shown[0].numbers
+    if i is None:
+        ax.text(0.5, 0.5, "no completed period", ha="center", va="center", transform=ax.transAxes)
+        ax.set_axis_off()
+        return
+    c = numbers.c
+    bp, bth = numbers.x_t_bounds[0], numbers.x_t_bounds[2]
+    points, notes = [], []
+    for s in shown:
+        x, ref = boundary_state(s.run, s.numbers, i), s.run.references.get(i - 1)
+        if x is None or ref is None:
+            continue
+        z = np.array(ref["z_target"])
+        points += [(x[0], x[2]), (z[0], z[2])]
+        ax.plot(*_circle((z[0], z[2]), c), color=s.color, lw=1.0, label=f"C_{i} around z_{i} {s.label}".strip())
+        ax.plot(z[0], z[2], "+", color=s.color, ms=9, mew=1.5)
+        ax.plot(x[0], x[2], "o", color=s.color, ms=6, label=f"x({i}T) {s.label}".strip())
+        k = _stride(len(s.run.x) // 4)
+        ax.plot(s.run.x[::k, 0], s.run.x[::k, 2], lw=1.0, color=s.color, alpha=0.6)
+        period = next(p for p in s.summary["periods"] if p["i"] == i)
+        inside = "in X_T" if period["x_in_XT"] else "NOT in X_T"
+        notes.append(f"{s.label or 'x'}: θ({i}T) = {x[2]:.4f}, p({i}T) = {x[0]:.4f}, "
+                     f"‖x − z_{i}‖/c = {period['dist_to_target'] / c:.3f}, {inside}")
+    if not points:
+        return
+    pts = np.array(points)
+    centre = pts.mean(axis=0)
+    half = float(np.max(np.abs(pts - centre))) + 1.5 * c
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_aspect("equal", adjustable="box")
+    lo, hi = centre[1] - half, centre[1] + half
+    shaded = False
+    for edge in (bth, -bth):  # the θ edges of X_T in view, the outside shaded
+        if lo < edge < hi:
+            ax.axhline(edge, color="k", lw=1.4)
+            ax.axhspan(edge, hi if edge > 0 else lo, color="0.85", zorder=0, lw=0,
+                       label=None if shaded else "outside X_T (|θ| > θ_max)")
+            shaded = True
+    for edge in (bp, -bp):
+        ax.axvline(edge, color="k", lw=1.4)
+    ax.xaxis.set_major_locator(MaxNLocator(4))
+    ax.yaxis.set_major_locator(MaxNLocator(5))
+    ax.text(0.02, 0.02, "\n".join(notes), transform=ax.transAxes, fontsize=7, va="bottom",
+            bbox={"fc": "white", "ec": "0.7", "alpha": 0.9})
+    _edge_inset(ax, shown, i)
+    ax.set_xlabel("p [m]")
+    ax.set_ylabel("θ [rad]")
+    ax.set_title(f"Zoom on period {i} (decides the verdict): x({i}T) against C_{i} and X_T\n"
+                 "(p-θ projection; the ratio uses all four states)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="center left", fontsize=7, framealpha=0.9)
+
+
+def _edge_inset(ax: Any, shown: list[Shown], i: int) -> None:
+    """When x(iT) is closer to the θ edge of X_T than the zoom can show (within c/4), an inset
+    magnified around it: whether θ(iT) is under θ_max is then visible, not a few pixels."""
+    numbers = shown[0].numbers
+    bth = numbers.x_t_bounds[2]
+    xs = [(s, x) for s in shown if (x := boundary_state(s.run, s.numbers, i)) is not None]
+    margins = [abs(abs(x[2]) - bth) for _s, x in xs]
+    if not xs or max(margins) > numbers.c / 4:
+        return
+    pts = np.array([(x[0], x[2]) for _s, x in xs])
+    centre = pts.mean(axis=0)
+    half = max(3 * float(np.max(np.abs(pts - centre))), 3 * max(margins), 1e-3)
+    edge = bth if centre[1] > 0 else -bth
+    inset = ax.inset_axes((0.6, 0.62, 0.37, 0.34))
+    inset.axhspan(edge, edge + np.sign(edge) * 10 * half, color="0.85", lw=0)
+    inset.axhline(edge, color="k", lw=1.2)
+    t_i = round(i * numbers.period_s * NS_PER_S)
+    for s, x in xs:
+        near = np.abs(s.run.state_t_ns - t_i) <= 10 * round(s.numbers.period_s * NS_PER_S / 100)
+        inset.plot(s.run.x[near, 0], s.run.x[near, 2], color=s.color, lw=1.0)
+        inset.plot(x[0], x[2], "o", color=s.color, ms=5)
+        inset.annotate(f"θ = {x[2]:.4f}", (x[0], x[2]), textcoords="offset points", xytext=(6, -10 if x[2] < edge else 4),
+                       fontsize=7, color=s.color)
+    inset.set_xlim(centre[0] - half, centre[0] + half)
+    inset.set_ylim(centre[1] - half, centre[1] + half)
+    inset.set_title(f"x({i}T) against θ_max = {bth:g}", fontsize=7)
+    inset.tick_params(labelsize=6)
+    inset.xaxis.set_major_locator(MaxNLocator(3))
+    inset.ticklabel_format(useOffset=False)
+    inset.grid(alpha=0.3)
 
 
 def fig3_3d(run: Run, numbers: Numbers, ax: Any) -> None:
@@ -106,7 +257,7 @@ def fig3_3d(run: Run, numbers: Numbers, ax: Any) -> None:
     if run.x.size:
         s = _stride(len(run.x))
         ax.plot(run.x[::s, 0], run.x[::s, 2], run.state_t_ns[::s] / NS_PER_S, lw=1.2, label="x(t)")
-    for k, (_i, t, z) in enumerate(_targets(run, numbers)):
+    for k, (_i, t, z) in enumerate(targets(run, numbers)):
         xs, ys = _circle((z[0], z[2]), numbers.d)
         ax.plot(xs, ys, np.full_like(xs, t), color="tab:orange", lw=0.6, alpha=0.6,
                 label="D_i" if k == 0 else None)
@@ -115,31 +266,44 @@ def fig3_3d(run: Run, numbers: Numbers, ax: Any) -> None:
     ax.set_xlabel("p [m]")
     ax.set_ylabel("θ [rad]")
     ax.set_zlabel("t [s]")
-    ax.set_title("Fig. 3: p-θ-t trajectory, D_i and C_i around z_i")
+    ax.set_title("Fig. 3: p-θ-t trajectory, D_i and C_i around z_i", fontsize=10)
     ax.legend(loc="upper left", fontsize=7)
 
 
-def run_plots(run: Run, numbers: Numbers, out: Path) -> list[Path]:
-    """Write fig2.png and fig3.png into ``out``; return their paths."""
-    files = []
-    fig, (ax_h, ax_u) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
-    fig2(run, numbers, ax_h, ax_u)
-    fig.suptitle(f"{numbers.name}: controller {numbers.controller_mode}, T = {numbers.period_s} s, "
-                 f"c = {numbers.c}, d = {numbers.d}")
-    fig.tight_layout()
-    files.append(out / "fig2.png")
-    fig.savefig(files[-1], dpi=110)
+def _save(fig: Any, path: Path, dpi: int = 110) -> Path:
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
+    return path
 
-    fig = plt.figure(figsize=(13, 5.5))
-    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
-    fig3_3d(run, numbers, ax3)
-    fig3_plane(run, numbers, fig.add_subplot(1, 2, 2))
-    fig.suptitle(f"{numbers.name}: controller {numbers.controller_mode}")
+
+def run_plots(run: Run, numbers: Numbers, out: Path, summary: dict[str, Any]) -> list[Path]:
+    """Write fig2.png, fig3.png, states.png and periods.png into ``out``; return their paths."""
+    from fxts_bringup.plots_states import periods_axis, states_figure  # noqa: PLC0415
+
+    shown = [Shown(run, numbers, summary)]
+    head = (f"{numbers.name}: controller {numbers.controller_mode}, {summary.get('mode') or ''}, "
+            f"T = {numbers.period_s:g} s, c = {numbers.c:g}, d = {numbers.d:g}").replace(", ,", ",")
+    fig, (ax_h, ax_u) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    h_axis(ax_h, shown)
+    u_axis(ax_u, shown)
+    fig.suptitle(head)
     fig.tight_layout()
-    files.append(out / "fig3.png")
-    fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
+    files = [_save(fig, out / "fig2.png")]
+
+    fig = plt.figure(figsize=(18, 6))
+    fig3_3d(run, numbers, fig.add_subplot(1, 3, 1, projection="3d"))
+    plane_axis(fig.add_subplot(1, 3, 2), shown)
+    zoom_axis(fig.add_subplot(1, 3, 3), shown, deciding_period(summary))
+    fig.suptitle(f"{head}: {verdict_text(summary['periodic_safety'])}")
+    fig.tight_layout()
+    files.append(_save(fig, out / "fig3.png"))
+
+    files.append(_save(states_figure(shown, head), out / "states.png"))
+    fig, ax = plt.subplots(figsize=(10, 4))
+    periods_axis(ax, shown)
+    fig.suptitle(head)
+    fig.tight_layout()
+    files.append(_save(fig, out / "periods.png"))
     return files
 
 
@@ -151,61 +315,30 @@ def numbers_from_summary(summary: dict[str, Any]) -> Numbers:
                    duration_s=summary["sim_time_s"])
 
 
+COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:brown")
+
+
 def compare(dirs: list[Path], out: Path) -> Path:
-    """Side-by-side p-θ planes, h_i and u of several runs (e.g. FxT vs exponential)."""
-    runs = []
-    for d in dirs:
+    """Several runs (e.g. FxT vs exponential) overlaid on shared axes: the p-θ plane and the zoom
+    on the deciding period, h_i and the per-period ratio, u."""
+    from fxts_bringup.plots_states import periods_axis  # noqa: PLC0415
+
+    shown = []
+    for k, d in enumerate(dirs):
         summary = json.loads((d / "summary.json").read_text())
-        runs.append((d, summary, numbers_from_summary(summary), load_run(d / "run.mcap")))
-    n = len(runs)
-    fig, axes = plt.subplots(3, n, figsize=(6.5 * n, 12), squeeze=False)
-    for col, (d, summary, numbers, run) in enumerate(runs):
-        label = f"{numbers.controller_mode}"
-        fig3_plane(run, numbers, axes[0][col], label=f"({label}, {d.name})")
-        fig2(run, numbers, axes[1][col], axes[2][col], label=label)
-        verdict = "periodically safe" if summary["periodic_safety"] else "NOT periodically safe"
-        axes[0][col].set_title(f"{d.name}: {label}: {verdict}, first infeasible MPC period "
-                               f"{summary['first_mpc_infeasible_period']}", fontsize=9)
+        shown.append(Shown(load_run(d / "run.mcap"), numbers_from_summary(summary), summary,
+                           label=f"{summary['controller_mode']} ({d.name})", color=COLORS[k % len(COLORS)]))
+    fig = plt.figure(figsize=(15, 14))
+    grid = fig.add_gridspec(3, 2, height_ratios=[1.3, 1, 1])
+    plane_axis(fig.add_subplot(grid[0, 0]), shown)
+    zoom_axis(fig.add_subplot(grid[0, 1]), shown, deciding_period(*(s.summary for s in shown)))
+    ax_h = fig.add_subplot(grid[1, 0])
+    h_axis(ax_h, shown)
+    periods_axis(fig.add_subplot(grid[1, 1]), shown)
+    u_axis(fig.add_subplot(grid[2, :], sharex=ax_h), shown)
+    fig.suptitle("; ".join(f"{s.label}: {verdict_text(s.summary['periodic_safety'])}, "
+                           f"{first_infeasible_text(s.summary['first_mpc_infeasible_period'])}" for s in shown),
+                 fontsize=11)
     fig.tight_layout()
     out.mkdir(parents=True, exist_ok=True)
-    path = out / "compare.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
-
-
-def write_report(out: Path, summary: dict[str, Any], files: list[Path]) -> Path:
-    """``report.md`` with the verdict at the top, the key numbers, the periods and the figures."""
-    safe = summary["periodic_safety"]
-    ratio = summary["max_dist_ratio"]
-    lines = [
-        f"# Run report: {summary['scenario']} ({summary['controller_mode']})",
-        "",
-        f"**Verdict: {'periodically safe' if safe else 'NOT periodically safe'}** — "
-        f"max ‖x(iT) − z_i‖ / c = {'n/a' if ratio is None else f'{ratio:.3g}'}, "
-        f"max |u| = {summary['max_abs_u'] if summary['max_abs_u'] is None else round(summary['max_abs_u'], 4)} V "
-        f"(bound {summary['parameters']['u_max']} V), left the safe set X: {summary['left_safe_set']}, "
-        f"first infeasible MPC period: {summary['first_mpc_infeasible_period']}.",
-        "",
-        f"- simulated {summary['sim_time_s']:.4f} s in {summary['wall_time_s']:.1f} s of wall time "
-        f"({summary['steps']} steps); periods completed: {summary['periods_completed']}",
-        f"- periods where x(t) left X_T: {summary['left_target_set_periods'] or 'none'}",
-        f"- controller statuses: {summary['controller_status_counts']}",
-        f"- planner statuses: {summary['planner_status_counts']}",
-        f"- messages recorded: {sum(summary['messages_recorded'].values())}; published but not "
-        f"recorded: {summary['messages_missing'] or 'none'}",
-        "",
-        "| i | t [s] | ‖x(iT) − z_i‖ | / c | x(iT) ∈ X_T | MPC feasible at iT |",
-        "|---|---|---|---|---|---|",
-    ]
-    c = summary["parameters"]["c"]
-    for p in summary["periods"]:
-        dist = p["dist_to_target"]
-        lines.append(f"| {p['i']} | {p['t']:.3g} | {'n/a' if dist is None else f'{dist:.3g}'} | "
-                     f"{'n/a' if dist is None else f'{dist / c:.3g}'} | {p['x_in_XT']} | {p['mpc_feasible']} |")
-    lines.append("")
-    for f in files:
-        lines += [f"![{f.stem}]({f.name})", ""]
-    path = out / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+    return _save(fig, out / "compare.png", dpi=100)

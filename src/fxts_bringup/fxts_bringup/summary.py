@@ -318,6 +318,8 @@ def summarize(
     plan_status = np.array([r["status"] for r in run.references.values()], dtype=np.int64)
     plan_solve = np.array([r["solve_time_s"] for r in run.references.values()], dtype=float)
     loop_rtf, exchanges = loop_speed(run)
+    no_ref = next((v for v, n in run.qp_names.items() if n == "no_reference"), None)
+    waited = run.qp_status == no_ref if no_ref is not None else np.zeros(0, dtype=bool)
 
     return json_safe({
         "scenario": numbers.name,
@@ -328,7 +330,10 @@ def summarize(
         "exchanges_per_s": exchanges,
         "sim_time_s": sim_time_s,
         "wall_time_s": wall_time_s if wall_time_s is not None else run.log_span_s,
-        "real_time_factor": (sim_time_s / wall_time_s) if wall_time_s else None,
+        # The plant's meaning: simulated over wall time of the loop, state 0 to the last state.
+        "real_time_factor": loop_rtf,
+        # The same over the whole run, start-up and shutdown included.
+        "run_real_time_factor": (sim_time_s / wall_time_s) if wall_time_s else None,
         "steps": int(run.state_step[-1]) if run.state_step.size else 0,
         # No completed period is no evidence of safety (all() of nothing would say True).
         "periodic_safety": bool(periods and periods_ok and not left_safe and u_ok),
@@ -349,6 +354,9 @@ def summarize(
         "max_dist_outside_XT": float(outside_xt.max()) if outside_xt.size else None,
         "time_outside_XT_s": float(np.count_nonzero(outside_xt > 0) * dt_ns / NS_PER_S),
         "input_bound_met": u_ok,
+        # Commands sent with u = 0 because no plan had arrived yet (status no_reference).
+        "commands_without_reference": int(np.count_nonzero(waited)),
+        "without_reference_until_s": float(run.status_t_ns[waited].max() / NS_PER_S) if waited.any() else None,
         "controller_status_counts": _counts(run.qp_status, run.qp_names) if run.qp_status.size else {},
         "controller_mode_counts": mode_counts,
         "planner_status_counts": _counts(plan_status, run.plan_names) if plan_status.size else {},

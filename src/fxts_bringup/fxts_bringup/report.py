@@ -1,0 +1,92 @@
+"""A run's ``report.md``, and the wording of values for people (no ``None``, ``False`` or dicts).
+
+The verdict comes first, then the mode and speed of the run, what to be wary of (commands sent
+before the first plan arrived), the key numbers, the periods and the figures.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+__all__ = ["counts_text", "first_infeasible_text", "mode_text", "number", "verdict_text", "write_report", "yes_no"]
+
+
+def yes_no(value: bool | None) -> str:
+    return "n/a" if value is None else ("yes" if value else "no")
+
+
+def number(value: float | None, digits: int = 4) -> str:
+    return "n/a" if value is None else f"{value:.{digits}g}"
+
+
+def counts_text(counts: dict[str, int]) -> str:
+    """``{'solved': 4001, 'relaxed': 3}`` as ``solved 4,001, relaxed 3`` (``none`` when empty)."""
+    return ", ".join(f"{name.replace('_', ' ')} {n:,}" for name, n in counts.items()) or "none"
+
+
+def first_infeasible_text(period: int | None) -> str:
+    return "MPC feasible at every period" if period is None else f"MPC first infeasible at {period}T"
+
+
+def verdict_text(safe: bool) -> str:
+    return "periodically safe" if safe else "NOT periodically safe"
+
+
+def mode_text(mode: str | None) -> str:
+    return {"lockstep": "lockstep (the plant waits for each command: deterministic, simulated time)",
+            "realtime": "realtime (the plant follows the wall clock)"}.get(mode or "", mode or "unknown")
+
+
+def _without_reference(summary: dict[str, Any]) -> list[str]:
+    n = summary.get("commands_without_reference") or 0
+    if not n:
+        return []
+    total = sum((summary.get("controller_status_counts") or {}).values()) or n
+    until = summary.get("without_reference_until_s")
+    when = "" if until is None else f", up to t = {until:.4g} s"
+    return [f"> **Warning:** {n:,} of {total:,} commands ({n / total:.0%}) were sent with u = 0 because no plan "
+            f"had arrived yet (controller status `no_reference`{when}): the run shows the plant left to "
+            "itself there, not the method.", ""]
+
+
+def write_report(out: Path, summary: dict[str, Any], files: list[Path]) -> Path:
+    """``report.md`` with the verdict at the top, the key numbers, the periods and the figures."""
+    ratio = summary["max_dist_ratio"]
+    params = summary["parameters"]
+    u = summary["max_abs_u"]
+    lines = [
+        f"# Run report: {summary['scenario']} ({summary['controller_mode']}, {summary.get('mode') or 'unknown mode'})",
+        "",
+        f"**Verdict: {verdict_text(summary['periodic_safety'])}** — max ‖x(iT) − z_i‖ / c = {number(ratio, 3)}, "
+        f"max |u| = {number(u)} V (bound {params['u_max']:g} V), left the safe set X: "
+        f"{yes_no(summary['left_safe_set'])}, {first_infeasible_text(summary['first_mpc_infeasible_period'])}.",
+        "",
+        *_without_reference(summary),
+        f"- mode: {mode_text(summary.get('mode'))}",
+        f"- simulated {summary['sim_time_s']:.4f} s ({summary['steps']:,} steps of {params['dt_s']:g} s); "
+        f"periods completed: {summary['periods_completed']}",
+        f"- real-time factor of the loop: {number(summary.get('real_time_factor'), 3)}; of the whole run "
+        f"({summary['wall_time_s']:.1f} s of wall time, start-up and shutdown included): "
+        f"{number(summary.get('run_real_time_factor'), 3)}",
+        f"- periods where x(t) left X_T: {', '.join(map(str, summary['left_target_set_periods'])) or 'none'}",
+        f"- controller statuses: {counts_text(summary['controller_status_counts'])}",
+        f"- planner statuses: {counts_text(summary['planner_status_counts'])}",
+        f"- messages recorded: {sum(summary['messages_recorded'].values()):,}; published but not recorded: "
+        f"{counts_text(summary['messages_missing'])}",
+        "",
+        "| i | t [s] | ‖x(iT) − z_i‖ | / c | x(iT) ∈ X_T | MPC feasible at iT |",
+        "|---|---|---|---|---|---|",
+    ]
+    c = params["c"]
+    for p in summary["periods"]:
+        dist = p["dist_to_target"]
+        lines.append(f"| {p['i']} | {p['t']:.3g} | {number(dist, 3)} | "
+                     f"{'n/a' if dist is None else f'{dist / c:.3g}'} | {yes_no(p['x_in_XT'])} | "
+                     f"{yes_no(p['mpc_feasible'])} |")
+    lines.append("")
+    for f in files:
+        lines += [f"![{f.stem}]({f.name})", ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path
