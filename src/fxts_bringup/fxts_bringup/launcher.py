@@ -24,7 +24,6 @@ import contextlib
 import json
 import math
 import os
-import shutil
 import signal
 import sys
 import time
@@ -37,6 +36,8 @@ import yaml
 from fxts_bringup import scenarios
 from fxts_bringup.processes import Child, Group, executable, ros_env
 from fxts_bringup.progress import Progress, RateWindow
+from fxts_bringup.run_outputs import repair_in_place, say, write_outputs, write_summary
+from fxts_bringup.rundir import prepare_output_dir
 from fxts_ros.domain import check_domain_id, reserve_domain_id
 
 NODE_EXES = {"fxts_recorder": ("fxts_bringup", "fxts_recorder"),
@@ -104,41 +105,6 @@ class Options:
     force: bool = False
     """Replace the files of an earlier run in ``out`` (``--force``); without it such a directory
     is refused, so that two runs' files are never mixed."""
-
-
-RUN_FILES = ("run.mcap", "run.mcap.damaged", "summary.json", "summary.json.tmp", "params.yaml", "recorder.yaml",
-             "report.md", "fig2.png", "fig3.png", "states.png", "periods.png", ".recorder_status.json", ".recorder_status.json.tmp", "logs")
-"""What a run writes into its directory (``--force`` removes exactly these)."""
-
-
-def _output_dir(out: Path, *, force: bool) -> None:
-    """Create ``out`` or check it can take this run; raises ValueError with one line."""
-    if out.exists() and not out.is_dir():
-        msg = f"--out {out}: exists and is not a directory"
-        raise ValueError(msg)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        msg = f"--out {out}: cannot create the directory ({exc.strerror or exc})"
-        raise ValueError(msg) from None
-    earlier = [name for name in RUN_FILES if (out / name).exists()]
-    if earlier and not force:
-        msg = (f"--out {out} holds an earlier run ({', '.join(earlier[:3])}{', ...' if len(earlier) > 3 else ''}): "
-               "choose another directory, or --force to replace that run's files")
-        raise ValueError(msg)
-    try:
-        for name in earlier:
-            path = out / name
-            if path.is_dir():
-                shutil.rmtree(path)
-            else:
-                path.unlink()
-        probe = out / ".fxts-write-probe"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        msg = f"--out {out}: cannot write there ({exc.strerror or exc})"
-        raise ValueError(msg) from None
 
 
 def composition(opts: Options) -> dict[str, list[str]]:
@@ -227,10 +193,6 @@ class _StopSignals:
             signal.signal(sig, handler)
 
 
-def say(text: str) -> None:
-    print(f"[launch] {text}", flush=True)
-
-
 def _read_status(path: Path) -> dict[str, Any] | None:
     try:
         return json.loads(path.read_text())
@@ -297,7 +259,7 @@ def _prepare(opts: Options) -> _Plan:
         msg = f"--timeout must be a positive number of seconds of wall time, got {opts.timeout_s:g}"
         raise ValueError(msg)
     out = opts.out
-    _output_dir(out, force=opts.force)
+    prepare_output_dir(out, force=opts.force)
     bag = out / "run.mcap"
     params = out / "params.yaml"
     status_path = out / ".recorder_status.json"
@@ -429,7 +391,7 @@ def _report(plan: _Plan, *, failure: str | None, interrupted: bool, wall_time_s:
     aborted = None if failure is None else (INTERRUPTED if interrupted else failure)
     finalised = bag.exists() and rec_status.get("state") == "done"
     if bag.exists() and not finalised:
-        finalised = _repair_in_place(bag)
+        finalised = repair_in_place(bag)
         if failure is None:
             failure = aborted = f"the recorder did not finalise {bag} (repaired: {finalised})"
     if finalised:
@@ -437,71 +399,17 @@ def _report(plan: _Plan, *, failure: str | None, interrupted: bool, wall_time_s:
             say(f"recorded {rec_status.get('messages', 0)} messages on "
                 f"{len(rec_status.get('counts', {}))} topics")
         try:
-            _outputs(plan, wall_time_s=wall_time_s, plots=plots and aborted is None, aborted=aborted)
+            write_outputs(bag, plan.out, plan.numbers, wall_time_s=wall_time_s, plots=plots and aborted is None,
+                          aborted=aborted, composition=plan.processes)
         except Exception as exc:  # noqa: BLE001 - a broken summary must not hide the run's outcome
             if failure is None:
                 failure = aborted = f"the summary of {bag} failed: {type(exc).__name__}: {exc}"
-            _write_summary(plan.out, {"aborted": aborted, "summary_error": f"{type(exc).__name__}: {exc}"})
+            write_summary(plan.out, {"aborted": aborted, "summary_error": f"{type(exc).__name__}: {exc}"})
     else:
         if failure is None:
             failure = aborted = f"the recorder did not finalise {bag}"
-        _write_summary(plan.out, {"aborted": aborted, "summary_error": f"no readable recording at {bag}"})
+        write_summary(plan.out, {"aborted": aborted, "summary_error": f"no readable recording at {bag}"})
     if failure is not None:
         print(f"launch.py: run failed: {failure}", file=sys.stderr)
         return 130 if interrupted else 1
     return 0
-
-
-def _repair_in_place(bag: Path) -> bool:
-    """Rebuild an unfinalised ``bag`` (the recorder died); the original stays as ``.damaged``."""
-    from fxts_bringup import repair  # noqa: PLC0415
-
-    damaged = bag.with_name(bag.name + ".damaged")
-    os.replace(bag, damaged)
-    try:
-        result = repair.repair(damaged, bag)
-    except (repair.RepairError, OSError) as exc:
-        say(f"could not repair {bag}: {exc}")
-        bag.unlink(missing_ok=True)
-        return False
-    say(f"repaired {bag}: {result.messages} messages in {result.chunks} complete chunks recovered "
-        f"(original kept as {damaged})")
-    return True
-
-
-def _write_summary(out: Path, result: dict[str, Any]) -> None:
-    tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps(result, indent=2) + "\n")
-    os.replace(tmp, out / "summary.json")
-
-
-def _outputs(plan: _Plan, *, wall_time_s: float, plots: bool, aborted: str | None = None) -> None:
-    from fxts_bringup import summary  # noqa: PLC0415 - rosbags/numpy only after the run
-
-    bag, out, numbers = plan.bag, plan.out, plan.numbers
-    run_data = summary.load_run(bag)
-    result = summary.summarize(bag, numbers, wall_time_s=wall_time_s, run=run_data, aborted=aborted,
-                               composition=plan.processes)
-    _write_summary(out, result)
-    say(f"bag:     {bag}")
-    say(f"summary: {out / 'summary.json'}")
-    say(f"verdict: periodic_safety={result['periodic_safety']}  max_dist_ratio="
-        f"{_fmt(result['max_dist_ratio'])}  max_abs_u={_fmt(result['max_abs_u'])}  "
-        f"left_safe_set={result['left_safe_set']}  first_mpc_infeasible_period="
-        f"{result['first_mpc_infeasible_period']}")
-    if result["messages_missing"]:
-        say(f"WARNING: published but not recorded: {result['messages_missing']}")
-    if plots:
-        from fxts_bringup import plots as plotting  # noqa: PLC0415 - matplotlib is slow to import
-
-        from fxts_bringup.report import write_report  # noqa: PLC0415
-
-        files = plotting.run_plots(run_data, numbers, out, result)
-        report = write_report(out, result, files)
-        for f in files:
-            say(f"plot:    {f}")
-        say(f"report:  {report}")
-
-
-def _fmt(v: Any) -> str:
-    return "null" if v is None else f"{v:.4g}"

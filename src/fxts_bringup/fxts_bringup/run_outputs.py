@@ -1,0 +1,71 @@
+"""After a run: its recording repaired if need be, summarised, judged, plotted and reported."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from fxts_bringup.scenarios import Numbers
+
+__all__ = ["repair_in_place", "say", "write_outputs", "write_summary"]
+
+
+def say(text: str) -> None:
+    print(f"[launch] {text}", flush=True)
+
+
+def repair_in_place(bag: Path) -> bool:
+    """Rebuild an unfinalised ``bag`` (the recorder died); the original stays as ``.damaged``."""
+    from fxts_bringup import repair  # noqa: PLC0415
+
+    damaged = bag.with_name(bag.name + ".damaged")
+    os.replace(bag, damaged)
+    try:
+        result = repair.repair(damaged, bag)
+    except (repair.RepairError, OSError) as exc:
+        say(f"could not repair {bag}: {exc}")
+        bag.unlink(missing_ok=True)
+        return False
+    say(f"repaired {bag}: {result.messages} messages in {result.chunks} complete chunks recovered "
+        f"(original kept as {damaged})")
+    return True
+
+
+def write_summary(out: Path, result: dict[str, Any]) -> None:
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(result, indent=2) + "\n")
+    os.replace(tmp, out / "summary.json")
+
+
+def write_outputs(bag: Path, out: Path, numbers: Numbers, *, wall_time_s: float, plots: bool,
+                  aborted: str | None, composition: dict[str, list[str]]) -> None:
+    """``summary.json`` of the finalised ``bag``, the verdict on stdout, and (``plots``) the figures
+    and ``report.md``."""
+    from fxts_bringup import report, summary  # noqa: PLC0415 - rosbags/numpy only after the run
+
+    run_data = summary.load_run(bag)
+    result = summary.summarize(bag, numbers, wall_time_s=wall_time_s, run=run_data, aborted=aborted,
+                               composition=composition)
+    write_summary(out, result)
+    say(f"bag:     {bag}")
+    say(f"summary: {out / 'summary.json'}")
+    say(f"verdict: {report.verdict_text(result['periodic_safety'])}; max ‖x(iT) − z_i‖/c "
+        f"{report.number(result['max_dist_ratio'])}, max |u| {report.number(result['max_abs_u'])} V, "
+        f"left X: {report.yes_no(result['left_safe_set'])}, "
+        f"{report.first_infeasible_text(result['first_mpc_infeasible_period'])}")
+    if result["commands_without_reference"]:
+        say(f"WARNING: {result['commands_without_reference']:,} commands were sent with u = 0 before the first "
+            "plan arrived (see report.md)")
+    if result["messages_missing"]:
+        say(f"WARNING: published but not recorded: {result['messages_missing']}")
+    if plots:
+        from fxts_bringup import plots as plotting  # noqa: PLC0415 - matplotlib is slow to import
+
+        files = plotting.run_plots(run_data, numbers, out, result)
+        written = report.write_report(out, result, files)
+        for f in files:
+            say(f"plot:    {f}")
+        say(f"report:  {written}")
+
