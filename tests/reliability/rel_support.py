@@ -27,14 +27,15 @@ NODES = ("segway_sim", "fxts_planner", "fxts_controller", "fxts_recorder")
 
 
 def free_domain_id() -> int:
-    """A domain id nobody holds now (in 200..232, away from the ids tests reserve for themselves)."""
-    for d in range(200, 233):
+    """A domain id nobody holds now (in 215..232: away from the ids 1..101 that runs and fixtures
+    pick for themselves, with DDS ports above Linux's ephemeral range)."""
+    for d in range(215, 233):
         try:
             with reserve_domain_id(d):
                 return d
         except RuntimeError:
             continue
-    raise RuntimeError("no free domain id in 200..232")
+    raise RuntimeError("no free domain id in 215..232")
 
 
 class LauncherRun:

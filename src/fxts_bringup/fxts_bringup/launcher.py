@@ -38,7 +38,7 @@ from fxts_bringup.processes import Child, Group, executable, ros_env
 from fxts_bringup.progress import Progress, RateWindow
 from fxts_bringup.run_outputs import repair_in_place, say, write_outputs, write_summary
 from fxts_bringup.rundir import prepare_output_dir
-from fxts_ros.domain import check_domain_id, reserve_domain_id
+from fxts_ros.domain import EPHEMERAL_PORT_IDS, check_domain_id, reserve_domain_id
 
 NODE_EXES = {"fxts_recorder": ("fxts_bringup", "fxts_recorder"),
              "segway_sim": ("segway_sim", "segway_sim"),
@@ -224,6 +224,9 @@ def run(opts: Options) -> int:
         say(f"scenario {sc.name} ({sc.description or sc.source}); {sc.duration_s:g} s simulated, "
             f"{sc.params['segway_sim']['mode']}, controller {plan.numbers.controller_mode}")
         say(f"ROS domain id {domain_id} (localhost only); output in {plan.out}")
+        if domain_id in EPHEMERAL_PORT_IDS:
+            say(f"note: the DDS ports of domain id {domain_id} lie in Linux's ephemeral port range and can be "
+                "taken by other programs; ids 0-101 and 215-232 avoid it")
         try:
             # Entered last, so it exits first: every child still alive is killed before the
             # signal handlers and the domain id are given back.

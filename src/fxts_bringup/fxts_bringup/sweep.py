@@ -241,7 +241,8 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
                     help="fractions of the X_T half-widths to sample (default: "
                          + " ".join(f"{v:.4g}" for v in DEFAULT_SUB_BOX) + ")")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes")
-    ap.add_argument("--out", type=Path, default=Path("sweep_out"), help="where sweep.json and sweep.png go")
+    ap.add_argument("--out", type=Path, default=Path("runs/sweep"),
+                    help="where sweep.json and sweep.png go (runs/ is ignored by git)")
     args = ap.parse_args(list(argv) if argv is not None else None)
     if args.n < 1 or args.workers < 1:
         ap.error("--n and --workers must be >= 1")

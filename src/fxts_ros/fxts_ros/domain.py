@@ -26,6 +26,9 @@ from typing import Any
 
 # Domain ids whose RTPS ports stay below the Linux ephemeral range (ROS 2 guidance: 0-101).
 DOMAIN_IDS = range(1, 102)
+EPHEMERAL_PORT_IDS = range(102, 215)
+"""Ids whose RTPS ports (7400 + 250 id + ...) fall in Linux's ephemeral range (32768-60999): usable,
+but another program's outgoing connection can hold one of their ports."""
 
 
 def check_domain_id(domain_id: int, option: str = "--domain-id") -> int:
