@@ -67,6 +67,18 @@ def test_off_a_terminal_one_line_a_second_and_only_when_the_count_moved() -> Non
     assert "[launch] t = 0.500 / 2 s sim   real-time factor 0.40   4 s left" in lines, lines
 
 
+def test_a_task_that_ends_between_two_lines_says_its_last_count_once_at_the_end() -> None:
+    out, clock = io.StringIO(), _Clock()
+    p = Progress(8, label="", unit="runs", stream=out, line_every_s=5.0, prefix="[sweep] ", clock=clock)
+    p.update(0)
+    for k in range(1, 9):
+        clock.t += 1.0
+        p.update(k, f"safe so far {k}")
+    p.close()
+    p.close()
+    assert out.getvalue().splitlines() == ["[sweep] 5 / 8 runs   safe so far 5   3 s left", "[sweep] 8 / 8 runs   safe so far 8"]
+
+
 def test_the_speed_of_a_finished_run_stays_the_last_one_measured() -> None:
     rate = RateWindow(span_s=1.0)
     assert rate.add(0.0, 0.0) is None

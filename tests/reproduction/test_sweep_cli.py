@@ -20,7 +20,7 @@ def _launch(*args: str) -> subprocess.CompletedProcess[str]:
 def test_sweep_subcommand_runs_and_reports_progress(tmp_path: Path) -> None:
     cp = _launch("sweep", "--n", "2", "--modes", "fxt", "--duration", "0.4", "--workers", "1", "--out", str(tmp_path))
     assert cp.returncode == 0, cp.stderr
-    assert "[sweep] 2/2 runs" in cp.stderr
+    assert "[sweep] 2 / 2 runs" in cp.stderr  # the last count is said, whatever the pace of the lines
     assert "[sweep] fxt: periodically safe" in cp.stdout
     doc = json.loads((tmp_path / "sweep.json").read_text())
     assert doc["n"] == 2 and len(doc["runs"]) == 2 and doc["periods"] == 2

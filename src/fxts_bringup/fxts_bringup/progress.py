@@ -36,7 +36,7 @@ class Progress:
 
     Args:
         total: the count at which the task is done (simulated seconds, runs).
-        label: what the count is, in the plain line and the bar (``t``, ``runs``).
+        label: what the count is, printed as ``label = count`` (``t``; empty: the count alone).
         unit: the count's unit as printed after the total (``s sim``, ``runs``).
         count_text: formats a count (``f"{n:.3f}"`` for seconds, ``str`` of an int for runs).
         total_text: the total as printed (default: ``count_text(total)``).
@@ -64,6 +64,7 @@ class Progress:
         self._waiting: str | None = None
         self._started: tuple[float, float] | None = None  # (wall, count) of the first update
         self._last_line: tuple[float, float] | None = None  # (wall, count) of the last plain line
+        self._latest: tuple[float, str] | None = None  # (count, info) of the last update
 
     # What the caller reports.
 
@@ -80,6 +81,7 @@ class Progress:
     def update(self, count: float, info: str = "") -> None:
         """The count is now ``count``; ``info`` says the rest (``real-time factor 0.98, ...``)."""
         now = self.clock()
+        self._latest = (count, info)
         if self._started is None:
             self._started = (now, count)
         if self._waiting is not None:
@@ -102,7 +104,8 @@ class Progress:
 
     def _count_line(self, count: float, info: str) -> str:
         sep = "   " if info else ""
-        return f"{self.label} = {self.count_text(count)} / {self.total_text} {self.unit}{sep}{info}"
+        name = f"{self.label} = " if self.label else ""
+        return f"{name}{self.count_text(count)} / {self.total_text} {self.unit}{sep}{info}"
 
     def seconds_left(self, count: float) -> float | None:
         """Wall time left at the average speed since the first update (None: no speed yet)."""
@@ -122,10 +125,17 @@ class Progress:
             self._print(f"{self.prefix}{text}")
 
     def close(self) -> None:
-        """End the bar (it stays on screen as it last was); plain lines need no end."""
+        """End the bar (it stays on screen as it last was); off a terminal, say the last count once
+        if no line has said it yet (a task that ended between two lines)."""
         if self._bar is not None:
             self._bar.close()
             self._bar = None
+        elif self._latest is not None and self._started is not None:
+            count, info = self._latest
+            said = self._last_line[1] if self._last_line is not None else self._started[1]
+            if count != said:
+                self._last_line = (self.clock(), count)
+                self._print(f"{self.prefix}{self._count_line(count, info)}")
 
     def __enter__(self) -> Progress:
         return self

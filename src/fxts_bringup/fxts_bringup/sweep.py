@@ -227,7 +227,8 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
     """CLI: ``sweep [--scenario paper1] [--n 200] [--seed 0] [--modes fxt exponential] [--out DIR]``.
 
     Also ``launch.py sweep ...``. Progress goes to stderr: a bar on a terminal, otherwise a line
-    ``[sweep] runs = k / M done ...`` at most every 5 s of wall time; the result lines to stdout.
+    ``[sweep] k / M runs ...`` at most every 5 s of wall time and once at the end; the result lines to
+    stdout.
     """
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0],
                                  formatter_class=DefaultsHelp)
@@ -261,7 +262,7 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
     runs: list[dict[str, Any]] = []
     ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
     with (ctx.Pool(args.workers, initializer=_init_worker, initargs=(base,)) as pool,
-          Progress(len(jobs), label="runs", unit="done", stream=sys.stderr, line_every_s=SWEEP_LINE_EVERY_S,
+          Progress(len(jobs), label="", unit="runs", stream=sys.stderr, line_every_s=SWEEP_LINE_EVERY_S,
                    prefix="[sweep] ") as progress):
         progress.update(0, "")
         for k, res in enumerate(pool.imap_unordered(_run_one, jobs, chunksize=2), start=1):
