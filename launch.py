@@ -75,7 +75,8 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--timeout", type=float, default=None,
                      help="wall-clock limit of the run [s] (default 60 + 60 x duration)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures and report.md")
-    run.add_argument("--quiet", action="store_true", help="no progress lines")
+    run.add_argument("--quiet", action="store_true",
+                     help="no progress (a bar on a terminal, otherwise a line a second)")
     run.add_argument("--force", action="store_true",
                      help="replace the files of an earlier run in --out (without it such a directory is refused)")
     comp = run.add_argument_group(

@@ -352,8 +352,10 @@ def _watch(graph: _Graph, plan: _Plan, *, stop: _StopSignals, progress: Any) -> 
             else:
                 sim = clock_ns / 1e9
                 # Timed by the recorder's own clock at the write (it rewrites the file every 0.5 s;
-                # timing by when we read it would add up to a poll's jitter to each sample).
-                rtf = rate.add(float(st.get("wall_elapsed_s", now)), sim)
+                # timing by when we read it would add up to a poll's jitter to each sample). Its
+                # last write comes after the shutdown, which is not the loop's speed.
+                recording = st.get("state") == "recording"
+                rtf = rate.add(float(st.get("wall_elapsed_s", now)), sim) if recording else rate.rate()
                 progress.update(sim, f"real-time factor {'…' if rtf is None else f'{rtf:.2f}'}, "
                                      f"{st.get('messages', 0):,} messages recorded")
         time.sleep(0.05)

@@ -178,5 +178,11 @@ class RateWindow:
             self.samples.append((wall, count))
         while len(self.samples) > 2 and self.samples[-1][0] - self.samples[1][0] >= self.span_s:
             self.samples.pop(0)
+        return self.rate()
+
+    def rate(self) -> float | None:
+        """The speed over the window as it stands (None: fewer than two samples)."""
+        if len(self.samples) < 2:
+            return None
         (w0, c0), (w1, c1) = self.samples[0], self.samples[-1]
         return (c1 - c0) / (w1 - w0) if w1 > w0 else None
