@@ -257,7 +257,7 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
     x0s, rejected = sample_initial_conditions(base, n=args.n, seed=args.seed, sub_box=args.sub_box)
     jobs = [(i, m, tuple(float(v) for v in x)) for m in args.modes for i, x in enumerate(x0s)]
     print(f"[sweep] {args.scenario}: {args.n} initial conditions ({rejected} infeasible draws rejected), "
-          f"modes {args.modes}, {len(jobs)} runs of {base.duration_s:g} s on {args.workers} workers",
+          f"modes {', '.join(args.modes)}, {len(jobs)} runs of {base.duration_s:g} s on {args.workers} workers",
           file=sys.stderr, flush=True)
     runs: list[dict[str, Any]] = []
     ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
@@ -299,8 +299,8 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
         "summary": summary, "runs": runs,
     }
     (args.out / "sweep.json").write_text(json.dumps(doc, indent=1))
-    title = (f"{args.scenario}: {args.n} initial conditions uniform in |x_j| <= "
-             f"{[round(h, 3) for h in doc['sampling']['half_widths']]} (MPC feasible at t=0), "
+    box = ", ".join(f"|{name}| ≤ {h:.3g}" for name, h in zip(("p", "ṗ", "θ", "θ̇"), doc["sampling"]["half_widths"]))
+    title = (f"{args.scenario}: {args.n} initial conditions uniform in {box} (MPC feasible at t = 0), "
              f"{doc['periods']} periods; outcome coloured")
     _plot(runs, args.modes, args.out / "sweep.png", title, s.planner.x_t_bounds, args.sub_box)
     for m in args.modes:
