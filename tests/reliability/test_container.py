@@ -79,7 +79,9 @@ def test_a_slow_reliable_subscriber_joining_mid_run_neither_slows_nor_stalls_the
     assert 0 < got["states"] < s["messages_published"]["/segway/state"], got
     # The bag is exactly what the nodes used, as without it.
     assert s["messages_missing"] == {} and s["messages_extra"] == {}
-    timed = ("/diagnostics", "/rosout")  # about 1 Hz of wall time, and log lines
+    # About 1 Hz of wall time, log lines, and the tool's own parameter event (the recorder records
+    # it when it has discovered the tool's publisher in time; seen once in a local run).
+    timed = ("/diagnostics", "/rosout", "/parameter_events")
     assert {t: n for t, n in s["messages_recorded"].items() if t not in timed} == {
         t: n for t, n in base["messages_recorded"].items() if t not in timed}
     assert s["steps"] == base["steps"] == 100_000
