@@ -27,7 +27,6 @@ import contextlib
 import json
 import math
 import os
-import shutil
 import signal
 import sys
 import time
@@ -39,7 +38,10 @@ import yaml
 
 from fxts_bringup import scenarios
 from fxts_bringup.processes import Child, Group, executable, ros_env
-from fxts_ros.domain import reserve_domain_id
+from fxts_bringup.progress import Progress, RateWindow
+from fxts_bringup.run_outputs import repair_in_place, say, write_outputs, write_summary
+from fxts_bringup.rundir import prepare_output_dir
+from fxts_ros.domain import EPHEMERAL_PORT_IDS, check_domain_id, reserve_domain_id
 
 NODE_EXES = {"fxts_recorder": ("fxts_bringup", "fxts_recorder"),
              "segway_sim": ("segway_sim", "segway_sim"),
@@ -122,42 +124,6 @@ class Options:
     force: bool = False
     """Replace the files of an earlier run in ``out`` (``--force``); without it such a directory
     is refused, so that two runs' files are never mixed."""
-
-
-RUN_FILES = ("run.mcap", "run.mcap.damaged", "summary.json", "summary.json.tmp", "params.yaml", "node_params.yaml",
-             "recorder.yaml",
-             "report.md", "fig2.png", "fig3.png", ".recorder_status.json", ".recorder_status.json.tmp", "logs")
-"""What a run writes into its directory (``--force`` removes exactly these)."""
-
-
-def _output_dir(out: Path, *, force: bool) -> None:
-    """Create ``out`` or check it can take this run; raises ValueError with one line."""
-    if out.exists() and not out.is_dir():
-        msg = f"--out {out}: exists and is not a directory"
-        raise ValueError(msg)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        msg = f"--out {out}: cannot create the directory ({exc.strerror or exc})"
-        raise ValueError(msg) from None
-    earlier = [name for name in RUN_FILES if (out / name).exists()]
-    if earlier and not force:
-        msg = (f"--out {out} holds an earlier run ({', '.join(earlier[:3])}{', ...' if len(earlier) > 3 else ''}): "
-               "choose another directory, or --force to replace that run's files")
-        raise ValueError(msg)
-    try:
-        for name in earlier:
-            path = out / name
-            if path.is_dir():
-                shutil.rmtree(path)
-            else:
-                path.unlink()
-        probe = out / ".fxts-write-probe"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        msg = f"--out {out}: cannot write there ({exc.strerror or exc})"
-        raise ValueError(msg) from None
 
 
 REMOTE_ABLE = ("fxts_planner", "fxts_controller")
@@ -265,10 +231,6 @@ class _StopSignals:
             signal.signal(sig, handler)
 
 
-def say(text: str) -> None:
-    print(f"[launch] {text}", flush=True)
-
-
 def _read_status(path: Path) -> dict[str, Any] | None:
     try:
         return json.loads(path.read_text())
@@ -288,7 +250,10 @@ def run(opts: Options) -> int:
     wall_time_s = 0.0
     with contextlib.ExitStack() as stack:
         try:
-            domain_id = stack.enter_context(reserve_domain_id(opts.domain_id, namespace=opts.namespace))
+            # The note lets `launch.py topics/echo/hz` find this run's domain (fxts_bringup.live).
+            note = {"out": str(plan.out.resolve()), "scenario": plan.scenario.name, "pid": os.getpid(),
+                    "started": time.time(), "namespace": opts.namespace}
+            domain_id = stack.enter_context(reserve_domain_id(opts.domain_id, note=note, namespace=opts.namespace))
         except (RuntimeError, ValueError) as exc:
             print(f"launch.py: {exc}", file=sys.stderr)
             return 1
@@ -299,6 +264,9 @@ def run(opts: Options) -> int:
         where = "" if opts.namespace == "/" else f", namespace {opts.namespace}"
         reach = opts.discovery + "".join(f" + {p}" for p in opts.peers)
         say(f"ROS domain id {domain_id} (discovery: {reach}{where}); output in {plan.out}")
+        if domain_id in EPHEMERAL_PORT_IDS:
+            say(f"note: the DDS ports of domain id {domain_id} lie in Linux's ephemeral port range and can be "
+                "taken by other programs; ids 0-101 and 215-232 avoid it")
         try:
             # Entered last, so it exits first: every child still alive is killed before the
             # signal handlers and the domain id are given back.
@@ -332,15 +300,14 @@ def _prepare(opts: Options) -> _Plan:
         from fxts_bringup.container_main import load  # noqa: PLC0415 - imports rclpy
 
         load(f"{role}={target}")  # SpecError (a ValueError) names what cannot be hosted
-    if opts.domain_id is not None and not 0 <= opts.domain_id <= 232:
-        msg = f"--domain-id must be in 0..232, got {opts.domain_id}"
-        raise ValueError(msg)
+    if opts.domain_id is not None:
+        check_domain_id(opts.domain_id)
     _check_namespace(opts.namespace)
     if opts.timeout_s is not None and not (math.isfinite(opts.timeout_s) and opts.timeout_s > 0):
         msg = f"--timeout must be a positive number of seconds of wall time, got {opts.timeout_s:g}"
         raise ValueError(msg)
     out = opts.out
-    _output_dir(out, force=opts.force)
+    prepare_output_dir(out, force=opts.force)
     bag = out / "run.mcap"
     params = out / "params.yaml"
     status_path = out / ".recorder_status.json"
@@ -488,11 +455,23 @@ def _release_remote(graph: _Graph, plan: _Plan) -> str | None:
 
 
 def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> str | None:
-    """Wait for the plant to finish; print progress once a second. Returns a failure or None."""
+    """Wait for the plant to finish, showing progress (:mod:`fxts_bringup.progress`: a bar on a
+    terminal, a line a second elsewhere). Returns a failure or None."""
+
+    with Progress(plan.scenario.duration_s, label="t", unit="s sim", count_text=lambda v: f"{v:.3f}",
+                  total_text=f"{plan.scenario.duration_s:g}", prefix="[launch] ") as progress:
+        return _watch(graph, plan, stop=stop, progress=None if quiet else progress)
+
+
+STATUS_POLL_S = 0.2
+"""How often the progress reads the recorder's status file (it rewrites it every 0.5 s)."""
+
+
+def _watch(graph: _Graph, plan: _Plan, *, stop: _StopSignals, progress: Any) -> str | None:
     plant = graph.plant
     t0 = time.monotonic()
-    next_print = t0 + 1.0
-    last_sim, last_wall = 0.0, t0
+    next_poll = t0 + STATUS_POLL_S
+    rate = RateWindow()
     plant_name = f"{plan.namespace.rstrip('/')}/segway_sim"
     while True:
         if graph.manager is not None and plant_name in (_read_status(plan.status_path) or {}).get("final", ()):
@@ -515,19 +494,22 @@ def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> 
             return "interrupted (SIGINT/SIGTERM); the recording up to now was kept"
         if now - t0 > plan.timeout_s:
             return f"the run did not finish within {plan.timeout_s:g} s of wall time (--timeout)"
-        if now >= next_print:
+        if progress is not None and now >= next_poll:
+            next_poll = now + STATUS_POLL_S
             st = _read_status(plan.status_path) or {}
             clock_ns = st.get("clock_ns")
-            sim = (clock_ns or 0) / 1e9
-            rtf = (sim - last_sim) / (now - last_wall) if now > last_wall else 0.0
-            if not quiet:
-                if clock_ns is None:
-                    say(f"waiting for the graph to connect ({now - t0:.0f} s)")
-                else:
-                    say(f"t = {sim:6.3f} / {plan.scenario.duration_s:g} s sim   real-time factor {rtf:5.3f}   "
-                        f"{st.get('messages', 0)} messages recorded")
-            last_sim, last_wall = sim, now
-            next_print = now + 1.0
+            if clock_ns is None:
+                if now - t0 >= 1.0:  # said once, and only when the wait is noticeable
+                    progress.waiting("waiting for the graph to connect")
+            else:
+                sim = clock_ns / 1e9
+                # Timed by the recorder's own clock at the write (it rewrites the file every 0.5 s;
+                # timing by when we read it would add up to a poll's jitter to each sample). Its
+                # last write comes after the shutdown, which is not the loop's speed.
+                recording = st.get("state") == "recording"
+                rtf = rate.add(float(st.get("wall_elapsed_s", now)), sim) if recording else rate.rate()
+                progress.update(sim, f"real-time factor {'…' if rtf is None else f'{rtf:.2f}'}, "
+                                     f"{st.get('messages', 0):,} messages recorded")
         time.sleep(0.05)
 
 
@@ -566,7 +548,7 @@ def _report(plan: _Plan, *, failure: str | None, interrupted: bool, wall_time_s:
     aborted = None if failure is None else (INTERRUPTED if interrupted else failure)
     finalised = bag.exists() and rec_status.get("state") == "done"
     if bag.exists() and not finalised:
-        finalised = _repair_in_place(bag)
+        finalised = repair_in_place(bag)
         if failure is None:
             failure = aborted = f"the recorder did not finalise {bag} (repaired: {finalised})"
     if finalised:
@@ -574,69 +556,17 @@ def _report(plan: _Plan, *, failure: str | None, interrupted: bool, wall_time_s:
             say(f"recorded {rec_status.get('messages', 0)} messages on "
                 f"{len(rec_status.get('counts', {}))} topics")
         try:
-            _outputs(plan, wall_time_s=wall_time_s, plots=plots and aborted is None, aborted=aborted)
+            write_outputs(bag, plan.out, plan.numbers, wall_time_s=wall_time_s, plots=plots and aborted is None,
+                          aborted=aborted, composition=plan.processes, namespace=plan.namespace)
         except Exception as exc:  # noqa: BLE001 - a broken summary must not hide the run's outcome
             if failure is None:
                 failure = aborted = f"the summary of {bag} failed: {type(exc).__name__}: {exc}"
-            _write_summary(plan.out, {"aborted": aborted, "summary_error": f"{type(exc).__name__}: {exc}"})
+            write_summary(plan.out, {"aborted": aborted, "summary_error": f"{type(exc).__name__}: {exc}"})
     else:
         if failure is None:
             failure = aborted = f"the recorder did not finalise {bag}"
-        _write_summary(plan.out, {"aborted": aborted, "summary_error": f"no readable recording at {bag}"})
+        write_summary(plan.out, {"aborted": aborted, "summary_error": f"no readable recording at {bag}"})
     if failure is not None:
         print(f"launch.py: run failed: {failure}", file=sys.stderr)
         return 130 if interrupted else 1
     return 0
-
-
-def _repair_in_place(bag: Path) -> bool:
-    """Rebuild an unfinalised ``bag`` (the recorder died); the original stays as ``.damaged``."""
-    from fxts_bringup import repair  # noqa: PLC0415
-
-    damaged = bag.with_name(bag.name + ".damaged")
-    os.replace(bag, damaged)
-    try:
-        result = repair.repair(damaged, bag)
-    except (repair.RepairError, OSError) as exc:
-        say(f"could not repair {bag}: {exc}")
-        bag.unlink(missing_ok=True)
-        return False
-    say(f"repaired {bag}: {result.messages} messages in {result.chunks} complete chunks recovered "
-        f"(original kept as {damaged})")
-    return True
-
-
-def _write_summary(out: Path, result: dict[str, Any]) -> None:
-    tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps(result, indent=2) + "\n")
-    os.replace(tmp, out / "summary.json")
-
-
-def _outputs(plan: _Plan, *, wall_time_s: float, plots: bool, aborted: str | None = None) -> None:
-    from fxts_bringup import summary  # noqa: PLC0415 - rosbags/numpy only after the run
-
-    bag, out, numbers = plan.bag, plan.out, plan.numbers
-    run_data = summary.load_run(bag, plan.namespace)
-    result = summary.summarize(bag, numbers, wall_time_s=wall_time_s, run=run_data, aborted=aborted,
-                               composition=plan.processes, namespace=plan.namespace)
-    _write_summary(out, result)
-    say(f"bag:     {bag}")
-    say(f"summary: {out / 'summary.json'}")
-    say(f"verdict: periodic_safety={result['periodic_safety']}  max_dist_ratio="
-        f"{_fmt(result['max_dist_ratio'])}  max_abs_u={_fmt(result['max_abs_u'])}  "
-        f"left_safe_set={result['left_safe_set']}  first_mpc_infeasible_period="
-        f"{result['first_mpc_infeasible_period']}")
-    if result["messages_missing"]:
-        say(f"WARNING: published but not recorded: {result['messages_missing']}")
-    if plots:
-        from fxts_bringup import plots as plotting  # noqa: PLC0415 - matplotlib is slow to import
-
-        files = plotting.run_plots(run_data, numbers, out)
-        report = plotting.write_report(out, result, files)
-        for f in files:
-            say(f"plot:    {f}")
-        say(f"report:  {report}")
-
-
-def _fmt(v: Any) -> str:
-    return "null" if v is None else f"{v:.4g}"

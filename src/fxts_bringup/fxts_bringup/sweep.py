@@ -28,7 +28,6 @@ import math
 import multiprocessing as mp
 import os
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -43,6 +42,7 @@ from segway_sim.settings import PlantSettings
 from fxts_bringup.chattering import chattering
 from fxts_bringup.closed_loop import LoopResult, LoopSettings, run_closed_loop
 from fxts_bringup.helpfmt import DefaultsHelp
+from fxts_bringup.progress import Progress
 from fxts_bringup.safety import SafetyVerdict, verdict
 
 __all__ = ["OUTCOMES", "judge", "loop_settings", "main", "sample_initial_conditions"]
@@ -53,6 +53,8 @@ _COLOURS = {"safe": "tab:green", "not_periodically_safe": "tab:orange", "mpc_inf
 # Fraction of each X_T half-width sampled (p, v, theta, omega): a sub-box around the origin where
 # the paper's 25-step MPC is usually feasible at t = 0 (|v| <= 0.5 m/s and |omega| <= 1 rad/s
 # keep the reference's first move within d - c); the remaining infeasible draws are rejected.
+SWEEP_LINE_EVERY_S = 5.0
+"""Off a terminal, at most one progress line per this many seconds."""
 DEFAULT_SUB_BOX = (0.2, 0.1, 0.8, 0.1 / math.pi)
 
 
@@ -224,8 +226,9 @@ def _plot(runs: list[dict[str, Any]], modes: Sequence[str], path: Path, title: s
 def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
     """CLI: ``sweep [--scenario paper1] [--n 200] [--seed 0] [--modes fxt exponential] [--out DIR]``.
 
-    Also ``launch.py sweep ...``. Progress lines go to stderr (``[sweep] k/M runs ...`` about every
-    5 % of the runs and at least every 10 s of wall time), the result lines to stdout.
+    Also ``launch.py sweep ...``. Progress goes to stderr: a bar on a terminal, otherwise a line
+    ``[sweep] k / M runs ...`` at most every 5 s of wall time and once at the end; the result lines to
+    stdout.
     """
     ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0],
                                  formatter_class=DefaultsHelp)
@@ -239,7 +242,8 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
                     help="fractions of the X_T half-widths to sample (default: "
                          + " ".join(f"{v:.4g}" for v in DEFAULT_SUB_BOX) + ")")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes")
-    ap.add_argument("--out", type=Path, default=Path("sweep_out"), help="where sweep.json and sweep.png go")
+    ap.add_argument("--out", type=Path, default=Path("runs/sweep"),
+                    help="where sweep.json and sweep.png go (runs/ is ignored by git)")
     args = ap.parse_args(list(argv) if argv is not None else None)
     if args.n < 1 or args.workers < 1:
         ap.error("--n and --workers must be >= 1")
@@ -253,23 +257,18 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
     x0s, rejected = sample_initial_conditions(base, n=args.n, seed=args.seed, sub_box=args.sub_box)
     jobs = [(i, m, tuple(float(v) for v in x)) for m in args.modes for i, x in enumerate(x0s)]
     print(f"[sweep] {args.scenario}: {args.n} initial conditions ({rejected} infeasible draws rejected), "
-          f"modes {args.modes}, {len(jobs)} runs of {base.duration_s:g} s on {args.workers} workers",
+          f"modes {', '.join(args.modes)}, {len(jobs)} runs of {base.duration_s:g} s on {args.workers} workers",
           file=sys.stderr, flush=True)
     runs: list[dict[str, Any]] = []
-    t0 = last = time.monotonic()
-    every = max(1, len(jobs) // 20)
     ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
-    with ctx.Pool(args.workers, initializer=_init_worker, initargs=(base,)) as pool:
+    with (ctx.Pool(args.workers, initializer=_init_worker, initargs=(base,)) as pool,
+          Progress(len(jobs), label="", unit="runs", stream=sys.stderr, line_every_s=SWEEP_LINE_EVERY_S,
+                   prefix="[sweep] ") as progress):
+        progress.update(0, "")
         for k, res in enumerate(pool.imap_unordered(_run_one, jobs, chunksize=2), start=1):
             runs.append(res)
-            now = time.monotonic()
-            if k % every == 0 or k == len(jobs) or now - last >= 10.0:
-                last = now
-                elapsed = now - t0
-                eta = elapsed / k * (len(jobs) - k)
-                safe = {m: sum(r["outcome"] == "safe" for r in runs if r["mode"] == m) for m in args.modes}
-                print(f"[sweep] {k}/{len(jobs)} runs, {elapsed:.0f} s elapsed, ~{eta:.0f} s left, "
-                      f"periodically safe so far {safe}", file=sys.stderr, flush=True)
+            safe = {m: sum(r["outcome"] == "safe" for r in runs if r["mode"] == m) for m in args.modes}
+            progress.update(k, "periodically safe so far: " + ", ".join(f"{m} {n}" for m, n in safe.items()))
     runs.sort(key=lambda r: (args.modes.index(r["mode"]), r["index"]))
     summary: dict[str, Any] = {}
     for m in args.modes:
@@ -300,8 +299,8 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
         "summary": summary, "runs": runs,
     }
     (args.out / "sweep.json").write_text(json.dumps(doc, indent=1))
-    title = (f"{args.scenario}: {args.n} initial conditions uniform in |x_j| <= "
-             f"{[round(h, 3) for h in doc['sampling']['half_widths']]} (MPC feasible at t=0), "
+    box = ", ".join(f"|{name}| ≤ {h:.3g}" for name, h in zip(("p", "ṗ", "θ", "θ̇"), doc["sampling"]["half_widths"]))
+    title = (f"{args.scenario}: {args.n} initial conditions uniform in {box} (MPC feasible at t = 0), "
              f"{doc['periods']} periods; outcome coloured")
     _plot(runs, args.modes, args.out / "sweep.png", title, s.planner.x_t_bounds, args.sub_box)
     for m in args.modes:
