@@ -464,7 +464,7 @@ def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> 
 
 
 STATUS_POLL_S = 0.2
-"""How often the progress reads the recorder's status file (it rewrites it every 0.5 s)."""
+"""How often the progress reads the recorder's status file (it rewrites it every 0.1 s)."""
 
 
 def _watch(graph: _Graph, plan: _Plan, *, stop: _StopSignals, progress: Any) -> str | None:
@@ -503,7 +503,7 @@ def _watch(graph: _Graph, plan: _Plan, *, stop: _StopSignals, progress: Any) -> 
                     progress.waiting("waiting for the graph to connect")
             else:
                 sim = clock_ns / 1e9
-                # Timed by the recorder's own clock at the write (it rewrites the file every 0.5 s;
+                # Timed by the recorder's own clock at the write (it rewrites the file every 0.1 s;
                 # timing by when we read it would add up to a poll's jitter to each sample). Its
                 # last write comes after the shutdown, which is not the loop's speed.
                 recording = st.get("state") == "recording"

@@ -66,6 +66,9 @@ OVERLAP_S = 0.5
 every publisher (a publisher may learn of the new reader a little after the reader learns of it)."""
 OVERLAP_MAX_S = 10.0
 """The old subscription goes after this long even if the new one never matched every publisher."""
+STATUS_PERIOD_S = 0.1
+"""How often the status file is rewritten (the launcher's progress and the tests read it; about
+0.1 ms a write)."""
 IDLE_DRAIN_S = 0.1
 """While idle (blocked on its subscriptions) the recorder still looks this often."""
 DEDUPE_MARGIN_NS = 1_000_000_000
@@ -77,7 +80,7 @@ DEDUPE_PRUNE_AT = 200_000  # prune the key set when it grows past this many keys
 
 PARAMS = (
     Param("out", "", "Path of the MCAP file to write (required)."),
-    Param("status_file", "", "JSON progress file (state, counts, latest /clock), rewritten every 0.5 s; empty: none."),
+    Param("status_file", "", "JSON progress file (state, counts, latest /clock), rewritten every 0.1 s; empty: none."),
     Param("graph_poll_s", 0.25, "How often the graph is searched for new topics [s].", min_value=0.01, max_value=60.0),
     Param("drain_idle_s", 0.5, "After the stop: quiet time that ends the recording [s].", min_value=0.0, max_value=60.0),
     Param("owed_wait_s", diagnostics.ACK_TIMEOUT_S,
@@ -473,7 +476,7 @@ class Recorder(Component):
             self._next_graph = now + self._graph_poll_s
         if now >= self._next_status:
             self._write_status(state="recording")
-            self._next_status = now + 0.5
+            self._next_status = now + STATUS_PERIOD_S
         if self._waiting and self.woken or now >= self._next_drain:
             self.woken = False
             if self.drain():
