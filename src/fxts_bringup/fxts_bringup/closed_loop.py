@@ -21,11 +21,14 @@ from segway_sim.integrator import rk4_step
 from segway_sim.model import linearization
 from segway_sim.settings import PlantSettings
 
+from fxts_bringup import compiled_loop
+
 __all__ = ["LoopResult", "LoopSettings", "PeriodRecord", "run_closed_loop"]
 
 NS_PER_S = 1_000_000_000
 
 FloatArray = npt.NDArray[np.float64]
+State = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -94,8 +97,14 @@ class LoopResult:
     plans: list[PeriodRecord]
 
 
-def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None) -> LoopResult:
-    """Run the stack for ``settings.duration_s``; ``planner`` may be passed to reuse its build."""
+def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None,
+                    compiled: bool | None = None) -> LoopResult:
+    """Run the stack for ``settings.duration_s``; ``planner`` may be passed to reuse its build.
+
+    ``compiled``: the steps between plans run compiled (:mod:`fxts_bringup.compiled_loop`, bit-identical
+    and about 50 times faster), or in Python; ``None`` (default) compiles when numba is installed and the
+    controller is one the compiled steps cover, else runs Python.
+    """
     s = settings.validate()
     if planner is None:
         a, b = linearization()
@@ -112,41 +121,63 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
     hs = np.zeros(steps)
     slacks = np.zeros(steps)
     stats = np.zeros(steps, dtype=np.int64)
+    arrays = (xs, us, uls, hs, slacks, stats)
     plans: list[PeriodRecord] = []
     x = tuple(float(v) for v in s.plant.x0)
     xs[0] = x
-    z_target: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
-    u_m = 0.0
-    z_reset: tuple[float, ...] = z_target
-    step = ctrl.step
     # Time inside the period as the graph's controller computes it from the state's stamp
     # (integer nanoseconds), so that the moving reference is bit-identical in both.
     dt_ns = round(dt * NS_PER_S)
-    plan_ns = 0
-    for k in range(steps):
-        if k % n == 0:
-            plan = planner.solve(np.array(x))
+
+    def python_steps(x: State, k0: int, k1: int, plan: PeriodRecord, plan_ns: int) -> State:
+        step = ctrl.step
+        z_target = tuple(float(v) for v in plan.z_target)
+        z_reset = tuple(float(v) for v in plan.z_reset)
+        u_m = plan.u_m
+        for k in range(k0, k1):
+            res = step(x, z_target, u_m, z_reset, (k * dt_ns - plan_ns) / NS_PER_S)
+            u = min(u_max, max(-u_max, res.u))
+            us[k] = u
+            uls[k] = res.u_l
+            hs[k] = res.h
+            slacks[k] = res.slack
+            stats[k] = res.status
+            x = rk4_step(x, u, dt)  # type: ignore[arg-type]
+            xs[k + 1] = x
+        return x
+
+    advance = python_steps
+    if compiled is None:
+        compiled = compiled_loop.supports(s.controller) and compiled_loop.available()
+    if compiled:
+        if not compiled_loop.supports(s.controller):
+            msg = "the compiled loop covers the closed-form QP on the end-point barrier only"
+            raise ValueError(msg)
+        kernel = compiled_loop.compiled_advance()
+        law = ctrl.constants
+
+        def compiled_steps(x: State, k0: int, k1: int, plan: PeriodRecord, plan_ns: int) -> State:
             z_target = tuple(float(v) for v in plan.z_target)
-            z_reset = tuple(float(v) for v in plan.z_reset)
-            u_m = float(plan.u_m)
-            plan_ns = k * dt_ns
-            plans.append(
-                PeriodRecord(k // n, plan.status, plan.feasible, np.array(plan.z_reset), np.array(plan.z_target), u_m)
-            )
-        res = step(x, z_target, u_m, z_reset, (k * dt_ns - plan_ns) / NS_PER_S)
-        u = min(u_max, max(-u_max, res.u))
-        us[k] = u
-        uls[k] = res.u_l
-        hs[k] = res.h
-        slacks[k] = res.slack
-        stats[k] = res.status
-        x = rk4_step(x, u, dt)  # type: ignore[arg-type]
-        xs[k + 1] = x
+            while k0 < k1:
+                k0, x = kernel(x, k0, k1, z_target, plan.u_m, dt, u_max, *law, *arrays)
+                if k0 < k1:  # a step the controller answers specially: Python runs exactly that one
+                    x = python_steps(x, k0, k0 + 1, plan, plan_ns)
+                    k0 += 1
+            return x
+
+        advance = compiled_steps
+    for k0 in range(0, steps, n):
+        plans.append(_plan(planner, x, k0 // n))
+        x = advance(x, k0, min(k0 + n, steps), plans[-1], k0 * dt_ns)
     # The plan made at the final boundary (if the run ends on one) is part of the record, so
     # that the last period's target can be checked against x(NT) and its feasibility reported.
     if steps % n == 0:
-        plan = planner.solve(np.array(x))
-        plans.append(PeriodRecord(steps // n, plan.status, plan.feasible, np.array(plan.z_reset),
-                                  np.array(plan.z_target), float(plan.u_m)))
+        plans.append(_plan(planner, x, steps // n))
     t = np.arange(steps + 1) * dt
     return LoopResult(s, t, xs, us, uls, hs, slacks, stats, plans)
+
+
+def _plan(planner: MpcPlanner, x: State, i: int) -> PeriodRecord:
+    plan = planner.solve(np.array(x))
+    return PeriodRecord(i, plan.status, plan.feasible, np.array(plan.z_reset), np.array(plan.z_target),
+                        float(plan.u_m))

@@ -25,10 +25,7 @@ import argparse
 import dataclasses
 import json
 import math
-import multiprocessing as mp
-import os
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -42,6 +39,7 @@ from segway_sim.settings import PlantSettings
 
 from fxts_bringup.chattering import chattering
 from fxts_bringup.closed_loop import LoopResult, LoopSettings, run_closed_loop
+from fxts_bringup.engine import LOOPS, RESULTS_FILE, Progress, add_options, run_cli
 from fxts_bringup.helpfmt import DefaultsHelp
 from fxts_bringup.safety import SafetyVerdict, verdict
 
@@ -162,26 +160,29 @@ def sample_initial_conditions(settings: LoopSettings, *, n: int, seed: int,
     return np.array(out), rejected
 
 
-_WORKER: dict[str, Any] = {}
+_PLANNERS: dict[MpcSettings, MpcPlanner] = {}
 
 
-def _init_worker(base: LoopSettings) -> None:
-    a, b = linearization()
-    _WORKER["base"] = base
-    _WORKER["planner"] = MpcPlanner(base.planner, a, b)
+def _planner(settings: MpcSettings) -> MpcPlanner:
+    """One planner per worker process and settings: its Clarabel problem is built once and re-solved."""
+    if settings not in _PLANNERS:
+        a, b = linearization()
+        _PLANNERS[settings] = MpcPlanner(settings, a, b)
+    return _PLANNERS[settings]
 
 
-def _run_one(job: tuple[int, str, tuple[float, ...]]) -> dict[str, Any]:
+def run_point(shared: tuple[LoopSettings, bool | None], job: tuple[int, str, Sequence[float]]) -> dict[str, Any]:
+    """One run of the sweep (on a worker): ``shared = (base settings, compiled)``, ``job = (index, mode, x0)``."""
+    base, compiled = shared
     i, mode, x0 = job
-    base: LoopSettings = _WORKER["base"]
-    s = dataclasses.replace(base, plant=dataclasses.replace(base.plant, x0=x0),
+    s = dataclasses.replace(base, plant=dataclasses.replace(base.plant, x0=tuple(float(v) for v in x0)),
                             controller=dataclasses.replace(base.controller, mode=mode))
-    r = run_closed_loop(s, planner=_WORKER["planner"])
+    r = run_closed_loop(s, planner=_planner(s.planner), compiled=compiled)
     v = judge(r)
     chat = chattering(u_l=r.u_l, u=r.u, steps_per_period=s.steps_per_period)
     c = s.planner.c
     return {
-        "index": i, "mode": mode, "x0": list(x0), "outcome": outcome(v),
+        "index": i, "mode": mode, "x0": [float(v) for v in x0], "outcome": outcome(v),
         "periodic_safety": v.periodic_safety, "max_dist_ratio": v.max_dist_ratio,
         "ratios": [p.dist_to_target / c for p in v.periods],
         "first_mpc_infeasible_period": v.first_mpc_infeasible_period,
@@ -238,8 +239,9 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
     ap.add_argument("--sub-box", type=float, nargs=4, default=list(DEFAULT_SUB_BOX), metavar=("P", "V", "TH", "OM"),
                     help="fractions of the X_T half-widths to sample (default: "
                          + " ".join(f"{v:.4g}" for v in DEFAULT_SUB_BOX) + ")")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes")
-    ap.add_argument("--out", type=Path, default=Path("sweep_out"), help="where sweep.json and sweep.png go")
+    add_options(ap)
+    ap.add_argument("--out", type=Path, default=Path("sweep_out"),
+                    help=f"where sweep.json, sweep.png and the per-run results ({RESULTS_FILE}) go")
     args = ap.parse_args(list(argv) if argv is not None else None)
     if args.n < 1 or args.workers < 1:
         ap.error("--n and --workers must be >= 1")
@@ -252,24 +254,21 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
           "at t = 0", file=sys.stderr, flush=True)
     x0s, rejected = sample_initial_conditions(base, n=args.n, seed=args.seed, sub_box=args.sub_box)
     jobs = [(i, m, tuple(float(v) for v in x)) for m in args.modes for i, x in enumerate(x0s)]
+    where = f"the Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local workers"
     print(f"[sweep] {args.scenario}: {args.n} initial conditions ({rejected} infeasible draws rejected), "
-          f"modes {args.modes}, {len(jobs)} runs of {base.duration_s:g} s on {args.workers} workers",
+          f"modes {args.modes}, {len(jobs)} runs of {base.duration_s:g} s on {where}",
           file=sys.stderr, flush=True)
-    runs: list[dict[str, Any]] = []
-    t0 = last = time.monotonic()
-    every = max(1, len(jobs) // 20)
-    ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
-    with ctx.Pool(args.workers, initializer=_init_worker, initargs=(base,)) as pool:
-        for k, res in enumerate(pool.imap_unordered(_run_one, jobs, chunksize=2), start=1):
-            runs.append(res)
-            now = time.monotonic()
-            if k % every == 0 or k == len(jobs) or now - last >= 10.0:
-                last = now
-                elapsed = now - t0
-                eta = elapsed / k * (len(jobs) - k)
-                safe = {m: sum(r["outcome"] == "safe" for r in runs if r["mode"] == m) for m in args.modes}
-                print(f"[sweep] {k}/{len(jobs)} runs, {elapsed:.0f} s elapsed, ~{eta:.0f} s left, "
-                      f"periodically safe so far {safe}", file=sys.stderr, flush=True)
+
+    def so_far(runs: list[dict[str, Any]]) -> str:
+        safe = {m: sum(r["outcome"] == "safe" for r in runs if r["mode"] == m) for m in args.modes}
+        return f"periodically safe so far {safe}"
+
+    identity = {"command": "sweep", "settings": dataclasses.asdict(base), "seed": args.seed, "n": args.n,
+                "modes": args.modes, "sub_box": list(args.sub_box)}
+    runs = run_cli(run_point, [((m, i), (i, m, x)) for i, m, x in jobs], shared=(base, LOOPS[args.loop]),
+                   args=args, identity=identity, progress=Progress("sweep", so_far), prog=prog)
+    if isinstance(runs, int):
+        return runs
     runs.sort(key=lambda r: (args.modes.index(r["mode"]), r["index"]))
     summary: dict[str, Any] = {}
     for m in args.modes:

@@ -250,6 +250,63 @@ _new = tuple.__new__
 _isfinite = math.isfinite
 _perf = time.perf_counter
 
+MODE_CODES = {"fxt": 0, "exponential": 1, "off": 2}
+"""``mode`` as the integer the plain-float functions below take."""
+_FXT, _EXPONENTIAL, _OFF = 0, 1, 2
+_NO_ZDOT = (0.0, 0.0, 0.0, 0.0)  # subtracting 0.0 is exact: the end-point barrier is unchanged
+
+
+def segway_lie(
+    p: float, v: float, th: float, om: float, zp: float, zv: float, zth: float, zom: float,
+    zd0: float, zd1: float, zd2: float, zd3: float, half_c2: float, wts: tuple[float, float, float, float],
+) -> tuple[float, float, float]:
+    """``(h, L_f h, L_g h)`` of the weighted barrier on the Segway, on plain floats (the 10 kHz path).
+
+    ``z`` is the barrier's reference and ``zd`` its rate (zeros for the period's end point, ``z'(t)``
+    for the moving reference: ``h' = -e'W (x' - z')``). Module-level and free of Python objects so
+    that the single-process loop can run the same function compiled (``fxts_bringup.compiled_loop``).
+    """
+    e0 = p - zp
+    e1 = v - zv
+    e2 = th - zth
+    e3 = om - zom
+    w0, w1, w2, w3 = wts
+    we0 = w0 * e0
+    we1 = w1 * e1
+    we2 = w2 * e2
+    we3 = w3 * e3
+    h = half_c2 - 0.5 * (we0 * e0 + we1 * e1 + we2 * e2 + we3 * e3)
+    f0, f1, f2, f3 = dynamics(p, v, th, om, 0.0)
+    _, gv, _, gom = dynamics(p, v, th, om, 1.0)
+    # g has no p and theta components: p' = v and theta' = omega do not see u.
+    lgh = -(we1 * (gv - f1) + we3 * (gom - f3))
+    lfh = -(we0 * (f0 - zd0) + we1 * (f1 - zd1) + we2 * (f2 - zd2) + we3 * (f3 - zd3))
+    return h, lfh, lgh
+
+
+def qp_coefficients(
+    h: float, lfh: float, lgh: float, um: float, mode: int, alpha: float, gamma1: float, gamma2: float,
+    lam: float, h_floor: float,
+) -> tuple[float, float]:
+    """``(e, b)`` of the QP's constraint ``L_g h u_l + e delta >= b`` (:mod:`fxts_controller.fxt_qp`).
+
+    ``b`` is the mode's demand (fixed-time power terms or the exponential rate) less ``L_f h + L_g h u_m``;
+    ``e = max(|h|, h_floor)`` is the slack's coefficient. ``mode`` is a :data:`MODE_CODES` value, not ``off``.
+    """
+    if mode == _FXT:
+        if h < 0.0:
+            vv = -h
+            rhs = alpha * (vv**gamma1 + vv**gamma2)
+        else:
+            rhs = 0.0
+    else:
+        rhs = -lam * h
+    b = rhs - lfh - lgh * um
+    e_slack = abs(h)
+    if e_slack < h_floor:
+        e_slack = h_floor
+    return e_slack, b
+
 
 class LowLevelController:
     """Barrier-QP low-level controller; ``step`` never raises and always returns a bounded ``u``."""
@@ -264,14 +321,11 @@ class LowLevelController:
         self.model = model if model is not None else SegwayModel()
         s = self.settings
         p = s.fxt
-        self._mode = s.mode
+        self._mode_code = MODE_CODES[s.mode]
         self._u_max = float(s.u_max)
         self._half_c2 = 0.5 * p.c * p.c
-        self._h_floor = float(s.slack_floor) * self._half_c2
-        self._alpha = p.alpha
-        self._g1 = p.gamma1
-        self._g2 = p.gamma2
-        self._lam = s.exp_rate
+        self._demand = (p.alpha, p.gamma1, p.gamma2, s.exp_rate, float(s.slack_floor) * self._half_c2)
+        """The arguments of :func:`qp_coefficients` after ``mode``."""
         self._w = float(s.w_delta)
         self._q = float(s.c_delta)
         self._s_hi = s.delta_max
@@ -294,6 +348,12 @@ class LowLevelController:
             self._solve = OsqpQpSolver().solve
         else:
             self._solve = solve_closed_form
+
+    @property
+    def constants(self) -> tuple[int, float, tuple[float, ...], tuple[float, ...], float, float, float]:
+        """``(mode code, c^2/2, W, demand, delta_max, w_delta, c_delta)``: the constants :meth:`step` hands
+        to :func:`segway_lie`, :func:`qp_coefficients` and the QP (``demand`` as ``qp_coefficients`` takes it)."""
+        return self._mode_code, self._half_c2, self._wts, self._demand, self._s_hi, self._w, self._q
 
     def step(
         self, x: Sequence[float], z_target: Sequence[float], u_m: float,
@@ -325,48 +385,18 @@ class LowLevelController:
                       + (um - um))
                 if not ss < _PLAUSIBLE_SQ and not self._all_plausible(x, z_target, um):
                     return self._bad_input(u_m)
-                e0 = p - zp
-                e1 = v - zv
-                e2 = th - zth
-                e3 = om - zom
-                w0, w1, w2, w3 = self._wts
-                we0 = w0 * e0
-                we1 = w1 * e1
-                we2 = w2 * e2
-                we3 = w3 * e3
-                h = self._half_c2 - 0.5 * (we0 * e0 + we1 * e1 + we2 * e2 + we3 * e3)
-                if self._mode == "off":
-                    return self._passthrough(um, h)
-                f0, f1, f2, f3 = dynamics(p, v, th, om, 0.0)
-                _, g1, _, g3 = dynamics(p, v, th, om, 1.0)
-                # g has no p and theta components: p' = v and theta' = omega do not see u.
-                lgh = -(we1 * (g1 - f1) + we3 * (g3 - f3))
-                if zdot is not None:  # the moving reference: h' = -e'W (x' - z')
-                    f0 -= zdot[0]
-                    f1 -= zdot[1]
-                    f2 -= zdot[2]
-                    f3 -= zdot[3]
-                lfh = -(we0 * f0 + we1 * f1 + we2 * f2 + we3 * f3)
+                zd = _NO_ZDOT if zdot is None else zdot
+                h, lfh, lgh = segway_lie(p, v, th, om, zp, zv, zth, zom, zd[0], zd[1], zd[2], zd[3],
+                                         self._half_c2, self._wts)
             else:
                 um = u_m + 0.0
                 if not self._all_plausible(x, z_target, um):
                     return self._bad_input(u_m)
                 h, lfh, lgh = self._generic_lie(x, z_target, zdot)
-                if self._mode == "off":
-                    return self._passthrough(um, h)
-            if self._mode == "fxt":
-                if h < 0.0:
-                    vv = -h
-                    rhs = self._alpha * (vv**self._g1 + vv**self._g2)
-                else:
-                    rhs = 0.0
-            else:
-                rhs = -self._lam * h
-            b = rhs - lfh - lgh * um
+            if self._mode_code == _OFF:
+                return self._passthrough(um, h)
+            e_slack, b = qp_coefficients(h, lfh, lgh, um, self._mode_code, *self._demand)
             t0 = _perf()
-            e_slack = abs(h)
-            if e_slack < self._h_floor:
-                e_slack = self._h_floor
             sol = self._solve(lgh, e_slack, b, -u_max - um, u_max - um, self._s_hi, self._w, self._q)
             dt = _perf() - t0
             u_l = sol[0]

@@ -1,0 +1,202 @@
+"""Independent points (closed-loop experiments) run on Dask distributed, each result kept on disk as it arrives.
+
+Used by ``launch.py sweep`` and ``launch.py study``. Without a scheduler address the points run
+on a local cluster (``distributed.LocalCluster``: one single-threaded worker process per core,
+started and stopped here, nothing to set up); with ``--scheduler tcp://HOST:8786`` they run on a
+cluster someone started (``dask scheduler`` on one machine, ``dask worker tcp://HOST:8786`` on each
+other, every worker with this workspace installed the same way). Why Dask and not Ray: it is pure
+Python with a light wheel, its local cluster needs no daemon and its remote one is two commands;
+the points are independent, seconds-long tasks, for which Dask's scheduler is all we need.
+
+The results file (``points.jsonl`` in the output directory) is a header line naming what is run
+(``{"identity": ...}``) and then one line per finished point, ``{"key": ..., "result": ...}``,
+written by this process with one ``write`` and flushed to disk (``fsync``) before the next is
+awaited. A run that is killed keeps every point it finished; run again with the same arguments it
+skips them and runs the rest, and the final table is the one an uninterrupted run writes. A
+torn last line (killed mid-write) is dropped. A file with another identity is refused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["LOOPS", "RESULTS_FILE", "EngineError", "Progress", "add_options", "run_cli", "run_points"]
+
+RESULTS_FILE = "points.jsonl"
+
+
+class EngineError(RuntimeError):
+    """The points cannot be run (bad scheduler address, a results file of another run); one line."""
+
+
+def _read(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
+    """The results already in ``path`` by key; drops a torn last line; raises on another identity."""
+    if not path.exists():
+        return {}
+    raw = path.read_bytes()
+    good = raw[: raw.rfind(b"\n") + 1]  # a line is only complete with its newline
+    lines = good.decode().splitlines()
+    if not lines:
+        path.write_bytes(b"")
+        return {}
+    try:
+        head = json.loads(lines[0])["identity"]
+    except (ValueError, KeyError, TypeError):
+        msg = f"{path} is not a results file of launch.py (remove it or choose another --out)"
+        raise EngineError(msg) from None
+    if head != identity:
+        differ = sorted(k for k in {*head, *identity} if head.get(k) != identity.get(k))
+        msg = (f"{path} holds the results of another run (different {', '.join(differ)}): remove it or "
+               "choose another --out")
+        raise EngineError(msg)
+    if len(good) < len(raw):
+        with path.open("r+b") as fh:  # drop the torn line so the next append starts a fresh one
+            fh.truncate(len(good))
+    done = {}
+    for line in lines[1:]:
+        item = json.loads(line)
+        done[_key(item["key"])] = item["result"]
+    return done
+
+
+def _key(key: Any) -> str:
+    return json.dumps(key, sort_keys=True)
+
+
+def _client(scheduler: str | None, workers: int) -> tuple[Any, Any]:
+    from distributed import Client, LocalCluster  # noqa: PLC0415 - seconds of imports, only when run
+
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+        return Client(cluster), cluster
+    try:
+        return Client(scheduler, timeout="10s"), None
+    except (OSError, TimeoutError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        msg = f"cannot reach the Dask scheduler at {scheduler!r}: {first}"
+        raise EngineError(msg) from None
+
+
+def run_points(
+    fn: Callable[..., dict[str, Any]],
+    points: Sequence[tuple[Any, Any]],
+    *,
+    shared: Any,
+    out_dir: Path,
+    identity: dict[str, Any],
+    workers: int,
+    scheduler: str | None,
+    progress: Callable[[int, int, int, list[dict[str, Any]]], None],
+) -> list[dict[str, Any]]:
+    """``fn(shared, payload)`` for every ``(key, payload)`` of ``points``; the results in their order.
+
+    ``key`` is JSON (it names the point in the results file); ``shared`` goes to every call (the
+    settings common to all points). ``progress(done, total, resumed, results)`` is called once
+    after the results file is read and after every finished point.
+    """
+    identity = json.loads(json.dumps(identity))  # as it reads back from the file (lists, not tuples)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / RESULTS_FILE
+    done = _read(path, identity)
+    keys = [_key(k) for k, _ in points]
+    todo = [(k, p) for (k, p), kk in zip(points, keys, strict=True) if kk not in done]
+    resumed = len(points) - len(todo)
+    results = [done[kk] for kk in keys if kk in done]
+    progress(resumed, len(points), resumed, results)
+    if todo:
+        fresh = not path.exists() or path.stat().st_size == 0
+        client, cluster = _client(scheduler, workers)
+        try:
+            with path.open("a") as fh:
+                if fresh:
+                    _append(fh, {"identity": identity})
+                from distributed import as_completed  # noqa: PLC0415
+
+                futures = {client.submit(fn, shared, payload, pure=False): key for key, payload in todo}
+                for fut in as_completed(futures):
+                    result = fut.result()
+                    _append(fh, {"key": futures[fut], "result": result})
+                    done[_key(futures[fut])] = result
+                    results.append(result)
+                    progress(len(results), len(points), resumed, results)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return [done[kk] for kk in keys]
+
+
+def _append(fh: Any, item: dict[str, Any]) -> None:
+    fh.write(json.dumps(item) + "\n")
+    fh.flush()
+    os.fsync(fh.fileno())
+
+
+class Progress:
+    """The ``[prog] k/M runs, S elapsed, ~S left`` lines: about every 5 % of the points and at least every 10 s."""
+
+    def __init__(self, prog: str, describe: Callable[[list[dict[str, Any]]], str]) -> None:
+        self._prog, self._describe = prog, describe
+        self._t0 = self._last = time.monotonic()
+        self._every = 1
+
+    def __call__(self, k: int, total: int, resumed: int, results: list[dict[str, Any]]) -> None:
+        now = time.monotonic()
+        if k == resumed:
+            self._t0 = self._last = now
+            self._every = max(1, (total - resumed) // 20)
+            if resumed:
+                print(f"[{self._prog}] resuming: {resumed} of {total} runs already done", file=sys.stderr,
+                      flush=True)
+            return
+        new = k - resumed
+        if new % self._every == 0 or k == total or now - self._last >= 10.0:
+            self._last = now
+            elapsed = now - self._t0
+            eta = elapsed / new * (total - k)
+            print(f"[{self._prog}] {k}/{total} runs, {elapsed:.0f} s elapsed, ~{eta:.0f} s left, "
+                  f"{self._describe(results)}", file=sys.stderr, flush=True)
+
+
+
+LOOPS = {"auto": None, "compiled": True, "python": False}
+"""``--loop`` choices: the ``compiled`` argument of :func:`fxts_bringup.closed_loop.run_closed_loop`."""
+
+
+def add_options(ap: argparse.ArgumentParser) -> None:
+    """The options of a command that runs points: where (``--workers``, ``--scheduler``) and how (``--loop``)."""
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="worker processes of the local cluster (ignored with --scheduler)")
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786, whose workers run the points "
+                         "(default: a local cluster of --workers processes, started and stopped here)")
+    ap.add_argument("--loop", choices=list(LOOPS), default="auto",
+                    help="the closed loop's steps compiled with numba or in Python (bit-identical results); "
+                         "auto: compiled where it covers the controller")
+
+
+def run_cli(
+    fn: Callable[..., dict[str, Any]], points: Sequence[tuple[Any, Any]], *, shared: Any, args: argparse.Namespace,
+    identity: dict[str, Any], progress: Callable[[int, int, int, list[dict[str, Any]]], None], prog: str,
+) -> list[dict[str, Any]] | int:
+    """:func:`run_points` for a command line: the results, or the exit code after one line on stderr
+    (2: the points cannot be run as asked; 130: interrupted, the finished points are kept)."""
+    try:
+        return run_points(fn, points, shared=shared, out_dir=args.out, identity=identity, workers=args.workers,
+                          scheduler=args.scheduler, progress=progress)
+    except EngineError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; the finished runs are kept in {args.out / RESULTS_FILE}: run the same "
+              "command again to resume", file=sys.stderr)
+        return 130
