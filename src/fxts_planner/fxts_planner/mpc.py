@@ -48,7 +48,6 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import clarabel
-import cvxpy as cp
 import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
@@ -412,6 +411,9 @@ class _CvxpyBackend:
     """The SOCP as a DPP cvxpy problem; the measured state is a Parameter, compiled once."""
 
     def __init__(self, s: MpcSettings, abar: FloatArray, bbar: FloatArray) -> None:
+        import cvxpy as cp  # noqa: PLC0415 - about a second of imports, paid only by this backend
+
+        self._cp = cp
         n, horizon = abar.shape[0], s.horizon
         self._x = cp.Parameter(n, name="x_measured")
         z = cp.Variable((horizon + 1, n), name="z")
@@ -443,6 +445,7 @@ class _CvxpyBackend:
         self.solve(np.zeros(n))
 
     def solve(self, x: FloatArray) -> tuple[bool, str, FloatArray, FloatArray]:
+        cp = self._cp
         self._x.value = x
         try:
             self._prob.solve(solver=cp.CLARABEL, **_CLARABEL_OPTIONS)
