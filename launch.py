@@ -10,7 +10,8 @@
     launch.py echo TOPIC [--domain-id N] [--count N]
     launch.py hz TOPIC [--domain-id N]
     launch.py repair DIR/run.mcap [--out FILE]
-    launch.py sweep [--scenario paper1] [--n 200] [--modes fxt exponential] [--out DIR] ...
+    launch.py sweep [--scenario paper1] [--n 200] [--modes fxt exponential] [--out DIR] [--scheduler ADDRESS] ...
+    launch.py study FILE.yaml [--out DIR] [--scheduler ADDRESS] ...
 
 A thin command line: everything is in the fxts_bringup package.
 """
@@ -121,9 +122,12 @@ def parser() -> argparse.ArgumentParser:
     fix.add_argument("bag", type=Path, help="the MCAP file, or a run directory (its run.mcap)")
     fix.add_argument("--out", type=Path, default=None,
                      help="write the repaired MCAP here (default: in place, original kept as BAG.damaged)")
-    # Everything after "sweep" is fxts_bringup.sweep's own command line (launch.py sweep --help).
+    # Everything after "sweep" or "study" is that module's own command line (launch.py sweep --help).
     add_parser("sweep", add_help=False,
-                   help="periodic safety over a seeded sample of X_T, single process (sweep.json, sweep.png)")
+               help="periodic safety over a seeded sample of X_T, on a local or a running Dask cluster "
+                    "(sweep.json, sweep.png)")
+    add_parser("study", add_help=False,
+               help="parameter sets (a list or a grid) x cases from a YAML file: a table (CSV, Markdown) and plots")
     return ap
 
 
@@ -139,6 +143,10 @@ def main(argv: list[str] | None = None) -> int:
         from fxts_bringup.sweep import main as sweep_main
 
         return sweep_main(rest, prog="launch.py sweep")
+    if args.command == "study":
+        from fxts_bringup.study import main as study_main
+
+        return study_main(rest, prog="launch.py study")
     if rest:
         ap.error(f"unrecognized arguments: {' '.join(rest)}")
     if args.command == "run":

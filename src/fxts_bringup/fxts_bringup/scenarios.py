@@ -23,7 +23,7 @@ from typing import Any
 
 import yaml
 
-__all__ = ["NODES", "Scenario", "ScenarioError", "Numbers", "builtin_names", "load"]
+__all__ = ["NODES", "Scenario", "ScenarioError", "Numbers", "builtin_names", "load", "nearest"]
 
 NODES = ("segway_sim", "fxts_planner", "fxts_controller")
 LAUNCH_KEY = "fxts_launch"
@@ -111,7 +111,7 @@ class Scenario:
         return yaml.safe_dump(doc, sort_keys=False, default_flow_style=False)
 
 
-def _nearest(name: str, known: Iterable[str]) -> str:
+def nearest(name: str, known: Iterable[str]) -> str:
     """`` (did you mean X?)`` for the closest of ``known``, or nothing."""
     close = difflib.get_close_matches(str(name), list(known), n=1, cutoff=0.6)
     return f" (did you mean {close[0]!r}?)" if close else ""
@@ -124,7 +124,7 @@ def _body(node: str, body: Any, source: str) -> dict[str, Any]:
         raise ScenarioError(msg)
     for key in body:
         if key != PARAMS_KEY:
-            msg = (f"unknown key {node}.{key} in {source!r}{_nearest(key, [PARAMS_KEY])}: a node's section holds "
+            msg = (f"unknown key {node}.{key} in {source!r}{nearest(key, [PARAMS_KEY])}: a node's section holds "
                    f"only {PARAMS_KEY}")
             raise ScenarioError(msg)
     params = body.get(PARAMS_KEY) or {}
@@ -244,7 +244,7 @@ def load(
         raise ScenarioError(msg)
     for key in launch:
         if key not in LAUNCH_KEYS:
-            msg = (f"unknown key {LAUNCH_KEY}.{key} in {source!r}{_nearest(key, LAUNCH_KEYS)}: "
+            msg = (f"unknown key {LAUNCH_KEY}.{key} in {source!r}{nearest(key, LAUNCH_KEYS)}: "
                    f"known are {', '.join(LAUNCH_KEYS)}")
             raise ScenarioError(msg)
     if "base" in launch:
@@ -253,7 +253,7 @@ def load(
     params: dict[str, dict[str, Any]] = {n: {} for n in NODES}
     for node, body in doc.items():
         if node not in NODES:
-            msg = (f"unknown node {node!r} in {source!r}{_nearest(node, [*NODES, LAUNCH_KEY])}: the nodes are "
+            msg = (f"unknown node {node!r} in {source!r}{nearest(node, [*NODES, LAUNCH_KEY])}: the nodes are "
                    f"{', '.join(NODES)}")
             raise ScenarioError(msg)
         params[node].update(_body(node, body, source))
@@ -268,7 +268,7 @@ def load(
         for param, value in list(params[node].items()):
             if param not in known:
                 names = ", ".join(sorted(known))
-                msg = f"unknown parameter {node}.{param}{_nearest(param, known)} (known: {names})"
+                msg = f"unknown parameter {node}.{param}{nearest(param, known)} (known: {names})"
                 raise ScenarioError(msg)
             params[node][param] = _coerce(node, param, value, known[param])
     # Launcher-owned settings.

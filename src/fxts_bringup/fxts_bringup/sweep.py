@@ -43,7 +43,7 @@ from fxts_bringup.engine import LOOPS, RESULTS_FILE, Progress, add_options, run_
 from fxts_bringup.helpfmt import DefaultsHelp
 from fxts_bringup.safety import SafetyVerdict, verdict
 
-__all__ = ["OUTCOMES", "judge", "loop_settings", "main", "sample_initial_conditions"]
+__all__ = ["OUTCOMES", "judge", "loop_settings", "main", "planner_for", "run_point", "sample_initial_conditions"]
 
 OUTCOMES = ("safe", "not_periodically_safe", "mpc_infeasible", "left_X")
 _COLOURS = {"safe": "tab:green", "not_periodically_safe": "tab:orange", "mpc_infeasible": "tab:red", "left_X": "black"}
@@ -163,7 +163,7 @@ def sample_initial_conditions(settings: LoopSettings, *, n: int, seed: int,
 _PLANNERS: dict[MpcSettings, MpcPlanner] = {}
 
 
-def _planner(settings: MpcSettings) -> MpcPlanner:
+def planner_for(settings: MpcSettings) -> MpcPlanner:
     """One planner per worker process and settings: its Clarabel problem is built once and re-solved."""
     if settings not in _PLANNERS:
         a, b = linearization()
@@ -177,7 +177,7 @@ def run_point(shared: tuple[LoopSettings, bool | None], job: tuple[int, str, Seq
     i, mode, x0 = job
     s = dataclasses.replace(base, plant=dataclasses.replace(base.plant, x0=tuple(float(v) for v in x0)),
                             controller=dataclasses.replace(base.controller, mode=mode))
-    r = run_closed_loop(s, planner=_planner(s.planner), compiled=compiled)
+    r = run_closed_loop(s, planner=planner_for(s.planner), compiled=compiled)
     v = judge(r)
     chat = chattering(u_l=r.u_l, u=r.u, steps_per_period=s.steps_per_period)
     c = s.planner.c
