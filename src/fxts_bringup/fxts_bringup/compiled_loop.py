@@ -15,12 +15,21 @@ Covered: the Segway model, the closed-form QP and the barrier on the period's en
 (``reference="target"``, the paper's), in every mode. A step the Python controller would answer
 specially (a state it finds implausible, a non-finite QP answer) is handed back to Python, which
 runs exactly that step with :meth:`LowLevelController.step`. Anything else (the OSQP solver, the
-moving reference, another model) runs in Python as before. Compiling takes about 2 s once per process.
+moving reference, another model) runs in Python as before.
+
+Compiling takes 2-4 s; the machine code is cached on disk (``$XDG_CACHE_HOME/fxts/numba`` or
+``~/.cache/fxts/numba``), in a directory named by a digest of every source file compiled here, numba's
+version and Python's, so that a worker process starts in a fraction of a second and an edited function
+is never served stale (numba's own cache checks only the file of each function, not its callees).
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
+import sys
 import types
+from pathlib import Path
 from collections.abc import Callable
 from typing import Any
 
@@ -56,7 +65,23 @@ def _recompile(fn: Callable[..., Any], **bound: Any) -> Any:
     import numba  # noqa: PLC0415
 
     clone = types.FunctionType(fn.__code__, {**fn.__globals__, **bound}, fn.__name__, fn.__defaults__, fn.__closure__)
-    return numba.njit(clone)
+    return numba.njit(clone, cache=True)
+
+
+def _values(_cls: object, values: tuple[Any, ...]) -> tuple[Any, ...]:
+    """``tuple.__new__(cls, values)`` of the QP's NamedTuple, compiled: the plain tuple."""
+    return values
+
+
+def cache_dir() -> Path:
+    """Where the compiled code is kept: one directory per version of what it is compiled from."""
+    import numba  # noqa: PLC0415
+
+    digest = hashlib.sha256(f"{numba.__version__} {sys.version}".encode())
+    for module in (model, integrator, controller, fxt_qp, sys.modules[__name__]):
+        digest.update(Path(module.__file__).read_bytes())  # type: ignore[arg-type]
+    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return root / "fxts" / "numba" / digest.hexdigest()[:16]
 
 
 def _advance(x: tuple[float, float, float, float], k0: int, k1: int, z: tuple[float, float, float, float],
@@ -108,10 +133,10 @@ def _advance(x: tuple[float, float, float, float], k0: int, k1: int, z: tuple[fl
 def _build() -> Any:
     import numba  # noqa: PLC0415
 
-    dynamics = numba.njit(model.dynamics)
+    numba.config.CACHE_DIR = str(cache_dir())  # read when each function below is set up for caching
+    dynamics = _recompile(model.dynamics)
     rk4 = _recompile(integrator.rk4_step, dynamics=dynamics)
-    # The QP's NamedTuple is built with tuple.__new__ for speed in Python; compiled, the plain tuple.
-    new = numba.njit(lambda _cls, values: values)
+    new = _recompile(_values)
     at = _recompile(fxt_qp._at)
     walk = _recompile(fxt_qp._walk, _at=at, _new=new, QpSolution=0)
     solve = _recompile(fxt_qp.solve_closed_form, _walk=walk, _new=new, QpSolution=0)

@@ -5,8 +5,10 @@ from the same initial conditions, drawn uniformly from a stated sub-box of ``X_T
 only when the planner is feasible at ``t = 0`` (the paper's standing assumption); the rejected
 draws are counted and reported. The scenario's numbers come from its parameter file
 (``config/<name>.yaml`` via :mod:`fxts_bringup.scenarios`), the controller tuning from the
-controller's defaults. Results: ``sweep.json`` and ``sweep.png`` (initial conditions in the
-p-theta plane coloured by outcome, one panel per mode).
+controller's defaults. The runs go through :mod:`fxts_bringup.engine` (Dask distributed: a local
+cluster, or a running one with ``--scheduler``), each result kept in ``points.jsonl`` as it
+arrives, so a killed sweep resumes. Results: ``sweep.json`` and ``sweep.png`` (initial conditions
+in the p-theta plane coloured by outcome, one panel per mode).
 
 Outcomes of a run (first match):
 
