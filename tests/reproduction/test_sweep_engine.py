@@ -45,9 +45,10 @@ def test_a_running_scheduler_with_two_workers_gives_the_local_results(tmp_path: 
         cp = _sweep(tmp_path, "--scheduler", cluster.scheduler_address)
         assert cp.returncode == 0, cp.stderr
         assert f"on the Dask scheduler {cluster.scheduler_address}" in cp.stderr
-        # Both worker processes ran points: each built its own planner.
+        # Both worker processes ran points (each built its own planner), and neither needed ROS.
         built = client.run(lambda: len(__import__("fxts_bringup.sweep").sweep._PLANNERS))
         assert len(built) == 2 and all(n >= 1 for n in built.values()), built
+        assert not any(client.run(lambda: "rclpy" in __import__("sys").modules).values())
     runs = _runs(tmp_path)
     assert [(r["mode"], r["index"]) for r in runs] == [(r["mode"], r["index"]) for r in reference]
     assert runs == reference
