@@ -88,3 +88,26 @@ def test_a_results_file_of_another_sweep_is_refused(tmp_path: Path) -> None:
     assert "holds the results of another run" in last and "Traceback" not in cp.stderr
     cp = _sweep(tmp_path / "fresh", "--scheduler", "no-port-here")
     assert cp.returncode == 2 and "cannot reach the Dask scheduler at 'no-port-here'" in cp.stderr
+
+
+def test_ctrl_c_stops_the_sweep_with_one_line_and_keeps_the_finished_runs(tmp_path: Path) -> None:
+    cmd = [sys.executable, str(ROOT / "launch.py"), "sweep", *SMALL, "--out", str(tmp_path), "--workers", "2"]
+    # SIGINT as a terminal's Ctrl-C delivers it: to the whole process group (the local cluster's too).
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    results = tmp_path / "points.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if results.exists() and results.read_text().count("\n") >= 3:
+            break
+        time.sleep(0.005)
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == (
+        f"launch.py sweep: interrupted; the finished runs are kept in {results}: run the same command again to resume")
+    assert results.read_text().count("\n") - 1 >= 2

@@ -22,7 +22,9 @@ import argparse
 import json
 import logging
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -75,8 +77,16 @@ def _client(scheduler: str | None, workers: int) -> tuple[Any, Any]:
     from distributed import Client, LocalCluster  # noqa: PLC0415 - seconds of imports, only when run
 
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
+        # The workers inherit an ignored SIGINT: Ctrl-C reaches the whole process group, and only this
+        # process should act on it (stop the cluster, keep the results); each worker would print a traceback.
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   silence_logs=logging.ERROR)
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
         return Client(cluster), cluster
     try:
         return Client(scheduler, timeout="10s"), None
