@@ -111,3 +111,14 @@ def test_ctrl_c_stops_the_sweep_with_one_line_and_keeps_the_finished_runs(tmp_pa
     assert "Traceback" not in err and err.strip().splitlines()[-1] == (
         f"launch.py sweep: interrupted; the finished runs are kept in {results}: run the same command again to resume")
     assert results.read_text().count("\n") - 1 >= 2
+
+
+def test_a_run_that_fails_on_its_worker_is_named_in_one_line(tmp_path: Path) -> None:
+    from fxts_bringup.engine import PointError, run_points
+
+    with pytest.raises(PointError, match=r'^run \["zero"\] failed: ZeroDivisionError: integer division or modulo by zero$'):
+        run_points(divmod, [(["one"], 1), (["zero"], 0)], shared=1, out_dir=tmp_path, identity={"test": 1},
+                   workers=1, scheduler=None, progress=lambda *_: None)
+    lines = (tmp_path / "points.jsonl").read_text().splitlines()
+    assert json.loads(lines[0]) == {"identity": {"test": 1}}
+    assert all(json.loads(x) == {"key": ["one"], "result": [1, 0]} for x in lines[1:])

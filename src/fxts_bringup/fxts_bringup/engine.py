@@ -30,13 +30,17 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["LOOPS", "RESULTS_FILE", "EngineError", "Progress", "add_options", "run_cli", "run_points"]
+__all__ = ["LOOPS", "RESULTS_FILE", "EngineError", "PointError", "Progress", "add_options", "run_cli", "run_points"]
 
 RESULTS_FILE = "points.jsonl"
 
 
 class EngineError(RuntimeError):
     """The points cannot be run (bad scheduler address, a results file of another run); one line."""
+
+
+class PointError(RuntimeError):
+    """A point failed on its worker (an error in the code it ran, a worker lost again and again); one line."""
 
 
 def _read(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
@@ -133,7 +137,12 @@ def run_points(
 
                 futures = {client.submit(fn, shared, payload, pure=False): key for key, payload in todo}
                 for fut in as_completed(futures):
-                    result = fut.result()
+                    try:
+                        result = fut.result()
+                    except Exception as exc:  # raised on the worker, or the worker lost (KilledWorker)
+                        text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                        msg = f"run {json.dumps(futures[fut])} failed: {type(exc).__name__}: {text}"
+                        raise PointError(msg) from None
                     _append(fh, {"key": futures[fut], "result": result})
                     done[_key(futures[fut])] = result
                     results.append(result)
@@ -199,13 +208,16 @@ def run_cli(
     identity: dict[str, Any], progress: Callable[[int, int, int, list[dict[str, Any]]], None], prog: str,
 ) -> list[dict[str, Any]] | int:
     """:func:`run_points` for a command line: the results, or the exit code after one line on stderr
-    (2: the points cannot be run as asked; 130: interrupted, the finished points are kept)."""
+    (1: a point failed; 2: the points cannot be run as asked; 130: interrupted; the finished points are kept)."""
     try:
         return run_points(fn, points, shared=shared, out_dir=args.out, identity=identity, workers=args.workers,
                           scheduler=args.scheduler, progress=progress)
     except EngineError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
+    except PointError as exc:
+        print(f"{prog}: {exc}; the finished runs are kept in {args.out / RESULTS_FILE}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"{prog}: interrupted; the finished runs are kept in {args.out / RESULTS_FILE}: run the same "
               "command again to resume", file=sys.stderr)
