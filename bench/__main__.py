@@ -36,7 +36,7 @@ def _machine() -> dict:
 
 
 def main() -> int:
-    from bench import bench_graph, bench_mpc, bench_qp, bench_recorder, bench_sim  # noqa: PLC0415
+    from bench import bench_graph, bench_mpc, bench_qp, bench_recorder, bench_sim, bench_sweep  # noqa: PLC0415
 
     t0 = time.monotonic()
     res: dict = {"machine": _machine()}
@@ -44,6 +44,7 @@ def main() -> int:
         ("qp", "QP solve: closed form / OSQP / cvxpy", bench_qp.run),
         ("mpc", "MPC solve: parametrised vs naive rebuild", bench_mpc.run),
         ("sim", "plant RK4 integration", lambda: {"rk4_steps_per_s": bench_sim.core_steps_per_s()}),
+        ("sweep", "single-process loop compiled / Python (paper1, 5 s), and launch.py sweep --n 50", bench_sweep.run),
         ("recorder", "recorder throughput", bench_recorder.run),
         ("lockstep", "lockstep through the launcher, composed (5 s sim) / isolated (1 s) / bare ping-pong, "
                      "3 interleaved repeats, recording on", bench_graph.compositions),
@@ -78,6 +79,11 @@ def table(r: dict) -> str:
         ("MPC naive rebuild (cvxpy)", f"p50 {m['naive_cvxpy']['p50_ms']:.1f} ms, p99 {m['naive_cvxpy']['p99_ms']:.1f} ms"
                                       f" ({m['naive_cvxpy_over_clarabel_p50']:.0f}x clarabel)"),
         ("plant RK4", f"{r['sim']['rk4_steps_per_s']:,.0f} steps/s"),
+        ("one run of paper1, 5 s, one process", f"compiled {r['sweep']['loop']['compiled_run_s']:.3f} s, Python "
+                                                 f"{r['sweep']['loop']['python_run_s']:.3f} s "
+                                                 f"({r['sweep']['loop']['python_over_compiled']:.1f}x)"),
+        ("launch.py sweep --n 50 (100 runs)", f"{r['sweep']['sweep']['wall_s']:.1f} s, "
+                                              f"{r['sweep']['sweep']['runs_per_s']:.1f} runs/s, start-up included"),
         ("recorder", f"{rec['recorded_per_s']:,.0f} msg/s ({rec['recorded']}/{rec['published']} kept)"),
         ("lockstep composed, recorded", f"{co['exchanges_per_s']:,.0f} exchanges/s, real-time factor "
                                         f"{co['real_time_factor']:.2f} (goal 1.0), all recorded: {co['all_recorded']}"),
