@@ -102,8 +102,8 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
     """Run the stack for ``settings.duration_s``; ``planner`` may be passed to reuse its build.
 
     ``compiled``: the steps between plans run compiled (:mod:`fxts_bringup.compiled_loop`, bit-identical
-    and about 20 times faster: 0.5 against 11 us a step), or in Python; ``None`` (default) compiles when numba is installed and the
-    controller is one the compiled steps cover, else runs Python.
+    and about 20 times faster: 0.5 against 11 us a step), or in Python; ``None`` (default) compiles
+    when numba is installed and the controller is one the compiled steps cover, else runs Python.
     """
     s = settings.validate()
     if planner is None:
