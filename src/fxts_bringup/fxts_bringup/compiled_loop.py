@@ -65,7 +65,7 @@ def _recompile(fn: Callable[..., Any], **bound: Any) -> Any:
     import numba  # noqa: PLC0415
 
     clone = types.FunctionType(fn.__code__, {**fn.__globals__, **bound}, fn.__name__, fn.__defaults__, fn.__closure__)
-    return numba.njit(clone, cache=True)
+    return numba.njit(clone, cache=_COMPILED.get("cache", False))
 
 
 def _values(_cls: object, values: tuple[Any, ...]) -> tuple[Any, ...]:
@@ -133,7 +133,15 @@ def _advance(x: tuple[float, float, float, float], k0: int, k1: int, z: tuple[fl
 def _build() -> Any:
     import numba  # noqa: PLC0415
 
-    numba.config.CACHE_DIR = str(cache_dir())  # read when each function below is set up for caching
+    where = cache_dir()
+    try:
+        where.mkdir(parents=True, exist_ok=True)
+        (where / ".writable").touch()
+    except OSError:  # no writable cache: compile in every process
+        _COMPILED["cache"] = False
+    else:
+        numba.config.CACHE_DIR = str(where)  # read when each function below is set up for caching
+        _COMPILED["cache"] = True
     dynamics = _recompile(model.dynamics)
     rk4 = _recompile(integrator.rk4_step, dynamics=dynamics)
     new = _recompile(_values)
