@@ -88,6 +88,11 @@ def test_a_results_file_of_another_sweep_is_refused(tmp_path: Path) -> None:
     assert "holds the results of another run" in last and "Traceback" not in cp.stderr
     cp = _sweep(tmp_path / "fresh", "--scheduler", "no-port-here")
     assert cp.returncode == 2 and "cannot reach the Dask scheduler at 'no-port-here'" in cp.stderr
+    # The robust profile's moving reference runs in Python: asked to compile it, the sweep refuses before it starts.
+    cp = _sweep(tmp_path / "moving", "--scenario", "robust1", "--loop", "compiled")
+    assert cp.returncode == 2 and cp.stderr.strip().splitlines() == [
+        "launch.py sweep: --loop compiled covers the closed-form QP on the end-point barrier only (not "
+        "reference=moving or solver=osqp): use --loop auto or python"]
 
 
 def test_ctrl_c_stops_the_sweep_with_one_line_and_keeps_the_finished_runs(tmp_path: Path) -> None:

@@ -30,7 +30,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["LOOPS", "RESULTS_FILE", "EngineError", "PointError", "Progress", "add_options", "run_cli", "run_points"]
+__all__ = ["LOOPS", "RESULTS_FILE", "EngineError", "PointError", "Progress", "add_options", "loop_choice", "run_cli",
+           "run_points"]
 
 RESULTS_FILE = "points.jsonl"
 
@@ -189,6 +190,18 @@ class Progress:
 
 LOOPS = {"auto": None, "compiled": True, "python": False}
 """``--loop`` choices: the ``compiled`` argument of :func:`fxts_bringup.closed_loop.run_closed_loop`."""
+
+
+def loop_choice(name: str, controllers: Sequence[Any]) -> bool | None:
+    """The ``compiled`` argument for ``--loop name``; ``compiled`` for a controller the compiled steps do not
+    cover (``fxts_bringup.compiled_loop.supports``) raises :class:`EngineError`."""
+    from fxts_bringup.compiled_loop import supports  # noqa: PLC0415
+
+    if name == "compiled" and not all(supports(c) for c in controllers):
+        msg = ("--loop compiled covers the closed-form QP on the end-point barrier only (not reference=moving "
+               "or solver=osqp): use --loop auto or python")
+        raise EngineError(msg)
+    return LOOPS[name]
 
 
 def add_options(ap: argparse.ArgumentParser) -> None:

@@ -41,7 +41,7 @@ from fxts_controller.fxt_params import FxtParams
 from fxts_planner.mpc import MpcSettings
 
 from fxts_bringup.closed_loop import LoopSettings, run_closed_loop
-from fxts_bringup.engine import LOOPS, RESULTS_FILE, Progress, add_options, run_cli
+from fxts_bringup.engine import RESULTS_FILE, EngineError, Progress, add_options, loop_choice, run_cli
 from fxts_bringup.helpfmt import DefaultsHelp
 from fxts_bringup.scenarios import nearest
 from fxts_bringup.sweep import judge, loop_settings, outcome, planner_for
@@ -254,7 +254,8 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "study") -> int:
         ap.error("--workers must be >= 1")
     try:
         study = load(args.file)
-    except StudyError as exc:
+        compiled = loop_choice(args.loop, [ls.controller for ls in study.settings.values()])
+    except (StudyError, EngineError) as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
     args.out = args.out or Path("study_out") / study.name
@@ -262,7 +263,7 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "study") -> int:
     digest = hashlib.sha256(json.dumps([[*k, dataclasses.asdict(study.settings[k])] for k in keys]).encode())
     print(f"[study] {study.name}: {len(study.labels)} parameter sets x {len(study.cases)} cases = {len(keys)} runs",
           file=sys.stderr, flush=True)
-    results = run_cli(run_case, [(list(k), study.settings[k]) for k in keys], shared=LOOPS[args.loop], args=args,
+    results = run_cli(run_case, [(list(k), study.settings[k]) for k in keys], shared=compiled, args=args,
                       identity={"command": "study", "name": study.name, "settings_sha256": digest.hexdigest()},
                       progress=Progress("study", _so_far), prog=prog)
     if isinstance(results, int):

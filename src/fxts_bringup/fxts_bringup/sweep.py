@@ -41,7 +41,7 @@ from segway_sim.settings import PlantSettings
 
 from fxts_bringup.chattering import chattering
 from fxts_bringup.closed_loop import LoopResult, LoopSettings, run_closed_loop
-from fxts_bringup.engine import LOOPS, RESULTS_FILE, Progress, add_options, run_cli
+from fxts_bringup.engine import RESULTS_FILE, EngineError, Progress, add_options, loop_choice, run_cli
 from fxts_bringup.helpfmt import DefaultsHelp
 from fxts_bringup.safety import SafetyVerdict, verdict
 
@@ -249,7 +249,8 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
         ap.error("--n and --workers must be >= 1")
     try:
         base = loop_settings(args.scenario, duration_s=args.duration)
-    except (OSError, ValueError) as exc:  # unknown scenario, bad file, invalid settings
+        compiled = loop_choice(args.loop, [base.controller])
+    except (OSError, ValueError, EngineError) as exc:  # unknown scenario, bad file, invalid settings
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
     print(f"[sweep] {args.scenario}: drawing {args.n} initial conditions (seed {args.seed}) with a feasible plan "
@@ -267,7 +268,7 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
 
     identity = {"command": "sweep", "settings": dataclasses.asdict(base), "seed": args.seed, "n": args.n,
                 "modes": args.modes, "sub_box": list(args.sub_box)}
-    runs = run_cli(run_point, [((m, i), (i, m, x)) for i, m, x in jobs], shared=(base, LOOPS[args.loop]),
+    runs = run_cli(run_point, [((m, i), (i, m, x)) for i, m, x in jobs], shared=(base, compiled),
                    args=args, identity=identity, progress=Progress("sweep", so_far), prog=prog)
     if isinstance(runs, int):
         return runs
