@@ -5,8 +5,10 @@ from the same initial conditions, drawn uniformly from a stated sub-box of ``X_T
 only when the planner is feasible at ``t = 0`` (the paper's standing assumption); the rejected
 draws are counted and reported. The scenario's numbers come from its parameter file
 (``config/<name>.yaml`` via :mod:`fxts_bringup.scenarios`), the controller tuning from the
-controller's defaults. Results: ``sweep.json`` and ``sweep.png`` (initial conditions in the
-p-theta plane coloured by outcome, one panel per mode).
+controller's defaults. The runs go through :mod:`fxts_bringup.engine` (Dask distributed: a local
+cluster, or a running one with ``--scheduler``), each result kept in ``points.jsonl`` as it
+arrives, so a killed sweep resumes. Results: ``sweep.json`` and ``sweep.png`` (initial conditions
+in the p-theta plane coloured by outcome, one panel per mode).
 
 Outcomes of a run (first match):
 
@@ -25,8 +27,6 @@ import argparse
 import dataclasses
 import json
 import math
-import multiprocessing as mp
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -41,11 +41,11 @@ from segway_sim.settings import PlantSettings
 
 from fxts_bringup.chattering import chattering
 from fxts_bringup.closed_loop import LoopResult, LoopSettings, run_closed_loop
+from fxts_bringup.engine import RESULTS_FILE, EngineError, Progress, add_options, loop_choice, run_cli
 from fxts_bringup.helpfmt import DefaultsHelp
-from fxts_bringup.progress import Progress
 from fxts_bringup.safety import SafetyVerdict, verdict
 
-__all__ = ["OUTCOMES", "judge", "loop_settings", "main", "sample_initial_conditions"]
+__all__ = ["OUTCOMES", "judge", "loop_settings", "main", "planner_for", "run_point", "sample_initial_conditions"]
 
 OUTCOMES = ("safe", "not_periodically_safe", "mpc_infeasible", "left_X")
 _COLOURS = {"safe": "tab:green", "not_periodically_safe": "tab:orange", "mpc_infeasible": "tab:red", "left_X": "black"}
@@ -164,26 +164,29 @@ def sample_initial_conditions(settings: LoopSettings, *, n: int, seed: int,
     return np.array(out), rejected
 
 
-_WORKER: dict[str, Any] = {}
+_PLANNERS: dict[MpcSettings, MpcPlanner] = {}
 
 
-def _init_worker(base: LoopSettings) -> None:
-    a, b = linearization()
-    _WORKER["base"] = base
-    _WORKER["planner"] = MpcPlanner(base.planner, a, b)
+def planner_for(settings: MpcSettings) -> MpcPlanner:
+    """One planner per worker process and settings: its Clarabel problem is built once and re-solved."""
+    if settings not in _PLANNERS:
+        a, b = linearization()
+        _PLANNERS[settings] = MpcPlanner(settings, a, b)
+    return _PLANNERS[settings]
 
 
-def _run_one(job: tuple[int, str, tuple[float, ...]]) -> dict[str, Any]:
+def run_point(shared: tuple[LoopSettings, bool | None], job: tuple[int, str, Sequence[float]]) -> dict[str, Any]:
+    """One run of the sweep (on a worker): ``shared = (base settings, compiled)``, ``job = (index, mode, x0)``."""
+    base, compiled = shared
     i, mode, x0 = job
-    base: LoopSettings = _WORKER["base"]
-    s = dataclasses.replace(base, plant=dataclasses.replace(base.plant, x0=x0),
+    s = dataclasses.replace(base, plant=dataclasses.replace(base.plant, x0=tuple(float(v) for v in x0)),
                             controller=dataclasses.replace(base.controller, mode=mode))
-    r = run_closed_loop(s, planner=_WORKER["planner"])
+    r = run_closed_loop(s, planner=planner_for(s.planner), compiled=compiled)
     v = judge(r)
     chat = chattering(u_l=r.u_l, u=r.u, steps_per_period=s.steps_per_period)
     c = s.planner.c
     return {
-        "index": i, "mode": mode, "x0": list(x0), "outcome": outcome(v),
+        "index": i, "mode": mode, "x0": [float(v) for v in x0], "outcome": outcome(v),
         "periodic_safety": v.periodic_safety, "max_dist_ratio": v.max_dist_ratio,
         "ratios": [p.dist_to_target / c for p in v.periods],
         "first_mpc_infeasible_period": v.first_mpc_infeasible_period,
@@ -241,34 +244,39 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
     ap.add_argument("--sub-box", type=float, nargs=4, default=list(DEFAULT_SUB_BOX), metavar=("P", "V", "TH", "OM"),
                     help="fractions of the X_T half-widths to sample (default: "
                          + " ".join(f"{v:.4g}" for v in DEFAULT_SUB_BOX) + ")")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes")
+    add_options(ap)
     ap.add_argument("--out", type=Path, default=Path("runs/sweep"),
-                    help="where sweep.json and sweep.png go (runs/ is ignored by git)")
+                    help=f"where sweep.json, sweep.png and the per-run results ({RESULTS_FILE}) go "
+                         "(runs/ is ignored by git)")
     args = ap.parse_args(list(argv) if argv is not None else None)
     if args.n < 1 or args.workers < 1:
         ap.error("--n and --workers must be >= 1")
     try:
         base = loop_settings(args.scenario, duration_s=args.duration)
-    except (OSError, ValueError) as exc:  # unknown scenario, bad file, invalid settings
+        compiled = loop_choice(args.loop, [base.controller])
+    except (OSError, ValueError, EngineError) as exc:  # unknown scenario, bad file, invalid settings
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
     print(f"[sweep] {args.scenario}: drawing {args.n} initial conditions (seed {args.seed}) with a feasible plan "
           "at t = 0", file=sys.stderr, flush=True)
     x0s, rejected = sample_initial_conditions(base, n=args.n, seed=args.seed, sub_box=args.sub_box)
     jobs = [(i, m, tuple(float(v) for v in x)) for m in args.modes for i, x in enumerate(x0s)]
+    where = f"the Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local workers"
     print(f"[sweep] {args.scenario}: {args.n} initial conditions ({rejected} infeasible draws rejected), "
-          f"modes {', '.join(args.modes)}, {len(jobs)} runs of {base.duration_s:g} s on {args.workers} workers",
+          f"modes {', '.join(args.modes)}, {len(jobs)} runs of {base.duration_s:g} s on {where}",
           file=sys.stderr, flush=True)
-    runs: list[dict[str, Any]] = []
-    ctx = mp.get_context("spawn" if sys.platform == "darwin" else "fork")
-    with (ctx.Pool(args.workers, initializer=_init_worker, initargs=(base,)) as pool,
-          Progress(len(jobs), label="", unit="runs", stream=sys.stderr, line_every_s=SWEEP_LINE_EVERY_S,
-                   prefix="[sweep] ") as progress):
-        progress.update(0, "")
-        for k, res in enumerate(pool.imap_unordered(_run_one, jobs, chunksize=2), start=1):
-            runs.append(res)
-            safe = {m: sum(r["outcome"] == "safe" for r in runs if r["mode"] == m) for m in args.modes}
-            progress.update(k, "periodically safe so far: " + ", ".join(f"{m} {n}" for m, n in safe.items()))
+
+    def so_far(runs: list[dict[str, Any]]) -> str:
+        safe = {m: sum(r["outcome"] == "safe" for r in runs if r["mode"] == m) for m in args.modes}
+        return "periodically safe so far: " + ", ".join(f"{m} {n}" for m, n in safe.items())
+
+    identity = {"command": "sweep", "settings": dataclasses.asdict(base), "seed": args.seed, "n": args.n,
+                "modes": args.modes, "sub_box": list(args.sub_box)}
+    progress = Progress("sweep", so_far, line_every_s=SWEEP_LINE_EVERY_S)
+    runs = run_cli(run_point, [((m, i), (i, m, x)) for i, m, x in jobs], shared=(base, compiled),
+                   args=args, identity=identity, progress=progress, prog=prog)
+    if isinstance(runs, int):
+        return runs
     runs.sort(key=lambda r: (args.modes.index(r["mode"]), r["index"]))
     summary: dict[str, Any] = {}
     for m in args.modes:
