@@ -35,7 +35,7 @@ def test_every_documented_output_directory_is_one_git_ignores() -> None:
 def test_sweeps_default_output_directory_is_one_git_ignores() -> None:
     cp = subprocess.run([PY, LAUNCH, "sweep", "--help"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert cp.returncode == 0, cp.stderr
-    default = re.search(r"--out OUT\s+where sweep.json .*?\(default: (\S+?)\)", " ".join(cp.stdout.split()))
+    default = re.search(r"--out OUT\s+where sweep\.json.*?\(default: (\S+?)\)", " ".join(cp.stdout.split()))
     assert default, cp.stdout
     assert Path(default.group(1)).parts[0] in _ignored_dirs(), default.group(1)
 

@@ -38,7 +38,7 @@ def test_a_grid_study_writes_its_table_and_figures(tmp_path: Path) -> None:
     out = tmp_path / "out"
     cp = _study(str(path), "--out", str(out), "--workers", "1", "--loop", "python")
     assert cp.returncode == 0, cp.stderr
-    assert "2 parameter sets x 2 cases = 4 runs" in cp.stderr and "[study] 4/4 runs" in cp.stderr
+    assert "2 parameter sets x 2 cases = 4 runs" in cp.stderr and "[study] 4 / 4 runs" in cp.stderr
     rows = list(csv.DictReader((out / "study.csv").open()))
     assert [(r["set"], r["case"]) for r in rows] == [
         ("controller.w_delta=0.001", "sc1"), ("controller.w_delta=0.001", "sc1 from p=0.5"),

@@ -33,7 +33,7 @@ def reference(tmp_path_factory: pytest.TempPathFactory) -> list[dict]:
     out = tmp_path_factory.mktemp("reference")
     cp = _sweep(out, "--workers", "2")
     assert cp.returncode == 0, cp.stderr
-    assert "24 runs of 0.4 s on 2 local workers" in cp.stderr and "[sweep] 24/24 runs" in cp.stderr
+    assert "24 runs of 0.4 s on 2 local workers" in cp.stderr and "[sweep] 24 / 24 runs" in cp.stderr
     return _runs(out)
 
 
