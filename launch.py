@@ -4,6 +4,7 @@
     launch.py run --scenario paper1|paper2|FILE.yaml --out DIR [--set NODE.PARAM=VALUE]...
                   [--duration S] [--mode lockstep|realtime] [--domain-id N]
                   [--isolated | --group NODE,NODE... ...] [--component NODE=MODULE:CLASS]
+                  [--foxglove [PORT]] [--foxglove-rate HZ]
     launch.py compare DIR1 DIR2 [--out DIR]
     launch.py replay DIR/run.mcap [--rate X] [--clock log|sim] [--domain-id N]
     launch.py topics list [--domain-id N]
@@ -22,6 +23,7 @@ import os
 import sys
 from pathlib import Path
 
+from fxts_bringup.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
 from fxts_bringup.helpfmt import DefaultsHelp
 
 
@@ -78,6 +80,15 @@ def parser() -> argparse.ArgumentParser:
     comp.add_argument("--component", dest="components", action="append", default=[], metavar="NODE=MODULE:CLASS",
                       help="host a Component subclass of your own in NODE's place (importable by the node's "
                            "process, e.g. on PYTHONPATH)")
+    live = run.add_argument_group(
+        "live view", "the recorder serves every topic on localhost over the Foxglove WebSocket protocol (ros2msg "
+        "schemas, CDR); open it in the Foxglove app with docs/foxglove/fxts_layout.json")
+    live.add_argument("--foxglove", nargs="?", const=str(DEFAULT_PORT), default=None, metavar="PORT",
+                      help=f"serve the live view on ws://127.0.0.1:PORT (PORT default {DEFAULT_PORT}; 0: a free one; "
+                           "printed at start)")
+    live.add_argument("--foxglove-rate", type=float, default=DEFAULT_MAX_HZ, metavar="HZ",
+                      help="live view: at most HZ messages per topic and second (0: every one; the recording keeps "
+                           "every one)")
     _add_domain(run, default=None)
 
     cmp_ = command("compare", "plot runs side by side (e.g. FxT vs exponential)")
@@ -150,11 +161,16 @@ def main(argv: list[str] | None = None) -> int:
             if not sep or ":" not in target:
                 ap.error(f"--component takes NODE=MODULE:CLASS, got {item!r}")
             components[role] = target
+        try:
+            foxglove = None if args.foxglove is None else parse_port(args.foxglove)
+        except BridgeError as exc:
+            print(f"launch.py: {exc}", file=sys.stderr)
+            return 2
         return run(Options(scenario=args.scenario, out=args.out, overrides=args.overrides,
                            duration_s=args.duration, mode=args.mode, domain_id=args.domain_id,
                            timeout_s=args.timeout, plots=not args.no_plots, quiet=args.quiet,
                            isolated=args.isolated, groups=args.groups, components=components,
-                           force=args.force))
+                           force=args.force, foxglove=foxglove, foxglove_max_hz=args.foxglove_rate))
     if args.command == "compare":
         from fxts_bringup.plots import compare
 

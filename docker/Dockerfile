@@ -15,7 +15,7 @@ RUN apt-get update \
  && apt-get install -y --no-install-recommends python3-pip ros-jazzy-rosbag2-storage-mcap \
  && rosdep update --rosdistro jazzy \
  && rosdep install --from-paths src --ignore-src -y --rosdistro jazzy \
-      --skip-keys "python3-osqp-pip python3-cvxpy-pip python3-clarabel-pip python3-mcap-pip python3-mcap-ros2-support-pip" \
+      --skip-keys "python3-osqp-pip python3-cvxpy-pip python3-clarabel-pip python3-mcap-pip python3-mcap-ros2-support-pip python3-foxglove-sdk-pip" \
  && rm -rf /var/lib/apt/lists/*
 
 # The keys skipped above: Python packages Ubuntu 24.04 does not carry, pinned as on PyPI.

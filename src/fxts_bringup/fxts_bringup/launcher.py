@@ -35,6 +35,7 @@ from typing import Any
 import yaml
 
 from fxts_bringup import scenarios
+from fxts_bringup.foxglove_bridge import DEFAULT_MAX_HZ, check_port
 from fxts_bringup.processes import Child, Group, executable, ros_env
 from fxts_ros.domain import reserve_domain_id
 
@@ -103,6 +104,13 @@ class Options:
     force: bool = False
     """Replace the files of an earlier run in ``out`` (``--force``); without it such a directory
     is refused, so that two runs' files are never mixed."""
+
+    foxglove: int | None = None
+    """Port of the live view (``--foxglove``): the recorder serves every topic on
+    ``ws://127.0.0.1:PORT`` (0: a free port); None: no live view."""
+
+    foxglove_max_hz: float = DEFAULT_MAX_HZ
+    """Live view: messages forwarded per topic and second at most (0: every one)."""
 
 
 RUN_FILES = ("run.mcap", "run.mcap.damaged", "summary.json", "summary.json.tmp", "params.yaml", "recorder.yaml",
@@ -263,6 +271,7 @@ def run(opts: Options) -> int:
             # signal handlers and the domain id are given back.
             group = stack.enter_context(Group())
             graph = _start(group, plan, env=ros_env(domain_id), stop=stop)
+            _say_live_view(plan)
             try:
                 failure = _monitor(graph, plan, stop=stop, quiet=opts.quiet)
                 if failure is not None:
@@ -293,6 +302,11 @@ def _prepare(opts: Options) -> _Plan:
     if opts.timeout_s is not None and not (math.isfinite(opts.timeout_s) and opts.timeout_s > 0):
         msg = f"--timeout must be a positive number of seconds of wall time, got {opts.timeout_s:g}"
         raise ValueError(msg)
+    if opts.foxglove is not None:
+        check_port(opts.foxglove)  # BridgeError (a ValueError): a busy port stops nothing that ran
+        if not (math.isfinite(opts.foxglove_max_hz) and opts.foxglove_max_hz >= 0):
+            msg = f"--foxglove-rate must be a number of messages per second >= 0, got {opts.foxglove_max_hz:g}"
+            raise ValueError(msg)
     out = opts.out
     _output_dir(out, force=opts.force)
     bag = out / "run.mcap"
@@ -303,8 +317,10 @@ def _prepare(opts: Options) -> _Plan:
     # The recorder's own parameters go in a file of their own: params.yaml stays a scenario that
     # ``--scenario DIR/params.yaml`` runs again.
     recorder_params = out / "recorder.yaml"
-    recorder_params.write_text(yaml.safe_dump({"fxts_recorder": {"ros__parameters": {
-        "out": str(bag), "status_file": str(status_path), "chunk_size": RECORDER_CHUNK_BYTES}}}, sort_keys=False))
+    recorder = {"out": str(bag), "status_file": str(status_path), "chunk_size": RECORDER_CHUNK_BYTES}
+    if opts.foxglove is not None:  # the recorder serves the live view (fxts_bringup.foxglove_bridge)
+        recorder |= {"foxglove_port": opts.foxglove, "foxglove_max_hz": float(opts.foxglove_max_hz)}
+    recorder_params.write_text(yaml.safe_dump({"fxts_recorder": {"ros__parameters": recorder}}, sort_keys=False))
     argv: dict[str, list[str]] = {}
     for name, nodes in processes.items():
         if len(nodes) == 1 and nodes[0] not in opts.components:
@@ -339,6 +355,15 @@ def _start(group: Group, plan: _Plan, *, env: dict[str, str], stop: _StopSignals
         if name != first:
             graph.processes[name] = group.start(name, plan.argv[name], env=env, log_dir=logs)
     return graph
+
+
+def _say_live_view(plan: _Plan) -> None:
+    """Where the recorder serves the live view, and how to open it (once it is ready)."""
+    live = (_read_status(plan.status_path) or {}).get("live_view")
+    if live:
+        say(f"live view: {live} (Foxglove WebSocket, this machine only)")
+        say(f"  in the Foxglove app: Open connection -> Foxglove WebSocket -> {live}; the paper's views: "
+            "Layouts -> Import from file -> docs/foxglove/fxts_layout.json")
 
 
 def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> str | None:

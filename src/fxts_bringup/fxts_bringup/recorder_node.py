@@ -30,9 +30,13 @@ lagging reader missed only at its next heartbeat, which can leave the reader idl
 ``drain_idle_s`` (all processes get SIGTERM together when the launcher dies). Then it waits up to
 ``owed_wait_s``, as long as the nodes wait for acknowledgements, and says what stayed missing.
 
+With ``foxglove_port`` >= 0 it also serves what it records live, over the Foxglove WebSocket
+protocol (:mod:`fxts_bringup.foxglove_bridge`): every message it writes is offered to the viewer,
+after it is written.
+
 Parameters: ``out`` (MCAP path, required), ``status_file`` (JSON progress, optional),
 ``graph_poll_s`` (0.25), ``drain_idle_s`` (0.5), ``owed_wait_s`` (10), ``chunk_size`` (bytes,
-4 MiB), ``poll_s`` (0.001).
+4 MiB), ``poll_s`` (0.001), ``foxglove_port`` (-1: off), ``foxglove_max_hz`` (100).
 """
 
 from __future__ import annotations
@@ -50,7 +54,7 @@ from mcap.writer import CompressionType, Writer
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from fxts_bringup import bagqos, msgdefs
+from fxts_bringup import bagqos, foxglove_bridge, msgdefs
 from fxts_ros import container, diagnostics, qos, topics
 from fxts_ros.component import Component
 from fxts_ros.container import Container
@@ -86,6 +90,11 @@ PARAMS = (
     Param("poll_s", 0.001, "While traffic flows, how often DDS subscriptions are drained [s].",
           min_value=0.0, max_value=1.0),
     Param("depth", 0, "History of the DDS subscriptions; 0: KEEP_ALL.", min_value=0, max_value=1_000_000),
+    Param("foxglove_port", -1, "Serve the recorded topics live on ws://127.0.0.1:PORT (0: a free port; -1: off).",
+          min_value=-1, max_value=65535),
+    Param("foxglove_max_hz", foxglove_bridge.DEFAULT_MAX_HZ,
+          "Live view: messages forwarded per topic and second at most (0: all); the bag keeps every one [Hz].",
+          min_value=0.0, max_value=1e6),
 )
 
 
@@ -168,6 +177,9 @@ class Recorder(Component):
         self._depth = int(values["depth"])
         self._idle_polls = 0
         self._path = Path(values["out"])
+        self._live_port = int(values["foxglove_port"])
+        self._live_max_hz = float(values["foxglove_max_hz"])
+        self._live: foxglove_bridge.FoxgloveBridge | None = None
         # The file is opened once the container is wired: a configuration error of a node created
         # later leaves no empty bag behind.
         self._file: Any = None
@@ -189,7 +201,13 @@ class Recorder(Component):
 
     def on_wired(self) -> None:
         """Open the bag, subscribe the known topics that no node in this process publishes (the
-        bus has the others), then say ready: the launcher starts the other processes only then."""
+        bus has the others), then say ready: the launcher starts the other processes only then.
+
+        The live view starts first: a port taken meanwhile is a configuration error (exit 2)
+        that leaves no bag behind."""
+        if self._live_port >= 0:
+            self._live = foxglove_bridge.FoxgloveBridge(port=self._live_port, max_hz=self._live_max_hz)
+            self.get_logger().info(f"live view on {self._live.url} (Foxglove WebSocket)")
         self._path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self._path, "wb")  # noqa: SIM115 - closed in finish()
         self._writer = Writer(self._file, chunk_size=self._chunk_size, compression=CompressionType.ZSTD)
@@ -214,6 +232,8 @@ class Recorder(Component):
             channel = self._channel(topic.name, topic.type_name)
         self._add(channel, log_time=t_ns, data=data, publish_time=t_ns, sequence=outlet.count & 0xFFFFFFFF)
         topic.count += 1
+        if self._live is not None:
+            self._live.offer(topic.name, topic.type_name, data, t_ns)
         if topic.kind:
             self._note(topic.kind, data, outlet.msg_type)
 
@@ -335,6 +355,7 @@ class Recorder(Component):
         channel = self._channels.get(topic.name)
         written = topic.written
         is_echo = self._bus.is_echo if self._bus.outlets(topic.name) else None
+        live = self._live
         # Only after the retired subscriptions are gone: a newer message ends the de-duplication.
         dedupe_end = None if topic.retired_newest_ns is None else topic.retired_newest_ns + DEDUPE_MARGIN_NS
         kind = self._kind(topic.name)
@@ -365,6 +386,8 @@ class Recorder(Component):
             add(channel, log_time=recv, data=data, publish_time=source or recv,
                 sequence=(info["publication_sequence_number"] or 0) & 0xFFFFFFFF)
             n += 1
+            if live is not None:
+                live.offer(topic.name, topic.type_name, data, recv)
             if kind:
                 self._note(kind, data, cls)
         topic.count += n
@@ -432,6 +455,7 @@ class Recorder(Component):
             "counts": self.counts(),
             "subscribed": sorted({*self._topics, *self._local}),
             "skipped": self._skipped,
+            "live_view": None if self._live is None else self._live.url,
         }
         tmp = f"{self._status_path}.tmp"
         with open(tmp, "w") as f:
@@ -502,6 +526,10 @@ class Recorder(Component):
         total = sum(self.counts().values())
         print(f"fxts_recorder: {total} messages on {len(self.counts())} topics in {elapsed:.1f} s -> {self._path}",
               file=sys.stderr)
+        if self._live is not None:
+            self._live.close()
+            print(f"fxts_recorder: live view {self._live.url}: forwarded {self._live.forwarded} of {total} messages "
+                  f"(at most {self._live_max_hz:g} per topic and second; {self._live.errors} refused)", file=sys.stderr)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,0 +1,134 @@
+"""The live view: the graph's topics served on localhost over the Foxglove WebSocket protocol.
+
+``launch.py run --foxglove [PORT]`` asks the recorder for it: the recorder hands
+:meth:`FoxgloveBridge.offer` every message it records, as the CDR bytes it writes into the bag
+(in a container it has them from the in-process bus, serialised once; in a process of its own
+from its raw DDS subscriptions), so the live view costs no second receive path in any
+composition. Topics are served as foxglove_bridge serves ROS 2 topics: one channel per topic,
+message encoding ``cdr``, schema ``pkg/msg/Type`` encoded ``ros2msg`` with the text the recorder
+writes into the MCAP schemas (:mod:`fxts_bringup.msgdefs`).
+
+The server is foxglove-sdk's (Rust, its own threads); ``Channel.log`` only queues a message for
+each subscribed client and never waits for one: a client that lags loses the oldest of its own
+queue (docs/performance.md measures it). What a live view does not need is 10 kHz: each topic is
+forwarded at most ``max_hz`` times per second of log time (wall clock), the rest is skipped here
+for the viewer only; the bag keeps every message.
+"""
+
+from __future__ import annotations
+
+import errno
+import socket
+from typing import Any
+
+from fxts_bringup import msgdefs
+
+__all__ = ["DEFAULT_MAX_HZ", "DEFAULT_PORT", "HOST", "BridgeError", "FoxgloveBridge", "check_port", "parse_port",
+           "url"]
+
+HOST = "127.0.0.1"
+"""Only this machine can connect."""
+DEFAULT_PORT = 8765
+"""Foxglove's default WebSocket port."""
+DEFAULT_MAX_HZ = 100.0
+"""Messages per topic and second forwarded to the viewer (a plot of the last 30 s then holds
+3,000 points per series)."""
+
+
+class BridgeError(ValueError):
+    """The live view cannot be served as asked (a bad or busy port); one line for the user."""
+
+
+def url(port: int) -> str:
+    """The address to open in the Foxglove app."""
+    return f"ws://{HOST}:{port}"
+
+
+def parse_port(text: str) -> int:
+    """The port number ``text`` names: 1..65535, or 0 for a free one the system picks."""
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        msg = f"--foxglove takes a TCP port 1..65535 (0: a free one), got {text!r}"
+        raise BridgeError(msg)
+    return port
+
+
+def check_port(port: int) -> None:
+    """Raise :class:`BridgeError` unless the live view could listen on ``HOST:port`` now.
+
+    Before anything starts, so that a busy port is one line, not a failed run; the server binds
+    as this probe does (address reuse on, so a port in TIME_WAIT after an earlier run is free).
+    """
+    parse_port(str(port))
+    if port == 0:
+        return
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((HOST, port))
+        except OSError as exc:
+            reason = "in use" if exc.errno == errno.EADDRINUSE else (exc.strerror or str(exc))
+            msg = (f"--foxglove {port}: port {reason} on {HOST} (another live view or Foxglove bridge?): "
+                   "give another port, or 0 for a free one")
+            raise BridgeError(msg) from None
+
+
+class _Lane:
+    """One topic's channel and the earliest log time at which its next message is forwarded."""
+
+    __slots__ = ("due_ns", "log")
+
+    def __init__(self, log: Any) -> None:
+        self.log = log
+        self.due_ns = 0
+
+
+class FoxgloveBridge:
+    """A Foxglove WebSocket server on ``HOST:port`` and one channel per topic offered to it."""
+
+    def __init__(self, *, port: int, max_hz: float = DEFAULT_MAX_HZ, name: str = "fxts") -> None:
+        import foxglove  # noqa: PLC0415 - only processes that serve a live view load the SDK
+
+        self._foxglove = foxglove
+        self._context = foxglove.Context()  # channels of this server only
+        try:
+            self._server = foxglove.start_server(name=name, host=HOST, port=port, context=self._context)
+        except RuntimeError as exc:  # the SDK's FoxgloveError: "Failed to bind port: ..."
+            msg = f"live view: cannot serve on {HOST}:{port}: {exc}"
+            raise BridgeError(msg) from None
+        self.port: int = self._server.port
+        self.url = url(self.port)
+        self._gap_ns = int(1e9 / max_hz) if max_hz > 0 else 0
+        self._lanes: dict[str, _Lane] = {}
+        self.forwarded = 0
+        self.errors = 0
+        """Messages the SDK refused (the recording never depends on the live view)."""
+
+    def offer(self, topic: str, type_name: str, data: bytes, log_time_ns: int) -> None:
+        """Forward one CDR message of ``topic`` unless its topic was forwarded less than
+        ``1 / max_hz`` ago (of log time)."""
+        lane = self._lanes.get(topic)
+        if lane is None:
+            lane = self._open(topic, type_name)
+        if log_time_ns >= lane.due_ns:
+            lane.due_ns = log_time_ns + self._gap_ns
+            try:
+                lane.log(data, log_time=log_time_ns)
+            except Exception:  # noqa: BLE001 - the viewer's loss; the recorder must go on
+                self.errors += 1
+            else:
+                self.forwarded += 1
+
+    def _open(self, topic: str, type_name: str) -> _Lane:
+        fg = self._foxglove
+        schema = fg.Schema(name=type_name, encoding="ros2msg", data=msgdefs.schema_text(type_name).encode())
+        channel = fg.Channel(topic, schema=schema, message_encoding="cdr", context=self._context)
+        lane = self._lanes[topic] = _Lane(channel.log)
+        return lane
+
+    def close(self) -> None:
+        """Stop serving (connected clients see the connection close)."""
+        self._server.stop()

@@ -1,0 +1,193 @@
+"""The live view: the Foxglove WebSocket server the recorder runs with ``launch.py run --foxglove``.
+
+A real client (``foxglove_client``, the protocol the Foxglove app speaks) connects to the bridge
+alone and to live runs of the graph, composed and one process per node, and decodes what it gets;
+the shipped layout names only fields our messages have.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from conftest import LAUNCH, PY, ROOT
+from foxglove_client import LiveClient
+from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import Header
+
+from fxts_bringup import msgdefs, scenarios
+from fxts_bringup.foxglove_bridge import BridgeError, FoxgloveBridge, check_port, parse_port
+from fxts_ros.cdr import serializer
+
+STATE = "/segway/state"
+STATE_TYPE = "fxts_msgs/msg/SegwayState"
+LAYOUT = ROOT / "docs" / "foxglove" / "fxts_layout.json"
+TYPES = {STATE: SegwayState, "/fxts/controller_status": ControllerStatus, "/fxts/reference": PlannerReference}
+
+
+def _state(step: int) -> bytes:
+    return serializer(SegwayState)(SegwayState(header=Header(frame_id="map"), step=step, p=0.1 * step))
+
+
+def _wait_for(client: LiveClient, topic: str, timeout_s: float = 30.0) -> dict:
+    for _event in client.events(timeout_s):
+        if topic in client.channels:
+            break
+    assert topic in client.channels, f"{topic} never advertised: {sorted(client.channels)}"
+    return client.channels[topic]
+
+
+def test_the_bridge_serves_ros2msg_schemas_and_cdr_at_most_max_hz_per_topic() -> None:
+    bridge = FoxgloveBridge(port=0, max_hz=10.0)
+    try:
+        bridge.offer(STATE, STATE_TYPE, _state(0), 0)  # the channel exists from the first message on
+        with LiveClient(bridge.url, wait_s=5) as client:
+            assert client.server_info["op"] == "serverInfo"
+            channel = _wait_for(client, STATE, 5)
+            assert (channel["encoding"], channel["schemaName"], channel["schemaEncoding"]) == (
+                "cdr", STATE_TYPE, "ros2msg")
+            assert channel["schema"] == msgdefs.schema_text(STATE_TYPE)  # the bag's schema text, byte for byte
+            client.subscribe(STATE)
+            # The server does not acknowledge a subscription: offer one message a (log) second
+            # apart, each past the rate limit, until one arrives.
+            t_ns = 0
+            got = None
+            while got is None:
+                t_ns += 1_000_000_000
+                assert t_ns < 50e9, "no message after subscribing"
+                bridge.offer(STATE, STATE_TYPE, _state(0), t_ns)
+                got = next((e for e in client.events(0.2) if e is not None), None)
+            # One second of log time at 1 kHz: 10 Hz forwards the messages 100 ms apart, exactly.
+            start = t_ns + 1_000_000_000
+            for k in range(1000):
+                bridge.offer(STATE, STATE_TYPE, _state(k), start + k * 1_000_000)
+            frames = []
+            for event in client.events(5.0):
+                if event is not None:
+                    frames.append(event)
+                if len(frames) == 10:
+                    break
+            assert [log_time for _t, log_time, _p in frames] == [start + k * 100_000_000 for k in range(10)]
+            assert [deserialize_message(p, SegwayState).step for _t, _l, p in frames] == list(range(0, 1000, 100))
+            assert not list(e for e in client.events(0.3) if e is not None)  # nothing more than that
+    finally:
+        bridge.close()
+
+
+def test_a_client_that_stops_reading_never_holds_up_the_publisher() -> None:
+    bridge = FoxgloveBridge(port=0, max_hz=0)  # no decimation: every message goes to the client's queue
+    try:
+        bridge.offer(STATE, STATE_TYPE, _state(0), 0)
+        with LiveClient(bridge.url, wait_s=5) as client:
+            _wait_for(client, STATE, 5)
+            client.subscribe(STATE)
+            time.sleep(0.3)
+            data = _state(1)
+            n = 100_000  # ten seconds of 10 kHz into a client that reads none of it
+            t0 = time.perf_counter()
+            for k in range(n):
+                bridge.offer(STATE, STATE_TYPE, data, k)
+            per_message_us = (time.perf_counter() - t0) / n * 1e6
+        assert bridge.forwarded == n + 1 and bridge.errors == 0
+        assert per_message_us < 20, per_message_us  # measured 0.3-0.6 us; blocking would be a hang
+    finally:
+        bridge.close()
+
+
+@pytest.mark.parametrize("text", ["abc", "-1", "65536", "8765.5", ""])
+def test_a_port_that_is_not_a_port_is_refused(text: str) -> None:
+    with pytest.raises(BridgeError, match="--foxglove takes a TCP port"):
+        parse_port(text)
+
+
+def test_a_busy_port_is_refused_before_anything_starts(tmp_path: Path) -> None:
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        with pytest.raises(BridgeError, match="in use"):
+            check_port(port)
+        cp = subprocess.run([PY, LAUNCH, "run", "--scenario", "paper1", "--out", tmp_path / "x", "--foxglove", str(port)],
+                            cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert cp.returncode == 2, (cp.stdout, cp.stderr)
+    assert cp.stderr.startswith(f"launch.py: --foxglove {port}: port in use") and len(cp.stderr.splitlines()) == 1
+    assert not (tmp_path / "x").exists()
+    cp = subprocess.run([PY, LAUNCH, "run", "--scenario", "paper1", "--out", tmp_path / "x", "--foxglove", "http"],
+                        cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert cp.returncode == 2 and cp.stderr.startswith("launch.py: --foxglove takes") and len(cp.stderr.splitlines()) == 1
+
+
+@pytest.mark.parametrize(("composition", "duration"), [((), "1.0"), (("--isolated",), "0.2")],
+                         ids=["composed", "isolated"])
+def test_a_live_run_serves_the_state_to_a_websocket_client(tmp_path: Path, composition: tuple, duration: str) -> None:
+    """The URL printed at start, /segway/state advertised with the bag's schema, decoded messages
+    with finite fields and increasing steps; the bag still has every message."""
+    out = tmp_path / "run"
+    argv = [PY, LAUNCH, "run", "--scenario", "paper1", "--out", out, "--duration", duration, "--no-plots",
+            "--foxglove", "0", *composition]
+    proc = subprocess.Popen([str(a) for a in argv], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        lines = []
+        while (line := proc.stdout.readline()) and "live view: ws://" not in line:
+            lines.append(line)
+        url = re.search(r"live view: (ws://127\.0\.0\.1:\d+) ", line)
+        assert url, "".join(lines) + proc.stderr.read()
+        states = []
+        with LiveClient(url.group(1), wait_s=10) as client:
+            channel = _wait_for(client, STATE)
+            assert channel["schema"] == msgdefs.schema_text(STATE_TYPE) and channel["encoding"] == "cdr"
+            client.subscribe(STATE)
+            for event in client.events(120):
+                if event is not None:
+                    states.append(deserialize_message(event[2], SegwayState))
+            assert client.closed  # the run's end closes the live view
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, stdout + stderr
+    assert len(states) >= 5, len(states)
+    assert all(math.isfinite(v) for s in states for v in (s.p, s.v, s.theta, s.omega, s.u_applied))
+    steps = [s.step for s in states]
+    assert steps == sorted(set(steps)) and steps[-1] > steps[0]
+    summary = json.loads((out / "summary.json").read_text())
+    assert not summary["messages_missing"] and summary["messages_recorded"][STATE] == summary["steps"] + 1
+
+
+def _series(config: dict) -> list[str]:
+    paths = [p["value"] for p in config.get("paths", [])]
+    return paths + ([config["xAxisPath"]["value"]] if "xAxisPath" in config else [])
+
+
+def _leaves(node: object) -> list[str]:
+    return [node] if isinstance(node, str) else [*_leaves(node["first"]), *_leaves(node["second"])]
+
+
+def test_the_layout_plots_fields_our_messages_have_and_the_paper_bounds() -> None:
+    layout = json.loads(LAYOUT.read_text())
+    assert sorted(_leaves(layout["layout"])) == sorted(layout["configById"])
+    plots = {k: v for k, v in layout["configById"].items() if k.startswith("Plot!")}
+    for config in plots.values():
+        for value in _series(config):
+            if re.fullmatch(r"-?\d+(\.\d+)?", value):
+                continue  # a reference line
+            topic, field = value.rsplit(".", 1)
+            assert field in TYPES[topic].get_fields_and_field_types(), value
+    plane = plots["Plot!ptheta"]
+    assert (plane["xAxisVal"], plane["xAxisPath"]["value"], _series(plane)[0]) == (
+        "custom", f"{STATE}.p", f"{STATE}.theta")
+    assert {"/fxts/controller_status.h", "/fxts/controller_status.u", "/fxts/controller_status.u_m"} <= {
+        v for c in plots.values() for v in _series(c)}
+    bounds = {float(v) for v in _series(plots["Plot!input"]) if re.fullmatch(r"-?\d+(\.\d+)?", v)}
+    for name in ("paper1", "paper2"):  # the layout's bounds are the paper's (both scenarios)
+        numbers = scenarios.load(name).numbers()
+        assert bounds == {numbers.u_max, -numbers.u_max, numbers.um_max, -numbers.um_max}, name
+    assert layout["configById"]["RawMessages!plan"]["topicPath"] in TYPES
