@@ -33,7 +33,7 @@ from bench import pingpong
 from fxts_bringup.processes import ros_env
 from fxts_ros.domain import reserve_domain_id
 
-__all__ = ["compositions", "demo", "realtime", "step_of_cdr"]
+__all__ = ["compositions", "demo", "lockstep_run", "realtime", "step_of_cdr"]
 
 ROOT = Path(__file__).resolve().parent.parent
 COMPOSED_S = 5.0  # simulated seconds of a composed lockstep run (about 5 s of wall time)
@@ -55,7 +55,7 @@ def _all_recorded(summary: dict) -> bool:
     return all(rec.get(t, 0) == n for t, n in pub.items()) and not summary["messages_missing"]
 
 
-def _lockstep_run(options: tuple[str, ...], duration_s: float) -> dict:
+def lockstep_run(options: tuple[str, ...], duration_s: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         summary = _launch(Path(tmp), "--duration", str(duration_s), *options)
     return {"exchanges_per_s": summary["exchanges_per_s"], "loop_real_time_factor": summary["loop_real_time_factor"],
@@ -67,8 +67,8 @@ def compositions(*, repeats: int = 3) -> dict:
     """Composed and isolated lockstep and the bare ping-pong, interleaved; medians and ratios."""
     runs: dict[str, list] = {"composed": [], "isolated": [], "pingpong": []}
     for _ in range(repeats):
-        runs["composed"].append(_lockstep_run((), COMPOSED_S))
-        runs["isolated"].append(_lockstep_run(("--isolated",), ISOLATED_S))
+        runs["composed"].append(lockstep_run((), COMPOSED_S))
+        runs["isolated"].append(lockstep_run(("--isolated",), ISOLATED_S))
         with reserve_domain_id() as domain:
             runs["pingpong"].append(pingpong.round_trips_per_s(env=ros_env(domain)))
     med = {k: statistics.median(r["exchanges_per_s"] for r in runs[k]) for k in ("composed", "isolated")}

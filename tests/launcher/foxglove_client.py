@@ -6,7 +6,8 @@ binary frame: opcode 0x01, subscription id (uint32 LE), log time (uint64 LE, ns)
 
 As a script (the live-view benchmark's viewer): ``foxglove_client.py URL [--wait S]`` connects
 (retrying until the server is up), subscribes to every channel as it is advertised, reads until
-the server closes, and prints ``{"messages": {topic: count}, "bytes": N}`` as one JSON line.
+the server closes, and prints ``{"messages": {topic: count}, "bytes": N}`` as one JSON line;
+with ``--stall`` it stops reading once it has subscribed (a viewer that hangs) until ``--timeout``.
 """
 
 from __future__ import annotations
@@ -34,8 +35,8 @@ class LiveClient:
         deadline = time.monotonic() + wait_s
         while True:
             try:
-                self.ws: ClientConnection = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=5, max_size=None,
-                                                    legacy=True)
+                self.ws: ClientConnection = connect(url, subprotocols=[SUBPROTOCOL], open_timeout=5, close_timeout=1,
+                                                    max_size=None, legacy=True)
                 break
             except OSError:  # not listening yet
                 if time.monotonic() > deadline:
@@ -95,6 +96,7 @@ def main() -> int:
     ap.add_argument("url")
     ap.add_argument("--wait", type=float, default=60.0, help="how long to retry connecting [s]")
     ap.add_argument("--timeout", type=float, default=600.0, help="longest time to read [s]")
+    ap.add_argument("--stall", action="store_true", help="stop reading once subscribed")
     args = ap.parse_args()
     counts: dict[str, int] = {}
     size = 0
@@ -102,6 +104,9 @@ def main() -> int:
         for event in client.events(args.timeout):
             if event is None:
                 client.subscribe_new()
+                if args.stall and client.channels:
+                    time.sleep(args.timeout)
+                    break
                 continue
             counts[event[0]] = counts.get(event[0], 0) + 1
             size += len(event[2])

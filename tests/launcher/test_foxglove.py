@@ -81,7 +81,7 @@ def test_the_bridge_serves_ros2msg_schemas_and_cdr_at_most_max_hz_per_topic() ->
         bridge.close()
 
 
-def test_a_client_that_stops_reading_never_holds_up_the_publisher() -> None:
+def test_a_client_that_stops_reading_holds_up_neither_the_publisher_nor_the_end() -> None:
     bridge = FoxgloveBridge(port=0, max_hz=0)  # no decimation: every message goes to the client's queue
     try:
         bridge.offer(STATE, STATE_TYPE, _state(0), 0)
@@ -90,13 +90,17 @@ def test_a_client_that_stops_reading_never_holds_up_the_publisher() -> None:
             client.subscribe(STATE)
             time.sleep(0.3)
             data = _state(1)
-            n = 100_000  # ten seconds of 10 kHz into a client that reads none of it
+            n = 300_000  # thirty seconds of 10 kHz into a client that reads none of it
             t0 = time.perf_counter()
             for k in range(n):
                 bridge.offer(STATE, STATE_TYPE, data, k)
             per_message_us = (time.perf_counter() - t0) / n * 1e6
+            # The SDK's own stop waits about 50 s for such a client (measured); the run's end must not.
+            t0 = time.monotonic()
+            bridge.close()
+            assert time.monotonic() - t0 < 3.0
         assert bridge.forwarded == n + 1 and bridge.errors == 0
-        assert per_message_us < 20, per_message_us  # measured 0.3-0.6 us; blocking would be a hang
+        assert per_message_us < 20, per_message_us  # measured 0.4-1.3 us; blocking would be a hang
     finally:
         bridge.close()
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import errno
 import socket
+import threading
 from typing import Any
 
 from fxts_bringup import msgdefs
@@ -30,6 +31,10 @@ HOST = "127.0.0.1"
 """Only this machine can connect."""
 DEFAULT_PORT = 8765
 """Foxglove's default WebSocket port."""
+CLOSE_WAIT_S = 1.0
+"""How long the end of a run waits for the server to close: the SDK's stop waits for each client
+to take what is queued for it, about 50 s for one that stopped reading (measured); the process's
+exit closes such a connection anyway."""
 DEFAULT_MAX_HZ = 100.0
 """Messages per topic and second forwarded to the viewer (a plot of the last 30 s then holds
 3,000 points per series)."""
@@ -99,6 +104,7 @@ class FoxgloveBridge:
         except RuntimeError as exc:  # the SDK's FoxgloveError: "Failed to bind port: ..."
             msg = f"live view: cannot serve on {HOST}:{port}: {exc}"
             raise BridgeError(msg) from None
+        self._closed = False
         self.port: int = self._server.port
         self.url = url(self.port)
         self._gap_ns = int(1e9 / max_hz) if max_hz > 0 else 0
@@ -116,7 +122,7 @@ class FoxgloveBridge:
         if log_time_ns >= lane.due_ns:
             lane.due_ns = log_time_ns + self._gap_ns
             try:
-                lane.log(data, log_time=log_time_ns)
+                lane.log(data, log_time_ns)
             except Exception:  # noqa: BLE001 - the viewer's loss; the recorder must go on
                 self.errors += 1
             else:
@@ -126,9 +132,15 @@ class FoxgloveBridge:
         fg = self._foxglove
         schema = fg.Schema(name=type_name, encoding="ros2msg", data=msgdefs.schema_text(type_name).encode())
         channel = fg.Channel(topic, schema=schema, message_encoding="cdr", context=self._context)
-        lane = self._lanes[topic] = _Lane(channel.log)
+        lane = self._lanes[topic] = _Lane(channel.base.log)  # the SDK's own, without the JSON conveniences
         return lane
 
     def close(self) -> None:
-        """Stop serving (connected clients see the connection close)."""
-        self._server.stop()
+        """Stop serving (connected clients see the connection close), waiting at most
+        ``CLOSE_WAIT_S`` for it; once."""
+        if self._closed:
+            return
+        self._closed = True
+        stopper = threading.Thread(target=self._server.stop, name="fxts-live-view-stop", daemon=True)
+        stopper.start()
+        stopper.join(CLOSE_WAIT_S)
