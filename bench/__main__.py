@@ -1,9 +1,9 @@
 """``make bench``: every benchmark of the stack in one run, a table, and bench/results.json.
 
 Solvers (QP, MPC) and the plant's integration in this process; the recorder and the whole graph
-(lockstep and realtime, through the launcher) as separate processes. Takes about 3-4 minutes on
-the 2-core machines; progress goes to stdout. Numbers on a shared machine are noisy: the machine
-and its load are recorded with them.
+(lockstep and realtime, through the launcher, and with the live view) as separate processes.
+Takes about 8-9 minutes on the 2-core machines; progress goes to stdout. Numbers on a shared
+machine are noisy: the machine and its load are recorded with them.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def _machine() -> dict:
 
 
 def main() -> int:
-    from bench import bench_graph, bench_mpc, bench_qp, bench_recorder, bench_sim  # noqa: PLC0415
+    from bench import bench_graph, bench_live, bench_mpc, bench_qp, bench_recorder, bench_sim  # noqa: PLC0415
 
     t0 = time.monotonic()
     res: dict = {"machine": _machine()}
@@ -51,6 +51,8 @@ def main() -> int:
         ("realtime_isolated", "realtime at 10 kHz through the launcher, isolated (1 s)",
          lambda: bench_graph.realtime(duration_s=1.0, options=("--isolated",))),
         ("demo", "the demo's command (paper1, 5 s, plots)", bench_graph.demo),
+        ("live", "the live view (--foxglove): per message, and the composed loop with and without it and a "
+                 "client, 3 interleaved repeats", bench_live.run),
     )
     for key, title, fn in steps:
         _say(f"{title} ...")
@@ -96,12 +98,27 @@ def table(r: dict) -> str:
                                      f"{rti['latency_p99_us']:,.0f} us, misses {100 * rti['deadline_miss_share']:.1f} %"),
         ("make demo's command", f"{r['demo']['wall_s']:.1f} s of wall time for {r['demo']['sim_time_s']:g} s "
                                 "simulated, plots included (goal <= 20 s)"),
+        *live_rows(r["live"]),
     ]
     mach = r["machine"]
     head = (f"machine: {mach['nproc']} x {mach['cpu']}, Python {mach['python']}, load "
             f"{mach['loadavg_start'][0]:.2f} -> {mach['loadavg_end'][0]:.2f}")
     w = max(len(a) for a, _ in rows)
     return "\n".join([head, *(f"  {a:<{w}}  {b}" for a, b in rows)])
+
+
+def live_rows(live: dict) -> list[tuple[str, str]]:
+    """The live view's rows: the cost of one offered message, and the loop's rate side by side."""
+    pm = live["per_message"]
+    rows = [(f"live view, per message ({label})", ", ".join(
+        f"{viewer} {v['us_per_offer']:.2f} us" for viewer, v in pm[key].items()))
+        for key, label in (("rate_100", "100 per topic and second"), ("every_message", "every message"))]
+    for mode, key, unit in (("lockstep", "exchanges_per_s", "exchanges/s"), ("realtime", "plant_states_per_s", "states/s")):
+        rows.append((f"{mode} composed, --foxglove", "; ".join(
+            f"{name} {v[key]:,.0f} {unit} (x{v['over_without']:.2f})" for name, v in live["graph"][mode].items())))
+    rows.append(("realtime --foxglove, deadline misses", "; ".join(
+        f"{name} {v['deadline_misses']}" for name, v in live["graph"]["realtime"].items())))
+    return rows
 
 
 if __name__ == "__main__":

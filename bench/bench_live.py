@@ -151,6 +151,7 @@ def run() -> dict:
 
 
 if __name__ == "__main__":
-    which = sys.argv[1] if len(sys.argv) > 1 else "all"
-    result = {"per_message": per_message} if which == "per_message" else {"graph": graph} if which == "graph" else None
-    print(json.dumps({k: f() for k, f in result.items()} if result else run(), indent=2))
+    # python -m bench.bench_live [per_message | graph [REPEATS]]: one part alone, as JSON
+    which = sys.argv[1:2] or ["all"]
+    parts = {"per_message": per_message, "graph": lambda: graph(repeats=int((sys.argv[2:3] or ["3"])[0]))}
+    print(json.dumps({k: f() for k, f in parts.items() if which[0] in (k, "all")}, indent=2))

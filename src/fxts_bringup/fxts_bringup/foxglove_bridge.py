@@ -8,11 +8,12 @@ composition. Topics are served as foxglove_bridge serves ROS 2 topics: one chann
 message encoding ``cdr``, schema ``pkg/msg/Type`` encoded ``ros2msg`` with the text the recorder
 writes into the MCAP schemas (:mod:`fxts_bringup.msgdefs`).
 
-The server is foxglove-sdk's (Rust, its own threads); ``Channel.log`` only queues a message for
-each subscribed client and never waits for one: a client that lags loses the oldest of its own
-queue (docs/performance.md measures it). What a live view does not need is 10 kHz: each topic is
-forwarded at most ``max_hz`` times per second of log time (wall clock), the rest is skipped here
-for the viewer only; the bag keeps every message.
+The server is foxglove-sdk's (Rust, its own threads). Logging a message on a channel only queues
+it for each subscribed client and never waits for one: a client that lags loses the oldest of
+its own queue (1,024 messages), and logging costs well under a microsecond with or without
+clients (docs/performance.md). What a live view does not need is 10 kHz, and a viewer on the same
+two cores would take their time: each topic is forwarded at most ``max_hz`` times per second of
+log time (wall clock), the rest is skipped for the viewer only; the bag keeps every message.
 """
 
 from __future__ import annotations
