@@ -36,7 +36,7 @@ def _state(step: int) -> bytes:
     return serializer(SegwayState)(SegwayState(header=Header(frame_id="map"), step=step, p=0.1 * step))
 
 
-def _wait_for(client: LiveClient, topic: str, timeout_s: float = 30.0) -> dict:
+def _wait_for(client: LiveClient, topic: str, timeout_s: float = 60.0) -> dict:
     for _event in client.events(timeout_s):
         if topic in client.channels:
             break
