@@ -23,7 +23,7 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Header
 
 from fxts_bringup import msgdefs, scenarios
-from fxts_bringup.foxglove_bridge import BridgeError, FoxgloveBridge, check_port, parse_port
+from fxts_bringup.foxglove_bridge import BURST, BridgeError, FoxgloveBridge, check_port, parse_port
 from fxts_ros.cdr import serializer
 
 STATE = "/segway/state"
@@ -44,10 +44,21 @@ def _wait_for(client: LiveClient, topic: str, timeout_s: float = 60.0) -> dict:
     return client.channels[topic]
 
 
+def _received(client: LiveClient, n: int, timeout_s: float = 5.0) -> list[tuple[str, int, bytes]]:
+    """The next ``n`` messages (fewer if the server sends no more within ``timeout_s``)."""
+    frames: list[tuple[str, int, bytes]] = []
+    for event in client.events(timeout_s):
+        if event is not None:
+            frames.append(event)
+            if len(frames) == n:
+                break
+    return frames
+
+
 def test_the_bridge_serves_ros2msg_schemas_and_cdr_at_most_max_hz_per_topic() -> None:
     bridge = FoxgloveBridge(port=0, max_hz=10.0)
     try:
-        bridge.offer(STATE, STATE_TYPE, _state(0), 0)  # the channel exists from the first message on
+        bridge.advertise(STATE, STATE_TYPE)  # before its first message
         with LiveClient(bridge.url, wait_s=5) as client:
             assert client.server_info["op"] == "serverInfo"
             channel = _wait_for(client, STATE, 5)
@@ -55,28 +66,29 @@ def test_the_bridge_serves_ros2msg_schemas_and_cdr_at_most_max_hz_per_topic() ->
                 "cdr", STATE_TYPE, "ros2msg")
             assert channel["schema"] == msgdefs.schema_text(STATE_TYPE)  # the bag's schema text, byte for byte
             client.subscribe(STATE)
-            # The server does not acknowledge a subscription: offer one message a (log) second
-            # apart, each past the rate limit, until one arrives.
+            # The server does not acknowledge a subscription: offer messages (log) seconds apart
+            # until one arrives.
             t_ns = 0
-            got = None
-            while got is None:
+            while not [e for e in client.events(0.2) if e is not None]:
                 t_ns += 1_000_000_000
                 assert t_ns < 50e9, "no message after subscribing"
                 bridge.offer(STATE, STATE_TYPE, _state(0), t_ns)
-                got = next((e for e in client.events(0.2) if e is not None), None)
-            # One second of log time at 1 kHz: 10 Hz forwards the messages 100 ms apart, exactly.
-            start = t_ns + 1_000_000_000
-            for k in range(1000):
+            # A burst after a quiet second passes whole (every node's /diagnostics comes together).
+            start = t_ns + 10_000_000_000
+            for k in range(BURST):
+                bridge.offer(STATE, STATE_TYPE, _state(k), start)
+            burst = _received(client, BURST)
+            assert [deserialize_message(p, SegwayState).step for _t, _l, p in burst] == list(range(BURST))
+            assert {log_time for _t, log_time, _p in burst} == {start}
+            # Then ten seconds of a 1 kHz stream: held to 10 per second, evenly once the bucket is
+            # empty, each message's bytes and log time as offered.
+            for k in range(1, 10_001):
                 bridge.offer(STATE, STATE_TYPE, _state(k), start + k * 1_000_000)
-            frames = []
-            for event in client.events(5.0):
-                if event is not None:
-                    frames.append(event)
-                if len(frames) == 10:
-                    break
-            assert [log_time for _t, log_time, _p in frames] == [start + k * 100_000_000 for k in range(10)]
-            assert [deserialize_message(p, SegwayState).step for _t, _l, p in frames] == list(range(0, 1000, 100))
-            assert not list(e for e in client.events(0.3) if e is not None)  # nothing more than that
+            frames = _received(client, 200, timeout_s=2.0)
+            assert 100 <= len(frames) <= 101, len(frames)
+            steps = [deserialize_message(p, SegwayState).step for _t, _l, p in frames]
+            assert [log_time for _t, log_time, _p in frames] == [start + k * 1_000_000 for k in steps]
+            assert all(b - a == 100 for a, b in zip(steps[1:], steps[2:])), steps[:5]
     finally:
         bridge.close()
 
@@ -84,7 +96,7 @@ def test_the_bridge_serves_ros2msg_schemas_and_cdr_at_most_max_hz_per_topic() ->
 def test_a_client_that_stops_reading_holds_up_neither_the_publisher_nor_the_end() -> None:
     bridge = FoxgloveBridge(port=0, max_hz=0)  # no decimation: every message goes to the client's queue
     try:
-        bridge.offer(STATE, STATE_TYPE, _state(0), 0)
+        bridge.advertise(STATE, STATE_TYPE)
         with LiveClient(bridge.url, wait_s=5) as client:
             _wait_for(client, STATE, 5)
             client.subscribe(STATE)
@@ -99,7 +111,7 @@ def test_a_client_that_stops_reading_holds_up_neither_the_publisher_nor_the_end(
             t0 = time.monotonic()
             bridge.close()
             assert time.monotonic() - t0 < 3.0
-        assert bridge.forwarded == n + 1 and bridge.errors == 0
+        assert bridge.forwarded == n and bridge.errors == 0
         assert per_message_us < 20, per_message_us  # measured 0.4-1.3 us; blocking would be a hang
     finally:
         bridge.close()

@@ -13,7 +13,8 @@ it for each subscribed client and never waits for one: a client that lags loses 
 its own queue (1,024 messages), and logging costs well under a microsecond with or without
 clients (docs/performance.md). What a live view does not need is 10 kHz, and a viewer on the same
 two cores would take their time: each topic is forwarded at most ``max_hz`` times per second of
-log time (wall clock), the rest is skipped for the viewer only; the bag keeps every message.
+log time (wall clock) on average, in bursts of at most ``BURST``; the rest is skipped for the
+viewer only, and the bag keeps every message.
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ exit closes such a connection anyway."""
 DEFAULT_MAX_HZ = 100.0
 """Messages per topic and second forwarded to the viewer (a plot of the last 30 s then holds
 3,000 points per series)."""
+BURST = 16
+"""Messages of one topic that may pass at once (more than the graph's nodes publish together)."""
 
 
 class BridgeError(ValueError):
@@ -83,13 +86,17 @@ def check_port(port: int) -> None:
 
 
 class _Lane:
-    """One topic's channel and the earliest log time at which its next message is forwarded."""
+    """One topic's channel and its rate limit: a bucket of log time (ns) that each forwarded
+    message spends ``1 / max_hz`` of, refilled by the log time that passes, holding at most
+    ``BURST`` messages' worth (so messages that come together, such as every node's
+    /diagnostics of one second, all pass, while a 10 kHz stream is held to ``max_hz``)."""
 
-    __slots__ = ("due_ns", "log")
+    __slots__ = ("credit_ns", "last_ns", "log")
 
-    def __init__(self, log: Any) -> None:
+    def __init__(self, log: Any, credit_ns: int) -> None:
         self.log = log
-        self.due_ns = 0
+        self.credit_ns = credit_ns
+        self.last_ns = 0
 
 
 class FoxgloveBridge:
@@ -109,19 +116,33 @@ class FoxgloveBridge:
         self.port: int = self._server.port
         self.url = url(self.port)
         self._gap_ns = int(1e9 / max_hz) if max_hz > 0 else 0
+        self._full_ns = BURST * self._gap_ns
         self._lanes: dict[str, _Lane] = {}
         self.forwarded = 0
         self.errors = 0
         """Messages the SDK refused (the recording never depends on the live view)."""
 
+    def advertise(self, topic: str, type_name: str) -> None:
+        """Offer ``topic`` to viewers before its first message (so that they can subscribe in time)."""
+        if topic not in self._lanes:
+            self._open(topic, type_name)
+
     def offer(self, topic: str, type_name: str, data: bytes, log_time_ns: int) -> None:
-        """Forward one CDR message of ``topic`` unless its topic was forwarded less than
-        ``1 / max_hz`` ago (of log time)."""
+        """Forward one CDR message of ``topic`` unless that would exceed the topic's rate limit
+        (``max_hz`` on average over log time, bursts of up to ``BURST``; see :class:`_Lane`)."""
         lane = self._lanes.get(topic)
         if lane is None:
             lane = self._open(topic, type_name)
-        if log_time_ns >= lane.due_ns:
-            lane.due_ns = log_time_ns + self._gap_ns
+        credit = lane.credit_ns + log_time_ns - lane.last_ns
+        lane.last_ns = log_time_ns
+        if credit > self._full_ns:
+            credit = self._full_ns
+        elif credit < 0:  # log time went back (two receive paths of one topic): no debt
+            credit = 0
+        if credit < self._gap_ns:
+            lane.credit_ns = credit
+        else:
+            lane.credit_ns = credit - self._gap_ns
             try:
                 lane.log(data, log_time_ns)
             except Exception:  # noqa: BLE001 - the viewer's loss; the recorder must go on
@@ -133,7 +154,8 @@ class FoxgloveBridge:
         fg = self._foxglove
         schema = fg.Schema(name=type_name, encoding="ros2msg", data=msgdefs.schema_text(type_name).encode())
         channel = fg.Channel(topic, schema=schema, message_encoding="cdr", context=self._context)
-        lane = self._lanes[topic] = _Lane(channel.base.log)  # the SDK's own, without the JSON conveniences
+        # The SDK's own log, without Channel.log's JSON conveniences (about 1 us a message under load).
+        lane = self._lanes[topic] = _Lane(channel.base.log, self._full_ns)
         return lane
 
     def close(self) -> None:
