@@ -87,8 +87,8 @@ def parser() -> argparse.ArgumentParser:
                       help=f"serve the live view on ws://127.0.0.1:PORT (PORT default {DEFAULT_PORT}; 0: a free one; "
                            "printed at start)")
     live.add_argument("--foxglove-rate", type=float, default=DEFAULT_MAX_HZ, metavar="HZ",
-                      help="live view: at most HZ messages per topic and second (0: every one; the recording keeps "
-                           "every one)")
+                      help="live view: at most HZ messages per topic and second on average, bursts of 16 (0: every "
+                           "one; the recording keeps every one)")
     _add_domain(run, default=None)
 
     cmp_ = command("compare", "plot runs side by side (e.g. FxT vs exponential)")
