@@ -18,16 +18,20 @@ from pathlib import Path
 import pytest
 from conftest import LAUNCH, PY, ROOT
 from foxglove_client import LiveClient
+from diagnostic_msgs.msg import DiagnosticArray
 from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState
+from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Header
 
 from fxts_bringup import msgdefs, scenarios
 from fxts_bringup.foxglove_bridge import BURST, BridgeError, FoxgloveBridge, check_port, parse_port
 from fxts_ros.cdr import serializer
+from fxts_ros.diagnostic_keys import FINAL
 
 STATE = "/segway/state"
 STATE_TYPE = "fxts_msgs/msg/SegwayState"
+DIAGNOSTICS = "/diagnostics"
 LAYOUT = ROOT / "docs" / "foxglove" / "fxts_layout.json"
 TYPES = {STATE: SegwayState, "/fxts/controller_status": ControllerStatus, "/fxts/reference": PlannerReference}
 
@@ -144,7 +148,8 @@ def test_a_busy_port_is_refused_before_anything_starts(tmp_path: Path) -> None:
                          ids=["composed", "isolated"])
 def test_a_live_run_serves_the_state_to_a_websocket_client(tmp_path: Path, composition: tuple, duration: str) -> None:
     """The URL printed at start, /segway/state advertised with the bag's schema, decoded messages
-    with finite fields and increasing steps; the bag still has every message."""
+    with finite fields and increasing steps; every node's final /diagnostics (published together
+    at the end) reaches the viewer; the bag still has every message."""
     out = tmp_path / "run"
     argv = [PY, LAUNCH, "run", "--scenario", "paper1", "--out", out, "--duration", duration, "--no-plots",
             "--foxglove", "0", *composition]
@@ -161,9 +166,13 @@ def test_a_live_run_serves_the_state_to_a_websocket_client(tmp_path: Path, compo
             channel = _wait_for(client, STATE)
             assert channel["schema"] == msgdefs.schema_text(STATE_TYPE) and channel["encoding"] == "cdr"
             client.subscribe(STATE)
+            client.subscribe(DIAGNOSTICS)  # advertised from the start, as every known topic
+            finals_live = set()
             for event in client.events(120):
-                if event is not None:
+                if event is not None and event[0] == STATE:
                     states.append(deserialize_message(event[2], SegwayState))
+                elif event is not None:
+                    finals_live |= _finals(event[2])
             assert client.closed  # the run's end closes the live view
         stdout, stderr = proc.communicate(timeout=120)
     finally:
@@ -176,6 +185,14 @@ def test_a_live_run_serves_the_state_to_a_websocket_client(tmp_path: Path, compo
     assert steps == sorted(set(steps)) and steps[-1] > steps[0]
     summary = json.loads((out / "summary.json").read_text())
     assert not summary["messages_missing"] and summary["messages_recorded"][STATE] == summary["steps"] + 1
+    with open(out / "run.mcap", "rb") as f:
+        finals_bag = set().union(*(_finals(m.data) for _s, _c, m in make_reader(f).iter_messages([DIAGNOSTICS])))
+    assert len(finals_bag) >= 3 and finals_live == finals_bag, (finals_live, finals_bag)
+
+
+def _finals(cdr: bytes) -> set[str]:
+    """Names of the nodes whose final /diagnostics this message carries."""
+    return {st.name for st in deserialize_message(cdr, DiagnosticArray).status if any(kv.key == FINAL for kv in st.values)}
 
 
 def _series(config: dict) -> list[str]:
