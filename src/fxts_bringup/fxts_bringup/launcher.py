@@ -37,6 +37,7 @@ from typing import Any
 import yaml
 
 from fxts_bringup import scenarios
+from fxts_bringup.foxglove_bridge import DEFAULT_MAX_HZ, check_port
 from fxts_bringup.processes import Child, Group, executable, ros_env
 from fxts_bringup.progress import Progress, RateWindow
 from fxts_bringup.run_outputs import repair_in_place, say, write_outputs, write_summary
@@ -124,6 +125,13 @@ class Options:
     force: bool = False
     """Replace the files of an earlier run in ``out`` (``--force``); without it such a directory
     is refused, so that two runs' files are never mixed."""
+
+    foxglove: int | None = None
+    """Port of the live view (``--foxglove``): the recorder serves every topic on
+    ``ws://127.0.0.1:PORT`` (0: a free port); None: no live view."""
+
+    foxglove_max_hz: float = DEFAULT_MAX_HZ
+    """Live view: messages forwarded per topic and second at most (0: every one)."""
 
 
 REMOTE_ABLE = ("fxts_planner", "fxts_controller")
@@ -275,6 +283,7 @@ def run(opts: Options) -> int:
             graph = _start(group, plan, env=env, stop=stop)
             if plan.remote:
                 say(f"{', '.join(plan.remote)} joined from another host")
+            _say_live_view(plan)
             try:
                 failure = _monitor(graph, plan, stop=stop, quiet=opts.quiet)
                 if failure is not None:
@@ -306,6 +315,11 @@ def _prepare(opts: Options) -> _Plan:
     if opts.timeout_s is not None and not (math.isfinite(opts.timeout_s) and opts.timeout_s > 0):
         msg = f"--timeout must be a positive number of seconds of wall time, got {opts.timeout_s:g}"
         raise ValueError(msg)
+    if opts.foxglove is not None:
+        check_port(opts.foxglove)  # BridgeError (a ValueError): a busy port stops nothing that ran
+        if not (math.isfinite(opts.foxglove_max_hz) and opts.foxglove_max_hz >= 0):
+            msg = f"--foxglove-rate must be a number of messages per second >= 0, got {opts.foxglove_max_hz:g}"
+            raise ValueError(msg)
     out = opts.out
     prepare_output_dir(out, force=opts.force)
     bag = out / "run.mcap"
@@ -322,11 +336,12 @@ def _prepare(opts: Options) -> _Plan:
     # ``--scenario DIR/params.yaml`` runs again.
     recorder_params = out / "recorder.yaml"
     recorder_key = "fxts_recorder" if ns == "/" else f"{ns}/fxts_recorder"
-    recorder_values: dict[str, Any] = {"out": str(bag), "status_file": str(status_path),
-                                       "chunk_size": RECORDER_CHUNK_BYTES}
+    recorder: dict[str, Any] = {"out": str(bag), "status_file": str(status_path), "chunk_size": RECORDER_CHUNK_BYTES}
     if opts.remote:  # their final diagnostics come when the launcher releases them, at the end
-        recorder_values["expect_final"] = [f"{ns.rstrip('/')}/{n}" for n in opts.remote]
-    recorder_params.write_text(yaml.safe_dump({recorder_key: {"ros__parameters": recorder_values}}, sort_keys=False))
+        recorder["expect_final"] = [f"{ns.rstrip('/')}/{n}" for n in opts.remote]
+    if opts.foxglove is not None:  # the recorder serves the live view (fxts_bringup.foxglove_bridge)
+        recorder |= {"foxglove_port": opts.foxglove, "foxglove_max_hz": float(opts.foxglove_max_hz)}
+    recorder_params.write_text(yaml.safe_dump({recorder_key: {"ros__parameters": recorder}}, sort_keys=False))
     argv: dict[str, list[str]] = {}
     for name, nodes in processes.items():
         if len(nodes) == 1 and nodes[0] not in opts.components:
@@ -452,6 +467,15 @@ def _release_remote(graph: _Graph, plan: _Plan) -> str | None:
         return str(exc)
     finally:
         manager.close()
+
+
+def _say_live_view(plan: _Plan) -> None:
+    """Where the recorder serves the live view, and how to open it (once it is ready)."""
+    live = (_read_status(plan.status_path) or {}).get("live_view")
+    if live:
+        say(f"live view: {live} (Foxglove WebSocket, this machine only)")
+        say(f"  in the Foxglove app: Open connection -> Foxglove WebSocket -> {live}; the paper's views: "
+            "Layouts -> Import from file -> docs/foxglove/fxts_layout.json")
 
 
 def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> str | None:
