@@ -25,8 +25,8 @@ import os
 import sys
 from pathlib import Path
 
-from fxts_bringup.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
-from fxts_bringup.helpfmt import DefaultsHelp
+from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
+from fxts_analysis.helpfmt import DefaultsHelp
 
 
 def _domain_default() -> int:
@@ -54,7 +54,7 @@ def _add_discovery(p: argparse.ArgumentParser) -> None:
 
 
 def _add_live_domain(p: argparse.ArgumentParser) -> None:
-    """The inspection tools find the run to look at (fxts_bringup.live)."""
+    """The inspection tools find the run to look at (fxts_bag.live)."""
     where = p.add_mutually_exclusive_group()
     where.add_argument("--run", type=Path, default=None, metavar="DIR",
                        help="look at the live run writing into DIR (default: the newest live run on this machine)")
@@ -207,11 +207,11 @@ def main(argv: list[str] | None = None) -> int:
     if ros_args and args.command != "node":
         ap.error("--ros-args is for launch.py node (run takes --set NODE.PARAM=VALUE)")
     if args.command == "sweep":
-        from fxts_bringup.sweep import main as sweep_main
+        from fxts_analysis.sweep import main as sweep_main
 
         return sweep_main(rest, prog="launch.py sweep")
     if args.command == "study":
-        from fxts_bringup.study import main as study_main
+        from fxts_analysis.study import main as study_main
 
         return study_main(rest, prog="launch.py study")
     if rest:
@@ -246,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
                            discovery=args.discovery, peers=args.peers or [], foxglove=foxglove,
                            foxglove_max_hz=args.foxglove_rate))
     if args.command == "compare":
-        from fxts_bringup.plots import compare
+        from fxts_analysis.plots import compare
 
         missing = [d for d in args.dirs if not (d / "summary.json").is_file()]
         if missing:
@@ -261,16 +261,20 @@ def main(argv: list[str] | None = None) -> int:
         return node_main(args.name, domain_id=args.domain_id, namespace=args.namespace, manual=args.manual,
                          ros_args=ros_args, discovery=args.discovery, peers=args.peers or ())
     if args.command == "repair":
-        from fxts_bringup.repair import main as repair_main
+        from fxts_bag.repair import main as repair_main
+        from fxts_bringup.run_outputs import summary_after_repair
 
-        return repair_main(_bag(args.bag), out=args.out)
-    from fxts_bringup import inspect_cli, replay
+        code = repair_main(_bag(args.bag), out=args.out)
+        if code == 0:
+            summary_after_repair(args.out or _bag(args.bag))
+        return code
+    from fxts_bag import inspect_cli, replay
 
     if args.command == "replay":
         return replay.main(_bag(args.bag), rate=args.rate, domain_id=args.domain_id, topics=args.topics,
                            wait_subscribers=args.wait_subscribers, wait_timeout_s=args.wait_timeout,
                            clock=args.clock)
-    from fxts_bringup.live import NoLiveRun, resolve_domain
+    from fxts_bag.live import NoLiveRun, resolve_domain
 
     try:
         domain_id, why = resolve_domain(args.domain_id, args.run)

@@ -84,7 +84,7 @@ def per_message() -> dict:
     from fxts_msgs.msg import SegwayState  # noqa: PLC0415
     from std_msgs.msg import Header  # noqa: PLC0415
 
-    from fxts_bringup.foxglove_bridge import FoxgloveBridge  # noqa: PLC0415
+    from fxts_bag.foxglove_bridge import FoxgloveBridge  # noqa: PLC0415
     from fxts_ros.cdr import serializer  # noqa: PLC0415
 
     data = serializer(SegwayState)(SegwayState(header=Header(frame_id="map"), step=1, p=0.5))

@@ -35,7 +35,7 @@ def run(*, count: int = 40_000) -> dict[str, float]:
         bag = tmpd / "run.mcap"
         with open(tmpd / "recorder.log", "wb") as log:
             rec = subprocess.Popen(
-                [str(executable("fxts_bringup", "fxts_recorder")), "--ros-args", "-p", f"out:={bag}",
+                [str(executable("fxts_bag", "fxts_recorder")), "--ros-args", "-p", f"out:={bag}",
                  "-p", f"status_file:={status}"], env=env, stdout=log, stderr=subprocess.STDOUT)
             try:
                 deadline = time.monotonic() + 20

@@ -15,8 +15,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from fxts_bringup.closed_loop import run_closed_loop
-from fxts_bringup.sweep import loop_settings
+from fxts_analysis.closed_loop import run_closed_loop
+from fxts_analysis.sweep import loop_settings
 
 __all__ = ["loop", "run", "sweep"]
 

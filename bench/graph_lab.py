@@ -24,7 +24,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fxts_bringup import scenarios
+from fxts_analysis import scenarios
 from fxts_bringup.processes import executable, ros_env
 from fxts_ros.domain import reserve_domain_id
 
@@ -73,7 +73,7 @@ def run_variant(v: Variant, *, duration_s: float, scenario: str = "paper1") -> d
         try:
             if v.recorder:
                 status = tmpd / "rec.json"
-                start("fxts_recorder", [str(executable("fxts_bringup", "fxts_recorder")), "--ros-args",
+                start("fxts_recorder", [str(executable("fxts_bag", "fxts_recorder")), "--ros-args",
                                         "-p", f"out:={tmpd / 'run.mcap'}", "-p", f"status_file:={status}",
                                         *(a for p in v.recorder_params for a in ("-p", p))])
                 deadline = time.monotonic() + 20

@@ -84,9 +84,9 @@ else
 fi
 
 workspace_ok() {
-  "$VENV/bin/python" -c 'import fxts_msgs.msg, rclpy, segway_sim.node, fxts_controller.node, fxts_planner.node, fxts_bringup.launcher' 2>/dev/null \
+  "$VENV/bin/python" -c 'import fxts_msgs.msg, rclpy, segway_sim.node, fxts_controller.node, fxts_planner.node, fxts_bringup.launcher, fxts_bag.recorder_node, fxts_analysis.summary' 2>/dev/null \
     && [[ -x "$VENV/lib/segway_sim/segway_sim" && -x "$VENV/lib/fxts_controller/fxts_controller" \
-          && -x "$VENV/lib/fxts_planner/fxts_planner" && -x "$VENV/lib/fxts_bringup/fxts_recorder" ]]
+          && -x "$VENV/lib/fxts_planner/fxts_planner" && -x "$VENV/lib/fxts_bag/fxts_recorder" ]]
 }
 if ! workspace_ok; then
   # The stamps matched but something the build made is gone (build/ removed by hand, say).

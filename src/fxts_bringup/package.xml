@@ -3,7 +3,7 @@
 <package format="3">
   <name>fxts_bringup</name>
   <version>0.1.0</version>
-  <description>Scenarios, MCAP recording, summaries, plots, replay and sweeps of fxts (used by launch.py).</description>
+  <description>Running the fxts graph: the launcher, the component container, the lifecycle manager and single nodes (used by launch.py).</description>
   <maintainer email="fxts@example.com">fxts maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,15 +13,14 @@
   <exec_depend>segway_sim</exec_depend>
   <exec_depend>fxts_controller</exec_depend>
   <exec_depend>fxts_planner</exec_depend>
+  <exec_depend>fxts_bag</exec_depend>
+  <exec_depend>fxts_analysis</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
-  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
-  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

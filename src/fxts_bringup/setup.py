@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = "fxts_bringup"
@@ -11,17 +9,16 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", glob("config/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="fxts maintainers",
     maintainer_email="fxts@example.com",
-    description="Scenarios, MCAP recording, summaries, plots, replay and sweeps of fxts (used by launch.py).",
+    description="Running the fxts graph: the launcher, the component container, the lifecycle manager and single nodes (used by launch.py).",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "fxts_recorder = fxts_bringup.recorder_node:main",
+            "fxts_recorder = fxts_bag.recorder_node:main",
             "fxts_container = fxts_bringup.container_main:main",
         ],
     },

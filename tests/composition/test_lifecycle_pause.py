@@ -15,7 +15,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.lifecycle import TransitionCallbackReturn
 
-from fxts_bringup.closed_loop import LoopSettings, run_closed_loop
+from fxts_analysis.closed_loop import LoopSettings, run_closed_loop
 from fxts_controller.node import ControllerNode
 from fxts_planner.node import PlannerNode
 from fxts_ros.container import Container

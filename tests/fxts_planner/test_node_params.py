@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from fxts_bringup import scenarios
+from fxts_analysis import scenarios
 from fxts_planner.errors import ConfigError
 from fxts_planner.mpc import MpcSettings
 from fxts_planner.node import PARAMS, settings_from

@@ -59,5 +59,5 @@ def procs() -> Iterator[Procs]:
 
 
 def recorder_argv(out: Path, status: Path) -> list[str]:
-    return [node_executable("fxts_bringup", "fxts_recorder"), "--ros-args",
+    return [node_executable("fxts_bag", "fxts_recorder"), "--ros-args",
             "-p", f"out:={out}", "-p", f"status_file:={status}"]

@@ -10,7 +10,7 @@ from typing import Any
 from mcap.writer import Writer
 from rclpy.serialization import serialize_message
 
-from fxts_bringup import msgdefs
+from fxts_bag import msgdefs
 
 
 @contextmanager

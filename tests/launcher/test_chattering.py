@@ -1,10 +1,10 @@
-"""The chattering measure (fxts_bringup.chattering) on signals whose counts are known by hand."""
+"""The chattering measure (fxts_analysis.chattering) on signals whose counts are known by hand."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from fxts_bringup.chattering import chattering
+from fxts_analysis.chattering import chattering
 
 
 def test_counts_sign_changes_and_total_variation_per_period() -> None:

@@ -24,8 +24,9 @@ from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Header
 
-from fxts_bringup import msgdefs, scenarios
-from fxts_bringup.foxglove_bridge import BURST, BridgeError, FoxgloveBridge, check_port, parse_port
+from fxts_bag import msgdefs
+from fxts_analysis import scenarios
+from fxts_bag.foxglove_bridge import BURST, BridgeError, FoxgloveBridge, check_port, parse_port
 from fxts_ros.cdr import serializer
 from fxts_ros.diagnostic_keys import FINAL
 

@@ -19,8 +19,8 @@ from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, Volta
 
 from synthetic_bag import bag  # noqa: E402
 
-from fxts_bringup import plots, summary  # noqa: E402
-from fxts_bringup.scenarios import Numbers  # noqa: E402
+from fxts_analysis import plots, summary  # noqa: E402
+from fxts_analysis.scenarios import Numbers  # noqa: E402
 from fxts_ros.timebase import stamp_from_ns  # noqa: E402
 
 # dt = 0.01 s, T = 0.1 s, 0.3 s: boundaries at steps 10, 20, 30.
@@ -190,7 +190,7 @@ def test_the_zoom_frames_x_iT_against_C_i_and_magnifies_a_close_call_at_the_edge
 
 
 def test_the_states_over_time_with_the_planning_instants_and_the_targets(tmp_path: Path) -> None:
-    from fxts_bringup.plots_states import states_figure
+    from fxts_analysis.plots_states import states_figure
 
     shown = _shown(tmp_path / "run.mcap")
     fig = states_figure([shown], "synthetic")
@@ -209,7 +209,7 @@ def test_the_states_over_time_with_the_planning_instants_and_the_targets(tmp_pat
 
 
 def test_the_return_condition_per_period_is_the_verdicts_own_ratio_against_1(tmp_path: Path) -> None:
-    from fxts_bringup.plots_states import periods_axis
+    from fxts_analysis.plots_states import periods_axis
 
     shown = _shown(tmp_path / "run.mcap", theta_at_20=0.2)
     fig, ax = plt.subplots()
@@ -236,7 +236,7 @@ def test_run_plots_write_four_figures(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(("theta_at_20", "verdict"), [(None, "periodically safe"), (0.2, "NOT periodically safe")])
 def test_report_states_the_verdict_and_one_row_per_period(tmp_path: Path, theta_at_20, verdict: str) -> None:
-    from fxts_bringup.report import write_report
+    from fxts_analysis.report import write_report
 
     s = summary.summarize(_write(tmp_path / "run.mcap", theta_at_20=theta_at_20), NUM, wall_time_s=3.0)
     report = write_report(tmp_path, s, [tmp_path / "fig2.png"]).read_text()
@@ -263,7 +263,7 @@ def test_report_states_the_verdict_and_one_row_per_period(tmp_path: Path, theta_
 
 
 def test_report_flags_commands_sent_before_the_first_plan(tmp_path: Path) -> None:
-    from fxts_bringup.report import write_report
+    from fxts_analysis.report import write_report
 
     s = summary.summarize(_write(tmp_path / "run.mcap"), NUM, wall_time_s=3.0)
     s.update(commands_without_reference=12, without_reference_until_s=0.11,

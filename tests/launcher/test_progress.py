@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from fxts_bringup.progress import Progress, RateWindow
+from fxts_analysis.progress import Progress, RateWindow
 
 ROOT = Path(__file__).resolve().parents[2]
 LAUNCH = ROOT / "launch.py"

@@ -12,7 +12,7 @@ import pytest
 from conftest import HERE, PY, recorder_argv
 from mcap.reader import make_reader
 
-from fxts_bringup import summary
+from fxts_analysis import summary
 
 STEPS = 15000  # 4 messages per step: 60k messages
 RESUB_STEPS = 60000

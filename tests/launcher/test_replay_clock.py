@@ -10,7 +10,7 @@ import pytest
 from conftest import LAUNCH, PY, ROOT
 from mcap.writer import Writer
 
-from fxts_bringup import msgdefs
+from fxts_bag import msgdefs
 
 S = 1_000_000_000
 N = 5

@@ -9,8 +9,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, VoltageCommand
 from synthetic_bag import bag
 
-from fxts_bringup import summary
-from fxts_bringup.scenarios import Numbers
+from fxts_analysis import summary
+from fxts_analysis.scenarios import Numbers
 from fxts_ros.timebase import stamp_from_ns
 
 NUM = Numbers(name="synthetic", controller_mode="fxt", period_s=0.2, dt_s=0.1, c=0.01, d=0.5,

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from fxts_bringup.processes import ros_env
-from fxts_bringup.summary import load_run
+from fxts_analysis.summary import load_run
 
 ROOT = Path(__file__).resolve().parents[2]
 LAUNCH = ROOT / "launch.py"

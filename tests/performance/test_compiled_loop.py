@@ -1,4 +1,4 @@
-"""The compiled steps of the single-process loop (fxts_bringup.compiled_loop) are the Python loop, bit for bit."""
+"""The compiled steps of the single-process loop (fxts_analysis.compiled_loop) are the Python loop, bit for bit."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import dataclasses
 
 import numpy as np
 import pytest
-from fxts_bringup import compiled_loop
-from fxts_bringup.closed_loop import run_closed_loop
-from fxts_bringup.sweep import loop_settings
+from fxts_analysis import compiled_loop
+from fxts_analysis.closed_loop import run_closed_loop
+from fxts_analysis.sweep import loop_settings
 from fxts_controller.controller import LowLevelController
 from fxts_controller.status import RELAXED, SOLVED
 

@@ -5,7 +5,7 @@ bit-identical) and with one process per node.
 The hot paths (the container's in-process delivery and its own CDR layouts, the planner's raw
 CDR through DDS, docs/performance.md) only change how messages move; every number must still be
 the one the ROS-free core computes
-(``fxts_bringup.closed_loop``, the same cores as function calls). The graph's controller also
+(``fxts_analysis.closed_loop``, the same cores as function calls). The graph's controller also
 answers the final state, so the single-process loop runs one step more and its extra state is
 ignored.
 """
@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fxts_bringup.closed_loop import run_closed_loop
-from fxts_bringup.summary import load_run
-from fxts_bringup.sweep import loop_settings
+from fxts_analysis.closed_loop import run_closed_loop
+from fxts_analysis.summary import load_run
+from fxts_analysis.sweep import loop_settings
 
 ROOT = Path(__file__).resolve().parents[2]
 DURATION = 0.4  # two periods of scenario 1

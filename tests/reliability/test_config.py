@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from rel_support import LAUNCH, PY, ROOT
 
-from fxts_bringup import scenarios
+from fxts_analysis import scenarios
 
 BAD = [
     # (--set overrides, words the one-line message must contain)

@@ -11,7 +11,7 @@ import numpy as np
 from rel_support import HERE, PY, LauncherRun, bad_commands, bag_messages, free_domain_id
 
 from fxts_bringup.processes import ros_env
-from fxts_bringup.repair import is_finalised
+from fxts_bag.repair import is_finalised
 
 RAISE_AT = 1500  # faulty_components.RAISE_AT_STEP
 

@@ -25,7 +25,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from rel_support import LAUNCH, PY, ROOT, LauncherRun, bad_commands, bag_messages
 from rosbags.highlevel import AnyReader
 
-from fxts_bringup.repair import is_finalised, repair
+from fxts_bag.repair import is_finalised, repair
 
 SURVIVOR_TOPICS = {"fxts_controller": ("/segway/state", "/clock", "/fxts/reference"),
                    "fxts_recorder": ()}

@@ -8,7 +8,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-from fxts_bringup.repair import is_finalised, repair
+from fxts_bag.repair import is_finalised, repair
 
 N = 600
 CHUNK_BYTES = 4096

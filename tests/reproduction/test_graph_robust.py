@@ -16,8 +16,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from fxts_bringup.closed_loop import run_closed_loop
-from fxts_bringup.sweep import judge, loop_settings
+from fxts_analysis.closed_loop import run_closed_loop
+from fxts_analysis.sweep import judge, loop_settings
 
 ROOT = Path(__file__).resolve().parents[2]
 DURATION = 0.4

@@ -2,7 +2,7 @@
 
 The first period only (0.25 s, 2,500 plant steps in lockstep), FxT and the exponential baseline
 run in parallel on their own ROS domains. Asserted from each run's summary.json: what the
-single-process loop (``fxts_bringup.closed_loop``, the same nodes' cores as function calls)
+single-process loop (``fxts_analysis.closed_loop``, the same nodes' cores as function calls)
 predicts for 1T, and that the graph's x(T) is that loop's x(T) bit for bit (lockstep: the plant
 integrates the same commands with the same arithmetic, so any difference is a protocol bug).
 
@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fxts_bringup.closed_loop import run_closed_loop
-from fxts_bringup.sweep import judge, loop_settings
+from fxts_analysis.closed_loop import run_closed_loop
+from fxts_analysis.sweep import judge, loop_settings
 
 ROOT = Path(__file__).resolve().parents[2]
 DURATION = 0.25  # one period of scenario 2

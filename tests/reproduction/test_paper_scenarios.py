@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fxts_bringup.closed_loop import run_closed_loop
-from fxts_bringup.safety import distance_to_box
-from fxts_bringup.sweep import judge, loop_settings
+from fxts_analysis.closed_loop import run_closed_loop
+from fxts_analysis.safety import distance_to_box
+from fxts_analysis.sweep import judge, loop_settings
 
 # The paper's own tuning, as the controller shipped before the reproduction's choices (the negative baseline).
 PAPER_TUNING = {"alpha_rule": "paper", "c_delta": 10.0, "w_delta": 1.0, "barrier_weights": (1.0, 1.0, 1.0, 1.0)}

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from fxts_bringup import scenarios
-from fxts_bringup.chattering import chattering
-from fxts_bringup.closed_loop import run_closed_loop
-from fxts_bringup.sweep import judge, loop_settings
+from fxts_analysis import scenarios
+from fxts_analysis.chattering import chattering
+from fxts_analysis.closed_loop import run_closed_loop
+from fxts_analysis.sweep import judge, loop_settings
 
 CONFIG = Path(scenarios.__file__).resolve().parent.parent / "config"
 DEVIATIONS = {"fxts_controller": {"reference": "moving", "slack_floor": 10.0}, "fxts_planner": {"reset_weight_c2": 10.0}}
@@ -68,7 +68,7 @@ def test_each_deviation_is_needed_in_scenario1() -> None:
 
 
 def test_slack_floor_removes_the_chattering_where_it_appeared() -> None:
-    """Chattering measure (fxts_bringup.chattering) over 10 s on the run where the reproduction saw
+    """Chattering measure (fxts_analysis.chattering) over 10 s on the run where the reproduction saw
     it (paper1 with the planner's reset_weight = 2.2e4, the paper's target barrier): with the
     paper's slack the worst period has 889 sign changes of u_l and a total variation of u of
     18,064 V, and the run ends in a 1.84 c cycle at |u| = 25 V; with slack_floor = 10, at most 1

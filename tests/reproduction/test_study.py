@@ -30,8 +30,8 @@ def _study(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 def test_a_grid_study_writes_its_table_and_figures(tmp_path: Path) -> None:
-    from fxts_bringup.closed_loop import run_closed_loop
-    from fxts_bringup.sweep import judge, loop_settings
+    from fxts_analysis.closed_loop import run_closed_loop
+    from fxts_analysis.sweep import judge, loop_settings
 
     path = tmp_path / "tiny.yaml"
     path.write_text(GRID)
@@ -79,7 +79,7 @@ def test_a_bad_study_file_is_one_line_and_exit_2(tmp_path: Path, text: str, expe
 
 
 def test_the_nearest_known_key_is_named(tmp_path: Path) -> None:
-    from fxts_bringup.study import StudyError, load
+    from fxts_analysis.study import StudyError, load
 
     path = tmp_path / "bad.yaml"
     for text, known in (("caes: []\n", "cases"),
@@ -92,7 +92,7 @@ def test_the_nearest_known_key_is_named(tmp_path: Path) -> None:
 
 def test_the_shipped_sensitivity_study_is_valid() -> None:
     """docs/reproduction.md section 3 is regenerated from this file: every run's settings build."""
-    from fxts_bringup.study import load
+    from fxts_analysis.study import load
 
     study = load(ROOT / "studies" / "sensitivity.yaml")
     assert study.labels[0] == "defaults" and len(study.labels) == 21 and len(study.cases) == 2

@@ -40,7 +40,7 @@ def test_sweep_subcommand_help_and_errors() -> None:
 
 @pytest.mark.parametrize(("radius", "expected"), [(0.0, None), (0.003, 0.003)])
 def test_sweep_maps_the_reset_radius_parameter_like_the_node(tmp_path: Path, radius: float, expected) -> None:
-    from fxts_bringup.sweep import loop_settings
+    from fxts_analysis.sweep import loop_settings
 
     path = tmp_path / "rr.yaml"
     path.write_text("segway_sim: {ros__parameters: {x0: [-1.0, 0.0, 0.1, 0.3]}}\n"
@@ -49,7 +49,7 @@ def test_sweep_maps_the_reset_radius_parameter_like_the_node(tmp_path: Path, rad
 
 
 def _verdict(**kw):
-    from fxts_bringup.safety import SafetyVerdict
+    from fxts_analysis.safety import SafetyVerdict
 
     base = dict(periodic_safety=True, max_dist_ratio=0.5, max_abs_u=1.0, left_safe_set=False, left_target_set=False,
                 first_mpc_infeasible_period=None, periods=[])
@@ -58,7 +58,7 @@ def _verdict(**kw):
 
 def test_outcome_names() -> None:
     """Not periodically safe for any reason but MPC infeasibility or leaving X, not only a ratio > 1."""
-    from fxts_bringup.sweep import OUTCOMES, outcome
+    from fxts_analysis.sweep import OUTCOMES, outcome
 
     assert OUTCOMES == ("safe", "not_periodically_safe", "mpc_infeasible", "left_X")
     assert outcome(_verdict()) == "safe"

@@ -46,7 +46,7 @@ def test_a_running_scheduler_with_two_workers_gives_the_local_results(tmp_path: 
         assert cp.returncode == 0, cp.stderr
         assert f"on the Dask scheduler {cluster.scheduler_address}" in cp.stderr
         # Both worker processes ran points (each built its own planner), and neither needed ROS.
-        built = client.run(lambda: len(__import__("fxts_bringup.sweep").sweep._PLANNERS))
+        built = client.run(lambda: len(__import__("fxts_analysis.sweep").sweep._PLANNERS))
         assert len(built) == 2 and all(n >= 1 for n in built.values()), built
         assert not any(client.run(lambda: "rclpy" in __import__("sys").modules).values())
     runs = _runs(tmp_path)
@@ -119,7 +119,7 @@ def test_ctrl_c_stops_the_sweep_with_one_line_and_keeps_the_finished_runs(tmp_pa
 
 
 def test_a_run_that_fails_on_its_worker_is_named_in_one_line(tmp_path: Path) -> None:
-    from fxts_bringup.engine import PointError, run_points
+    from fxts_analysis.engine import PointError, run_points
 
     with pytest.raises(PointError, match=r'^run \["zero"\] failed: ZeroDivisionError: integer division or modulo by zero$'):
         run_points(divmod, [(["one"], 1), (["zero"], 0)], shared=1, out_dir=tmp_path, identity={"test": 1},

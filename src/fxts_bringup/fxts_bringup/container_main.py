@@ -24,7 +24,7 @@ from fxts_ros.component import Component
 __all__ = ["COMPONENTS", "ROLES", "load", "main"]
 
 COMPONENTS = {
-    "fxts_recorder": "fxts_bringup.recorder_node:Recorder",
+    "fxts_recorder": "fxts_bag.recorder_node:Recorder",
     "segway_sim": "segway_sim.node:SegwaySimNode",
     "fxts_planner": "fxts_planner.node:PlannerNode",
     "fxts_controller": "fxts_controller.node:ControllerNode",

@@ -17,7 +17,7 @@ acknowledgements), the recorder's last (it drains and finalises).
 
 Faults (docs/reliability.md): a child that dies, a plant timeout or SIGINT/SIGTERM to the
 launcher stop the run the same ordered way; the recording so far is finalised (or, when the
-recorder itself died, rebuilt by :mod:`fxts_bringup.repair`) and summarised with ``aborted`` set
+recorder itself died, rebuilt by :mod:`fxts_bag.repair`) and summarised with ``aborted`` set
 to the reason, and the launcher exits non-zero.
 """
 
@@ -36,15 +36,15 @@ from typing import Any
 
 import yaml
 
-from fxts_bringup import scenarios
-from fxts_bringup.foxglove_bridge import DEFAULT_MAX_HZ, check_port
+from fxts_analysis import scenarios
+from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, check_port
 from fxts_bringup.processes import Child, Group, executable, ros_env
-from fxts_bringup.progress import Progress, RateWindow
+from fxts_analysis.progress import Progress, RateWindow
 from fxts_bringup.run_outputs import repair_in_place, say, write_outputs, write_summary
 from fxts_bringup.rundir import prepare_output_dir
 from fxts_ros.domain import EPHEMERAL_PORT_IDS, check_domain_id, reserve_domain_id
 
-NODE_EXES = {"fxts_recorder": ("fxts_bringup", "fxts_recorder"),
+NODE_EXES = {"fxts_recorder": ("fxts_bag", "fxts_recorder"),
              "segway_sim": ("segway_sim", "segway_sim"),
              "fxts_planner": ("fxts_planner", "fxts_planner"),
              "fxts_controller": ("fxts_controller", "fxts_controller")}
@@ -258,7 +258,7 @@ def run(opts: Options) -> int:
     wall_time_s = 0.0
     with contextlib.ExitStack() as stack:
         try:
-            # The note lets `launch.py topics/echo/hz` find this run's domain (fxts_bringup.live).
+            # The note lets `launch.py topics/echo/hz` find this run's domain (fxts_bag.live).
             note = {"out": str(plan.out.resolve()), "scenario": plan.scenario.name, "pid": os.getpid(),
                     "started": time.time(), "namespace": opts.namespace}
             domain_id = stack.enter_context(reserve_domain_id(opts.domain_id, note=note, namespace=opts.namespace))
@@ -339,7 +339,7 @@ def _prepare(opts: Options) -> _Plan:
     recorder: dict[str, Any] = {"out": str(bag), "status_file": str(status_path), "chunk_size": RECORDER_CHUNK_BYTES}
     if opts.remote:  # their final diagnostics come when the launcher releases them, at the end
         recorder["expect_final"] = [f"{ns.rstrip('/')}/{n}" for n in opts.remote]
-    if opts.foxglove is not None:  # the recorder serves the live view (fxts_bringup.foxglove_bridge)
+    if opts.foxglove is not None:  # the recorder serves the live view (fxts_bag.foxglove_bridge)
         recorder |= {"foxglove_port": opts.foxglove, "foxglove_max_hz": float(opts.foxglove_max_hz)}
     recorder_params.write_text(yaml.safe_dump({recorder_key: {"ros__parameters": recorder}}, sort_keys=False))
     argv: dict[str, list[str]] = {}
@@ -479,7 +479,7 @@ def _say_live_view(plan: _Plan) -> None:
 
 
 def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> str | None:
-    """Wait for the plant to finish, showing progress (:mod:`fxts_bringup.progress`: a bar on a
+    """Wait for the plant to finish, showing progress (:mod:`fxts_analysis.progress`: a bar on a
     terminal, a line a second elsewhere). Returns a failure or None."""
 
     with Progress(plan.scenario.duration_s, label="t", unit="s sim", count_text=lambda v: f"{v:.3f}",

@@ -7,9 +7,9 @@ import os
 from pathlib import Path
 from typing import Any
 
-from fxts_bringup.scenarios import Numbers
+from fxts_analysis.scenarios import Numbers
 
-__all__ = ["repair_in_place", "say", "write_outputs", "write_summary"]
+__all__ = ["repair_in_place", "say", "summary_after_repair", "write_outputs", "write_summary"]
 
 
 def say(text: str) -> None:
@@ -18,7 +18,7 @@ def say(text: str) -> None:
 
 def repair_in_place(bag: Path) -> bool:
     """Rebuild an unfinalised ``bag`` (the recorder died); the original stays as ``.damaged``."""
-    from fxts_bringup import repair  # noqa: PLC0415
+    from fxts_bag import repair  # noqa: PLC0415
 
     damaged = bag.with_name(bag.name + ".damaged")
     os.replace(bag, damaged)
@@ -33,6 +33,22 @@ def repair_in_place(bag: Path) -> bool:
     return True
 
 
+def summary_after_repair(bag: Path) -> None:
+    """After ``launch.py repair``: a run directory whose run never wrote its ``summary.json`` gets
+    one, from the repaired ``bag`` and the directory's ``params.yaml``."""
+    run_dir = bag.parent
+    params, summary_path = run_dir / "params.yaml", run_dir / "summary.json"
+    if not params.is_file() or summary_path.exists():
+        return
+    from fxts_analysis import scenarios, summary  # noqa: PLC0415
+
+    numbers = scenarios.load(str(params)).numbers()
+    result = summary.summarize(bag, numbers, aborted="the run did not finish; summary written from the recording "
+                               "by launch.py repair")
+    write_summary(run_dir, result)
+    print(f"[repair] summary: {summary_path}")
+
+
 def write_summary(out: Path, result: dict[str, Any]) -> None:
     tmp = out / "summary.json.tmp"
     tmp.write_text(json.dumps(result, indent=2) + "\n")
@@ -43,7 +59,7 @@ def write_outputs(bag: Path, out: Path, numbers: Numbers, *, wall_time_s: float,
                   aborted: str | None, composition: dict[str, list[str]], namespace: str = "/") -> None:
     """``summary.json`` of the finalised ``bag``, the verdict on stdout, and (``plots``) the figures
     and ``report.md``; the run's nodes were under ``namespace``."""
-    from fxts_bringup import report, summary  # noqa: PLC0415 - rosbags/numpy only after the run
+    from fxts_analysis import report, summary  # noqa: PLC0415 - rosbags/numpy only after the run
 
     run_data = summary.load_run(bag, namespace)
     result = summary.summarize(bag, numbers, wall_time_s=wall_time_s, run=run_data, aborted=aborted,
@@ -61,7 +77,7 @@ def write_outputs(bag: Path, out: Path, numbers: Numbers, *, wall_time_s: float,
     if result["messages_missing"]:
         say(f"WARNING: published but not recorded: {result['messages_missing']}")
     if plots:
-        from fxts_bringup import plots as plotting  # noqa: PLC0415 - matplotlib is slow to import
+        from fxts_analysis import plots as plotting  # noqa: PLC0415 - matplotlib is slow to import
 
         files = plotting.run_plots(run_data, numbers, out, result)
         written = report.write_report(out, result, files)

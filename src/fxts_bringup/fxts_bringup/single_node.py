@@ -28,7 +28,7 @@ __all__ = ["NODES", "main"]
 NODES = {"segway_sim": ("segway_sim", "segway_sim"),
          "fxts_controller": ("fxts_controller", "fxts_controller"),
          "fxts_planner": ("fxts_planner", "fxts_planner"),
-         "fxts_recorder": ("fxts_bringup", "fxts_recorder")}
+         "fxts_recorder": ("fxts_bag", "fxts_recorder")}
 MANAGED = ("segway_sim", "fxts_controller", "fxts_planner")
 
 

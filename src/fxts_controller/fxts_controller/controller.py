@@ -264,7 +264,7 @@ def segway_lie(
 
     ``z`` is the barrier's reference and ``zd`` its rate (zeros for the period's end point, ``z'(t)``
     for the moving reference: ``h' = -e'W (x' - z')``). Module-level and free of Python objects so
-    that the single-process loop can run the same function compiled (``fxts_bringup.compiled_loop``).
+    that the single-process loop can run the same function compiled (``fxts_analysis.compiled_loop``).
     """
     e0 = p - zp
     e1 = v - zv

@@ -13,7 +13,6 @@ reason, in any other state.
 from __future__ import annotations
 
 from collections.abc import Callable, Collection, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 from rcl_interfaces.msg import (
@@ -26,20 +25,9 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from fxts_ros.param_table import Param, configure_time_names
 
-@dataclass(frozen=True)
-class Param:
-    """One ROS parameter: name, default, description (with unit), and whether it may change live."""
-
-    name: str
-    default: Any
-    description: str
-    read_only: bool = True
-    """Not live: fixed for good (a plain node) or until the next configure (a managed node)."""
-    min_value: float | None = None
-    max_value: float | None = None
-    type: Parameter.Type | None = None
-    """For a parameter with no default (``default`` None): its type, e.g. STRING_ARRAY."""
+__all__ = ["CONFIGURE_TIME", "Param", "configure_time_names", "declare", "install_validator"]
 
 
 CONFIGURE_TIME = "read at configure: may change only while the node is unconfigured"
@@ -71,7 +59,7 @@ def declare(node: Node, table: Sequence[Param], *, managed: bool = False) -> dic
     values: dict[str, Any] = {}
     for p in table:
         try:
-            initial = p.type if p.default is None and p.type is not None else p.default
+            initial = Parameter.Type[p.type.upper()] if p.default is None and p.type is not None else p.default
             param = node.declare_parameter(p.name, initial, _descriptor(p, managed=managed))
         except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
             # rclpy rejects out-of-range or mistyped overrides before any validate() sees them;
@@ -132,8 +120,3 @@ def install_validator(
 
     node.add_on_set_parameters_callback(callback)
     return lambda: dict(values)
-
-
-def configure_time_names(table: Sequence[Param]) -> frozenset[str]:
-    """The rows of ``table`` that a managed node reads at configure."""
-    return frozenset(p.name for p in table if p.read_only)

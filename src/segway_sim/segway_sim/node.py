@@ -22,7 +22,6 @@ import time
 
 from builtin_interfaces.msg import Time
 from fxts_msgs.msg import SegwayState, VoltageCommand
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
@@ -30,26 +29,11 @@ from fxts_ros import container, diagnostics, qos, topics
 from fxts_ros.container import Container
 from fxts_ros.gate import Readers, StartGate
 from fxts_ros.managed import ManagedComponent
-from fxts_ros.params import Param
 from fxts_ros.timebase import NS_PER_S
 from segway_sim.integrator import rk4_step
+from segway_sim.parameters import PARAMS
 from segway_sim.settings import PlantSettings
 
-_D = PlantSettings()
-PARAMS = (
-    Param("x0", list(_D.x0), "Initial state [p m, v m/s, theta rad, omega rad/s]."),
-    Param("dt", _D.dt, "Integration step [s], a whole number of ns (1e-4: 10 kHz).", min_value=1e-9, max_value=1.0),
-    Param("u_max", _D.u_max, "Input saturation |u| <= u_max [V].", read_only=False, min_value=1e-9, max_value=1e3),
-    Param("mode", _D.mode, "lockstep (wait for each command; deterministic) or realtime (wall clock)."),
-    Param("duration_s", _D.duration_s, "Simulated time after which the plant stops by itself [s]; 0: never."),
-    Param("command_timeout_s", _D.command_timeout_s, "Lockstep: wall time to wait for a command [s].", read_only=False),
-    Param("command_hold_s", _D.command_hold_s,
-          "Realtime: longest a command is applied without a newer one [s]; then 0 V.", read_only=False),
-    Param("expected_subscribers", _D.expected_subscribers, "State subscriptions to wait for before step 0."),
-    Param("expected_readers", None, "Node names that must be among those subscriptions (default: any).",
-          type=Parameter.Type.STRING_ARRAY),
-    Param("start_timeout_s", _D.start_timeout_s, "Wall time to wait for the subscribers [s]."),
-)
 
 
 class SegwaySimNode(ManagedComponent):

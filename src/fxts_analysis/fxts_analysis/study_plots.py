@@ -1,4 +1,4 @@
-"""The figures of a study (fxts_bringup.study): each parameter set's worst period, and every period."""
+"""The figures of a study (fxts_analysis.study): each parameter set's worst period, and every period."""
 
 from __future__ import annotations
 

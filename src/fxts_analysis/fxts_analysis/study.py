@@ -15,9 +15,9 @@ A study file (YAML, e.g. ``studies/sensitivity.yaml``)::
 
 A set changes fields of the controller (``ControllerSettings`` and ``FxtParams``), the planner
 (``MpcSettings``) or the plant (``dt``, ``u_max``) over each case's scenario
-(:func:`fxts_bringup.sweep.loop_settings`); a case may set the controller ``mode``. Everything is
+(:func:`fxts_analysis.sweep.loop_settings`); a case may set the controller ``mode``. Everything is
 checked before anything runs: an unknown key is one line naming the nearest known one. The runs go
-through :mod:`fxts_bringup.engine` (local cluster or ``--scheduler``, resumable) and give
+through :mod:`fxts_analysis.engine` (local cluster or ``--scheduler``, resumable) and give
 ``study.csv`` (one row per set and case), ``study.md`` (one row per set), ``study.json`` and the
 figures ``study.png`` (each set's worst period) and ``study_periods.png`` (every period).
 """
@@ -40,11 +40,11 @@ from fxts_controller.controller import ControllerSettings
 from fxts_controller.fxt_params import FxtParams
 from fxts_planner.mpc import MpcSettings
 
-from fxts_bringup.closed_loop import LoopSettings, run_closed_loop
-from fxts_bringup.engine import RESULTS_FILE, EngineError, Progress, add_options, loop_choice, run_cli
-from fxts_bringup.helpfmt import DefaultsHelp
-from fxts_bringup.scenarios import nearest
-from fxts_bringup.sweep import judge, loop_settings, outcome, planner_for
+from fxts_analysis.closed_loop import LoopSettings, run_closed_loop
+from fxts_analysis.engine import RESULTS_FILE, EngineError, Progress, add_options, loop_choice, run_cli
+from fxts_analysis.helpfmt import DefaultsHelp
+from fxts_analysis.scenarios import nearest
+from fxts_analysis.sweep import judge, loop_settings, outcome, planner_for
 
 __all__ = ["METRICS", "Study", "StudyError", "load", "main", "run_case"]
 
@@ -273,7 +273,7 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "study") -> int:
     (args.out / "study.json").write_text(json.dumps(
         {"name": study.name, "description": study.description, "source": study.source,
          "runs": [{"set": k[0], "case": k[1], **by_key[k]} for k in keys]}, indent=1))
-    from fxts_bringup.study_plots import plot_periods, plot_worst  # noqa: PLC0415 - matplotlib, only here
+    from fxts_analysis.study_plots import plot_periods, plot_worst  # noqa: PLC0415 - matplotlib, only here
 
     plot_worst(study.name, study.labels, [c.name for c in study.cases], by_key, args.out / "study.png")
     plot_periods(study.name, study.labels, [c.name for c in study.cases], by_key, args.out / "study_periods.png")

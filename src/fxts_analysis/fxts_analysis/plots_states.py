@@ -4,7 +4,7 @@
 (dashed), ``x(iT)`` (dots) and the targets ``z_i`` (crosses). ``periods_axis``: the ratio
 ``||x(iT) − z_i|| / c`` of each completed period against the line 1 (periodic safety asks every
 period to end at or below it), as the verdict computed it: the values are the summary's own
-``periods[].dist_to_target`` (:func:`fxts_bringup.summary.summarize`), not recomputed here.
+``periods[].dist_to_target`` (:func:`fxts_analysis.summary.summarize`), not recomputed here.
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from typing import TYPE_CHECKING, Any
 import matplotlib.pyplot as plt
 import numpy as np
 
-from fxts_bringup.summary import NS_PER_S
+from fxts_analysis.summary import NS_PER_S
 
 if TYPE_CHECKING:
-    from fxts_bringup.plots import Shown
+    from fxts_analysis.plots import Shown
 
 STATES = (("p [m]", 0), ("ṗ [m/s]", 1), ("θ [rad]", 2), ("θ̇ [rad/s]", 3))
 MAX_POINTS = 6000
@@ -25,7 +25,7 @@ MAX_POINTS = 6000
 
 def states_figure(shown: list[Shown], head: str) -> Any:
     """A figure of the four states over time (one row each, shared t axis)."""
-    from fxts_bringup.plots import boundary_state, targets  # noqa: PLC0415 - plots imports this module
+    from fxts_analysis.plots import boundary_state, targets  # noqa: PLC0415 - plots imports this module
 
     fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
     numbers = shown[0].numbers

@@ -162,7 +162,7 @@ def _append(fh: Any, item: dict[str, Any]) -> None:
 
 
 class Progress:
-    """A sweep's or study's progress (:mod:`fxts_bringup.progress`: a bar on a terminal, elsewhere
+    """A sweep's or study's progress (:mod:`fxts_analysis.progress`: a bar on a terminal, elsewhere
     a ``[prog] k / M runs`` line at most every ``line_every_s``), and a line when it resumes."""
 
     def __init__(self, prog: str, describe: Callable[[list[dict[str, Any]]], str], *,
@@ -171,7 +171,7 @@ class Progress:
         self._shown: Any = None
 
     def __call__(self, k: int, total: int, resumed: int, results: list[dict[str, Any]]) -> None:
-        from fxts_bringup.progress import Progress as Shown  # noqa: PLC0415
+        from fxts_analysis.progress import Progress as Shown  # noqa: PLC0415
 
         if self._shown is None:
             if resumed:
@@ -191,13 +191,13 @@ class Progress:
 
 
 LOOPS = {"auto": None, "compiled": True, "python": False}
-"""``--loop`` choices: the ``compiled`` argument of :func:`fxts_bringup.closed_loop.run_closed_loop`."""
+"""``--loop`` choices: the ``compiled`` argument of :func:`fxts_analysis.closed_loop.run_closed_loop`."""
 
 
 def loop_choice(name: str, controllers: Sequence[Any]) -> bool | None:
     """The ``compiled`` argument for ``--loop name``; ``compiled`` for a controller the compiled steps do not
-    cover (``fxts_bringup.compiled_loop.supports``) raises :class:`EngineError`."""
-    from fxts_bringup.compiled_loop import supports  # noqa: PLC0415
+    cover (``fxts_analysis.compiled_loop.supports``) raises :class:`EngineError`."""
+    from fxts_analysis.compiled_loop import supports  # noqa: PLC0415
 
     if name == "compiled" and not all(supports(c) for c in controllers):
         msg = ("--loop compiled covers the closed-form QP on the end-point barrier only (not reference=moving "

@@ -49,8 +49,8 @@ def builtin_names() -> list[str]:
 
 
 def node_table(node: str) -> dict[str, Any]:
-    """``{param: default}`` of a node, from its own ``PARAMS`` table (declarations only, no ROS context)."""
-    module = importlib.import_module(f"{node}.node")
+    """``{param: default}`` of a node, from its own ``PARAMS`` table (ROS-free: ``NODE.parameters``)."""
+    module = importlib.import_module(f"{node}.parameters")
     return {p.name: p.default for p in module.PARAMS}
 
 
@@ -375,7 +375,7 @@ def _validators() -> dict[str, Any]:
 
     out: dict[str, Any] = {"segway_sim": PlantSettings.from_mapping}
     for node in ("fxts_planner", "fxts_controller"):
-        out[node] = importlib.import_module(f"{node}.node").settings_from
+        out[node] = importlib.import_module(f"{node}.parameters").settings_from
     return out
 
 

@@ -131,13 +131,10 @@ def repair(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> RepairRe
 
 
 def main(bag: Path, *, out: Path | None = None) -> int:
-    """``launch.py repair BAG [--out OUT]``: repair (in place unless ``out``), then summarise.
-
-    In place, the damaged original is kept as ``BAG.damaged``. When the bag's directory has the
-    run's ``params.yaml`` and no ``summary.json`` (the launcher died before writing it), a summary
-    is written with ``aborted`` saying so.
+    """``launch.py repair BAG [--out OUT]``: repair (in place unless ``out``; the damaged original
+    is kept as ``BAG.damaged``). The launcher then writes a missing summary
+    (:func:`fxts_bringup.run_outputs.summary_after_repair`).
     """
-    import json  # noqa: PLC0415
     import sys  # noqa: PLC0415
 
     if not bag.is_file():
@@ -166,14 +163,4 @@ def main(bag: Path, *, out: Path | None = None) -> int:
             print(f"[repair]   {topic}: {n}")
         if out is None:
             print(f"[repair] original kept as {src}")
-    run_dir = target.parent
-    params, summary_path = run_dir / "params.yaml", run_dir / "summary.json"
-    if params.is_file() and not summary_path.exists():
-        from fxts_bringup import scenarios, summary  # noqa: PLC0415
-
-        numbers = scenarios.load(str(params)).numbers()
-        result_json = summary.summarize(target, numbers, aborted="the run did not finish; summary "
-                                        "written from the recording by launch.py repair")
-        summary_path.write_text(json.dumps(result_json, indent=2) + "\n")
-        print(f"[repair] summary: {summary_path}")
     return 0

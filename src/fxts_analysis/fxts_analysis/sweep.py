@@ -1,11 +1,11 @@
 """Periodic safety over many initial conditions: the closed loop from a seeded sample of X_T.
 
-For each controller mode the whole stack (:func:`fxts_bringup.closed_loop.run_closed_loop`) runs
+For each controller mode the whole stack (:func:`fxts_analysis.closed_loop.run_closed_loop`) runs
 from the same initial conditions, drawn uniformly from a stated sub-box of ``X_T`` and kept
 only when the planner is feasible at ``t = 0`` (the paper's standing assumption); the rejected
 draws are counted and reported. The scenario's numbers come from its parameter file
-(``config/<name>.yaml`` via :mod:`fxts_bringup.scenarios`), the controller tuning from the
-controller's defaults. The runs go through :mod:`fxts_bringup.engine` (Dask distributed: a local
+(``config/<name>.yaml`` via :mod:`fxts_analysis.scenarios`), the controller tuning from the
+controller's defaults. The runs go through :mod:`fxts_analysis.engine` (Dask distributed: a local
 cluster, or a running one with ``--scheduler``), each result kept in ``points.jsonl`` as it
 arrives, so a killed sweep resumes. Results: ``sweep.json`` and ``sweep.png`` (initial conditions
 in the p-theta plane coloured by outcome, one panel per mode).
@@ -39,11 +39,11 @@ from fxts_planner.mpc import MpcPlanner, MpcSettings
 from segway_sim.model import linearization
 from segway_sim.settings import PlantSettings
 
-from fxts_bringup.chattering import chattering
-from fxts_bringup.closed_loop import LoopResult, LoopSettings, run_closed_loop
-from fxts_bringup.engine import RESULTS_FILE, EngineError, Progress, add_options, loop_choice, run_cli
-from fxts_bringup.helpfmt import DefaultsHelp
-from fxts_bringup.safety import SafetyVerdict, verdict
+from fxts_analysis.chattering import chattering
+from fxts_analysis.closed_loop import LoopResult, LoopSettings, run_closed_loop
+from fxts_analysis.engine import RESULTS_FILE, EngineError, Progress, add_options, loop_choice, run_cli
+from fxts_analysis.helpfmt import DefaultsHelp
+from fxts_analysis.safety import SafetyVerdict, verdict
 
 __all__ = ["OUTCOMES", "judge", "loop_settings", "main", "planner_for", "run_point", "sample_initial_conditions"]
 
@@ -71,7 +71,7 @@ def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequ
     :class:`ControllerSettings` or :class:`FxtParams` by name (e.g. ``{"alpha_rule": "paper"}``),
     ``planner`` fields of :class:`MpcSettings` (e.g. ``{"reset_weight": 100.0}``).
     """
-    from fxts_bringup.scenarios import load  # yaml and the parameter tables, only when needed
+    from fxts_analysis.scenarios import load  # yaml and the parameter tables, only when needed
 
     sc = load(scenario)
     sim = dict(sc.params["segway_sim"])
@@ -117,7 +117,7 @@ def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequ
 
 
 def judge(result: LoopResult) -> SafetyVerdict:
-    """The shared verdict (:func:`fxts_bringup.safety.verdict`) of a closed-loop run."""
+    """The shared verdict (:func:`fxts_analysis.safety.verdict`) of a closed-loop run."""
     s = result.settings
     idx = np.arange(0, len(result.t), s.steps_per_period)
     return verdict(
@@ -289,7 +289,7 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
             "fraction_mpc_feasible_throughout": sum(r["first_mpc_infeasible_period"] is None for r in mine) / len(mine),
             "max_dist_ratio_median": float(np.median(ratios)),
             "max_dist_ratio_p90": float(np.quantile(ratios, 0.9)),
-            # Chattering (fxts_bringup.chattering): the worst period of each run, then its median / max over runs.
+            # Chattering (fxts_analysis.chattering): the worst period of each run, then its median / max over runs.
             "max_sign_changes_median": float(np.median([r["max_sign_changes_per_period"] for r in mine])),
             "max_sign_changes_max": int(max(r["max_sign_changes_per_period"] for r in mine)),
             "max_total_variation_median": float(np.median([r["max_total_variation_per_period"] for r in mine])),

@@ -1,6 +1,6 @@
 """The single-process loop's steps between two plans, compiled with numba: the same functions, as machine code.
 
-:func:`fxts_bringup.closed_loop.run_closed_loop` spends almost all of its time in the 2,000 steps of
+:func:`fxts_analysis.closed_loop.run_closed_loop` spends almost all of its time in the 2,000 steps of
 each period (the controller's barrier QP and the plant's RK4, pure Python at about 7 us a step).
 This module compiles the project's own functions, not copies of them: ``segway_sim.model.dynamics``,
 ``segway_sim.integrator.rk4_step``, ``fxts_controller.controller.segway_lie`` and

@@ -6,7 +6,7 @@
 from its raw DDS subscriptions), so the live view costs no second receive path in any
 composition. Topics are served as foxglove_bridge serves ROS 2 topics: one channel per topic,
 message encoding ``cdr``, schema ``pkg/msg/Type`` encoded ``ros2msg`` with the text the recorder
-writes into the MCAP schemas (:mod:`fxts_bringup.msgdefs`).
+writes into the MCAP schemas (:mod:`fxts_bag.msgdefs`).
 
 The server is foxglove-sdk's (Rust, its own threads). Logging a message on a channel only queues
 it for each subscribed client and never waits for one: a client that lags loses the oldest of
@@ -24,7 +24,7 @@ import socket
 import threading
 from typing import Any
 
-from fxts_bringup import msgdefs
+from fxts_bag import msgdefs
 
 __all__ = ["DEFAULT_MAX_HZ", "DEFAULT_PORT", "HOST", "BridgeError", "FoxgloveBridge", "check_port", "parse_port",
            "url"]

@@ -20,8 +20,8 @@ import numpy as np
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
-from fxts_bringup.safety import U_TOL, distance_to_box
-from fxts_bringup.scenarios import Numbers
+from fxts_analysis.safety import U_TOL, distance_to_box
+from fxts_analysis.scenarios import Numbers
 from fxts_ros.diagnostic_keys import FINAL, published_counts
 
 __all__ = ["Run", "load_run", "summarize"]

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from fxts_bringup.rosenv import Stop, use_domain
+from fxts_bag.rosenv import Stop, use_domain
 
 CLOCKS = ("log", "sim")
 CLOCK_TOPIC = "/clock"
@@ -50,8 +50,8 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: PLC0415
     from rclpy.signals import SignalHandlerOptions  # noqa: PLC0415
 
-    from fxts_bringup import bagqos  # noqa: PLC0415
-    from fxts_bringup.recorder_node import import_type  # noqa: PLC0415
+    from fxts_bag import bagqos  # noqa: PLC0415
+    from fxts_bag.recorder_node import import_type  # noqa: PLC0415
 
     stop = Stop()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)

@@ -21,7 +21,7 @@ from segway_sim.integrator import rk4_step
 from segway_sim.model import linearization
 from segway_sim.settings import PlantSettings
 
-from fxts_bringup import compiled_loop
+from fxts_analysis import compiled_loop
 
 __all__ = ["LoopResult", "LoopSettings", "PeriodRecord", "run_closed_loop"]
 
@@ -101,7 +101,7 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
                     compiled: bool | None = None) -> LoopResult:
     """Run the stack for ``settings.duration_s``; ``planner`` may be passed to reuse its build.
 
-    ``compiled``: the steps between plans run compiled (:mod:`fxts_bringup.compiled_loop`, bit-identical
+    ``compiled``: the steps between plans run compiled (:mod:`fxts_analysis.compiled_loop`, bit-identical
     and about 20 times faster: 0.5 against 11 us a step), or in Python; ``None`` (default) compiles
     when numba is installed and the controller is one the compiled steps cover, else runs Python.
     """

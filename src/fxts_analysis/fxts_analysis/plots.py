@@ -5,7 +5,7 @@ Fig. 2: ``h_i`` over time with the 0 line and the period boundaries; the total i
 (radius d) and ``C_i`` (radius c) around each target ``z_i``, the p-θ plane with the box ``X_T``,
 and a zoom on what the verdict turns on: the period that decides it (the first that fails, else
 the one nearest to failing), with ``x(iT)``, ``z_i``, ``C_i`` and the edge of ``X_T``. The states
-over time and the per-period ratio are in :mod:`fxts_bringup.plots_states`. ``compare`` overlays
+over time and the per-period ratio are in :mod:`fxts_analysis.plots_states`. ``compare`` overlays
 several runs (e.g. FxT and exponential) on shared axes.
 """
 
@@ -23,9 +23,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullLocator  # noqa: E402
 
-from fxts_bringup.report import first_infeasible_text, verdict_text  # noqa: E402
-from fxts_bringup.scenarios import Numbers  # noqa: E402
-from fxts_bringup.summary import NS_PER_S, Run, load_run  # noqa: E402
+from fxts_analysis.report import first_infeasible_text, verdict_text  # noqa: E402
+from fxts_analysis.scenarios import Numbers  # noqa: E402
+from fxts_analysis.summary import NS_PER_S, Run, load_run  # noqa: E402
 
 MAX_POINTS = 6000
 
@@ -278,7 +278,7 @@ def _save(fig: Any, path: Path, dpi: int = 110) -> Path:
 
 def run_plots(run: Run, numbers: Numbers, out: Path, summary: dict[str, Any]) -> list[Path]:
     """Write fig2.png, fig3.png, states.png and periods.png into ``out``; return their paths."""
-    from fxts_bringup.plots_states import periods_axis, states_figure  # noqa: PLC0415
+    from fxts_analysis.plots_states import periods_axis, states_figure  # noqa: PLC0415
 
     shown = [Shown(run, numbers, summary)]
     head = (f"{numbers.name}: controller {numbers.controller_mode}, {summary.get('mode') or ''}, "
@@ -321,7 +321,7 @@ COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:brown")
 def compare(dirs: list[Path], out: Path) -> Path:
     """Several runs (e.g. FxT vs exponential) overlaid on shared axes: the p-θ plane and the zoom
     on the deciding period, h_i and the per-period ratio, u."""
-    from fxts_bringup.plots_states import periods_axis  # noqa: PLC0415
+    from fxts_analysis.plots_states import periods_axis  # noqa: PLC0415
 
     shown = []
     for k, d in enumerate(dirs):

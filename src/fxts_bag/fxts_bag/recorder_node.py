@@ -31,7 +31,7 @@ lagging reader missed only at its next heartbeat, which can leave the reader idl
 ``owed_wait_s``, as long as the nodes wait for acknowledgements, and says what stayed missing.
 
 With ``foxglove_port`` >= 0 it also serves what it records live, over the Foxglove WebSocket
-protocol (:mod:`fxts_bringup.foxglove_bridge`): every message it writes is offered to the viewer,
+protocol (:mod:`fxts_bag.foxglove_bridge`): every message it writes is offered to the viewer,
 after it is written.
 
 Parameters: ``out`` (MCAP path, required), ``status_file`` (JSON progress, optional),
@@ -54,15 +54,14 @@ from mcap.writer import CompressionType, Writer
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from fxts_bringup import bagqos, foxglove_bridge, msgdefs
-from fxts_bringup.own_messages import in_namespace, owner_filter, publishers_in
+from fxts_bag import bagqos, foxglove_bridge, msgdefs
+from fxts_bag.own_messages import in_namespace, owner_filter, publishers_in
 from fxts_ros import container, diagnostics, qos, topics
 from fxts_ros.component import Component
 from fxts_ros.container import Container
 from fxts_ros.diagnostic_keys import FINAL, published_counts
 from fxts_ros.intra import Outlet, Tap
 from fxts_ros.params import Param, declare
-from rclpy.parameter import Parameter
 
 LIBRARY = "fxts_recorder 0.1 (mcap python)"
 OVERLAP_S = 0.5
@@ -97,7 +96,7 @@ PARAMS = (
     Param("depth", 0, "History of the DDS subscriptions; 0: KEEP_ALL.", min_value=0, max_value=1_000_000),
     Param("expect_final", None, "Nodes (full names) whose final diagnostics the end of the recording waits for "
           "(up to owed_wait_s): nodes on other hosts, released by the launcher at the end.",
-          type=Parameter.Type.STRING_ARRAY),
+          type="string_array"),
     Param("foxglove_port", -1, "Serve the recorded topics live on ws://127.0.0.1:PORT (0: a free port; -1: off).",
           min_value=-1, max_value=65535),
     Param("foxglove_max_hz", foxglove_bridge.DEFAULT_MAX_HZ,

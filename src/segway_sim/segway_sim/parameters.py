@@ -1,0 +1,29 @@
+"""segway_sim's parameters: one row each, with its default, description and limits.
+
+Plain data (ROS-free): the node declares this table (:mod:`fxts_ros.params`), the scenario
+files are checked against it and ``settings_from`` before anything starts, and the sweeps use
+the same mapping without ROS.
+"""
+
+from __future__ import annotations
+
+from fxts_ros.param_table import Param
+from segway_sim.settings import PlantSettings
+
+__all__ = ["PARAMS"]
+
+_D = PlantSettings()
+PARAMS = (
+    Param("x0", list(_D.x0), "Initial state [p m, v m/s, theta rad, omega rad/s]."),
+    Param("dt", _D.dt, "Integration step [s], a whole number of ns (1e-4: 10 kHz).", min_value=1e-9, max_value=1.0),
+    Param("u_max", _D.u_max, "Input saturation |u| <= u_max [V].", read_only=False, min_value=1e-9, max_value=1e3),
+    Param("mode", _D.mode, "lockstep (wait for each command; deterministic) or realtime (wall clock)."),
+    Param("duration_s", _D.duration_s, "Simulated time after which the plant stops by itself [s]; 0: never."),
+    Param("command_timeout_s", _D.command_timeout_s, "Lockstep: wall time to wait for a command [s].", read_only=False),
+    Param("command_hold_s", _D.command_hold_s,
+          "Realtime: longest a command is applied without a newer one [s]; then 0 V.", read_only=False),
+    Param("expected_subscribers", _D.expected_subscribers, "State subscriptions to wait for before step 0."),
+    Param("expected_readers", None, "Node names that must be among those subscriptions (default: any).",
+          type="string_array"),
+    Param("start_timeout_s", _D.start_timeout_s, "Wall time to wait for the subscribers [s]."),
+)
