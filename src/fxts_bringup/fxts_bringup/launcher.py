@@ -37,26 +37,18 @@ from typing import Any
 import yaml
 
 from fxts_analysis import scenarios
-from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, check_port
+from fxts_bag.foxglove_bridge import check_port
+from fxts_bringup.bring_up import RunFailed, bring_up, release_remote
 from fxts_bringup.processes import Child, Group, executable, ros_env
 from fxts_analysis.progress import Progress, RateWindow
 from fxts_bringup.run_outputs import repair_in_place, say, write_outputs, write_summary
+from fxts_bringup.run_options import (
+    COMPOSED, CONTAINER_EXE, NODE_EXES, NODES, STOP_ORDER, Options, check_namespace, composition,
+)
 from fxts_bringup.rundir import prepare_output_dir
 from fxts_ros.domain import EPHEMERAL_PORT_IDS, check_domain_id, reserve_domain_id
 
-NODE_EXES = {"fxts_recorder": ("fxts_bag", "fxts_recorder"),
-             "segway_sim": ("segway_sim", "segway_sim"),
-             "fxts_planner": ("fxts_planner", "fxts_planner"),
-             "fxts_controller": ("fxts_controller", "fxts_controller")}
-CONTAINER_EXE = ("fxts_bringup", "fxts_container")
-NODES = tuple(NODE_EXES)
-"""Every node of a run, in start order (the recorder first)."""
-STOP_ORDER = tuple(reversed(NODES))
-COMPOSED = "fxts_container"
-"""The process name of the default composition (all nodes in one container)."""
 RECORDER_READY_TIMEOUT_S = 20.0
-NODES_READY_TIMEOUT_S = 30.0
-"""How long the managed nodes have to offer their lifecycle services (process start-up)."""
 STOP_TIMEOUT_S = 15.0
 RECORDER_STOP_TIMEOUT_S = 120.0
 RECORDER_CHUNK_BYTES = 256 << 10
@@ -64,122 +56,8 @@ RECORDER_CHUNK_BYTES = 256 << 10
 INTERRUPTED = "interrupted"
 
 
-class RunFailed(RuntimeError):
-    """The run itself failed (a node died, a timeout); the message is one line for the user."""
-
-
-@dataclass
-class Options:
-    """What ``launch.py run`` was asked for (its command line, see ``launch.py run --help``)."""
-
-    scenario: str
-    """``paper1``, ``paper2`` or the path of a ROS 2 parameter-file YAML."""
-
-    out: Path
-    """Output directory: ``run.mcap``, ``summary.json``, ``params.yaml``, logs and plots go here."""
-
-    overrides: list[str]
-    """``NODE.PARAM=VALUE`` items (``--set``), applied over the scenario's parameters."""
-
-    duration_s: float | None = None
-    """Simulated seconds to run; None: the scenario's ``fxts_launch.duration_s``."""
-
-    mode: str | None = None
-    """``lockstep`` or ``realtime`` (the plant's pacing); None: the scenario's ``segway_sim.mode``."""
-
-    domain_id: int | None = None
-    """ROS domain id (0..232) to run on; None: a free one, reserved for the run and printed."""
-
-    timeout_s: float | None = None
-    """Wall-clock limit of the whole run [s]; None: 60 + 60 x the simulated duration."""
-
-    plots: bool = True
-    """Write the figures and ``report.md`` after a completed run."""
-
-    quiet: bool = False
-    """No progress lines while the run goes (the start and result lines stay)."""
-
-    isolated: bool = False
-    """One process per node (as ``ros2 run`` each); default: all in one container."""
-
-    groups: list[list[str]] = field(default_factory=list)
-    """Explicit processes (``--group``): each a list of node names; every node exactly once."""
-
-    components: dict[str, str] = field(default_factory=dict)
-    """``{node: MODULE:CLASS}`` (``--component``): a class of your own hosted in that role."""
-
-    remote: list[str] = field(default_factory=list)
-    """Nodes started on another host (``launch.py node NAME --manual`` there): not started here;
-    the run waits for them, sets their parameters, and drives their lifecycle like the others."""
-
-    discovery: str = "localhost"
-    """``ROS_AUTOMATIC_DISCOVERY_RANGE`` of the run's processes: ``localhost`` or ``subnet``."""
-
-    peers: list[str] = field(default_factory=list)
-    """Hosts to discover besides (``ROS_STATIC_PEERS``): where the remote nodes run."""
-
-    namespace: str = "/"
-    """ROS namespace of every node and of the relative topics (``/clock`` and ``/diagnostics``
-    stay global); two runs on one domain under different namespaces record only their own."""
-
-    force: bool = False
-    """Replace the files of an earlier run in ``out`` (``--force``); without it such a directory
-    is refused, so that two runs' files are never mixed."""
-
-    foxglove: int | None = None
-    """Port of the live view (``--foxglove``): the recorder serves every topic on
-    ``ws://127.0.0.1:PORT`` (0: a free port); None: no live view."""
-
-    foxglove_max_hz: float = DEFAULT_MAX_HZ
-    """Live view: messages forwarded per topic and second at most (0: every one)."""
-
-
-REMOTE_ABLE = ("fxts_planner", "fxts_controller")
-"""Nodes that may run on another host (the recorder writes here, and the plant ends the run)."""
-
-
-def composition(opts: Options) -> dict[str, list[str]]:
-    """``{process name: [node names]}`` asked for by ``opts`` (raises ValueError when invalid);
-    the nodes of ``opts.remote`` are in no process of this host."""
-    bad = [n for n in opts.remote if n not in REMOTE_ABLE]
-    if bad:
-        msg = f"--remote {bad[0]}: only {' and '.join(REMOTE_ABLE)} can run on another host"
-        raise ValueError(msg)
-    local = [n for n in NODES if n not in opts.remote]
-    for role in opts.components:
-        if role not in NODES:
-            msg = f"--component {role}=...: unknown node {role!r} (choose from {', '.join(NODES)})"
-            raise ValueError(msg)
-    if opts.groups:
-        if opts.isolated:
-            msg = "--isolated and --group exclude each other"
-            raise ValueError(msg)
-        named = [n for g in opts.groups for n in g]
-        unknown = sorted(set(named) - set(NODES))
-        if unknown:
-            msg = f"--group: unknown node {', '.join(unknown)} (choose from {', '.join(NODES)})"
-            raise ValueError(msg)
-        elsewhere = [n for n in named if n in opts.remote]
-        if elsewhere:
-            msg = f"--group names {elsewhere[0]}, which --remote puts on another host"
-            raise ValueError(msg)
-        twice = sorted({n for n in named if named.count(n) > 1})
-        missing = [n for n in local if n not in named]
-        if twice or missing:
-            msg = ("--group must name every node exactly once: "
-                   + (f"named twice: {', '.join(twice)}; " if twice else "")
-                   + (f"missing: {', '.join(missing)}" if missing else "")).rstrip("; ")
-            raise ValueError(msg)
-        ordered = [sorted(g, key=NODES.index) for g in opts.groups]
-        ordered.sort(key=lambda g: NODES.index(g[0]))
-        return {(g[0] if len(g) == 1 else f"{COMPOSED}_{k}"): g for k, g in enumerate(ordered, 1)}
-    if opts.isolated:
-        return {n: [n] for n in local}
-    return {COMPOSED: local}
-
-
 @dataclass(frozen=True)
-class _Plan:
+class Plan:
     """A validated run: its scenario, its processes and every path it will write."""
 
     scenario: scenarios.Scenario
@@ -199,7 +77,7 @@ class _Plan:
 
 
 @dataclass
-class _Graph:
+class Graph:
     """The started processes by name, and which one hosts each node."""
 
     processes: dict[str, Child] = field(default_factory=dict)
@@ -218,7 +96,7 @@ class _Graph:
         return self.of("segway_sim")
 
 
-class _StopSignals:
+class StopSignals:
     """SIGINT/SIGTERM set :attr:`raised` instead of raising, so the run stops in order; the
     previous handlers come back on exit."""
 
@@ -229,7 +107,7 @@ class _StopSignals:
     def _on_signal(self, _signum: int, _frame: object) -> None:
         self.raised = True
 
-    def __enter__(self) -> _StopSignals:
+    def __enter__(self) -> StopSignals:
         for sig in (signal.SIGINT, signal.SIGTERM):
             self._old[sig] = signal.signal(sig, self._on_signal)
         return self
@@ -265,7 +143,7 @@ def run(opts: Options) -> int:
         except (RuntimeError, ValueError) as exc:
             print(f"launch.py: {exc}", file=sys.stderr)
             return 1
-        stop = stack.enter_context(_StopSignals())
+        stop = stack.enter_context(StopSignals())
         sc = plan.scenario
         say(f"scenario {sc.name} ({sc.description or sc.source}); {sc.duration_s:g} s simulated, "
             f"{sc.params['segway_sim']['mode']}, controller {plan.numbers.controller_mode}")
@@ -290,14 +168,14 @@ def run(opts: Options) -> int:
                     say(f"stopping the run: {failure}")
             finally:
                 wall_time_s = time.monotonic() - graph.started_at
-                released = _release_remote(graph, plan)
+                released = release_remote(graph, plan)
                 failure = _stop(graph, failure=failure or released)
         except RunFailed as exc:
             failure = str(exc)
     return _report(plan, failure=failure, interrupted=stop.raised, wall_time_s=wall_time_s, plots=opts.plots)
 
 
-def _prepare(opts: Options) -> _Plan:
+def _prepare(opts: Options) -> Plan:
     """Validate everything and write ``params.yaml``, before any process starts.
 
     Raises ScenarioError, FileNotFoundError (an entry point is not installed) or ValueError.
@@ -311,7 +189,7 @@ def _prepare(opts: Options) -> _Plan:
         load(f"{role}={target}")  # SpecError (a ValueError) names what cannot be hosted
     if opts.domain_id is not None:
         check_domain_id(opts.domain_id)
-    _check_namespace(opts.namespace)
+    check_namespace(opts.namespace)
     if opts.timeout_s is not None and not (math.isfinite(opts.timeout_s) and opts.timeout_s > 0):
         msg = f"--timeout must be a positive number of seconds of wall time, got {opts.timeout_s:g}"
         raise ValueError(msg)
@@ -353,28 +231,15 @@ def _prepare(opts: Options) -> _Plan:
         argv[name] = [*cmd, "--ros-args", *remap, "--params-file", str(node_params),
                       "--params-file", str(recorder_params)]
     timeout_s = opts.timeout_s if opts.timeout_s is not None else 60.0 + 60.0 * scenario.duration_s
-    return _Plan(scenario=scenario, numbers=scenario.numbers(), processes=processes, argv=argv, out=out, bag=bag,
+    return Plan(scenario=scenario, numbers=scenario.numbers(), processes=processes, argv=argv, out=out, bag=bag,
                  params=params, status_path=status_path, timeout_s=timeout_s, namespace=opts.namespace,
                  remote=tuple(opts.remote))
 
 
-def _check_namespace(namespace: str) -> None:
-    """Raise ValueError with one line unless ``namespace`` is a valid absolute ROS namespace."""
-    from rclpy.exceptions import InvalidNamespaceException  # noqa: PLC0415 - rclpy only when running
-    from rclpy.validate_namespace import validate_namespace  # noqa: PLC0415
-
-    try:
-        validate_namespace(namespace)
-    except InvalidNamespaceException as exc:
-        reason = str(exc).splitlines()[0].split(": ", 1)[-1].rstrip(":; ")
-        msg = f"--namespace {namespace!r} is not a ROS namespace ({reason}; e.g. /robot1)"
-        raise ValueError(msg) from None
-
-
-def _start(group: Group, plan: _Plan, *, env: dict[str, str], stop: _StopSignals) -> _Graph:
+def _start(group: Group, plan: Plan, *, env: dict[str, str], stop: StopSignals) -> Graph:
     """The recorder's process, then (once it is ready) the others. Raises RunFailed."""
     logs = plan.out / "logs"
-    graph = _Graph(host={n: p for p, nodes in plan.processes.items() for n in nodes})
+    graph = Graph(host={n: p for p, nodes in plan.processes.items() for n in nodes})
     first = graph.host["fxts_recorder"]
     recorder = graph.processes[first] = group.start(first, plan.argv[first], env=env, log_dir=logs)
     deadline = time.monotonic() + RECORDER_READY_TIMEOUT_S
@@ -391,85 +256,11 @@ def _start(group: Group, plan: _Plan, *, env: dict[str, str], stop: _StopSignals
     for name in plan.processes:  # in start order (composition() orders them by their first node)
         if name != first:
             graph.processes[name] = group.start(name, plan.argv[name], env=env, log_dir=logs)
-    _bring_up(graph, plan, env=env, stop=stop)
+    bring_up(graph, plan, env=env, stop=stop)
     return graph
 
 
-def _bring_up(graph: _Graph, plan: _Plan, *, env: dict[str, str], stop: _StopSignals) -> None:
-    """Take the managed nodes to active through their lifecycle services; a remote node first gets
-    the scenario's parameters. Raises RunFailed. With remote nodes the manager stays (in
-    ``graph.manager``) to release them at the end."""
-    from fxts_bringup.lifecycle_manager import MANAGED, LifecycleError, LifecycleManager  # noqa: PLC0415
-
-    def alive() -> str | None:
-        if stop.raised:
-            return "interrupted (SIGINT/SIGTERM) while the nodes were starting"
-        for name, child in graph.processes.items():
-            if child.returncode is not None:
-                return (f"{name} exited with code {child.returncode} while starting "
-                        f"(see {child.log_path}): {child.tail(1)}")
-        return None
-
-    t0 = time.monotonic()
-    manager = LifecycleManager(int(env["ROS_DOMAIN_ID"]), namespace=plan.namespace, env=env)
-    try:
-        try:
-            manager.wait_for(MANAGED, timeout_s=NODES_READY_TIMEOUT_S, alive=alive)
-        except LifecycleError as exc:
-            if plan.remote:
-                raise LifecycleError(f"{exc} (a --remote node is started on its host with "
-                                     "launch.py node NAME --manual, on this domain and with --peer)") from None
-            raise
-        for node in plan.remote:
-            state = manager.state(node)
-            if state != "unconfigured":
-                msg = (f"{node} on the other host is {state}: the run configures it itself "
-                       f"(start it with launch.py node {node} --manual, or clean it up)")
-                raise LifecycleError(msg)
-            problems = manager.set_parameters(node, plan.scenario.params[node])
-            if problems:
-                raise LifecycleError(f"{node} refused the scenario's parameters: {problems[0]}")
-        refused = manager.bring_up(MANAGED)
-        if refused:
-            node, transition = refused[0]
-            if node in plan.remote:
-                msg = f"{node} (on another host) refused to {transition}: see its own output"
-            else:
-                child = graph.of(node)
-                msg = f"{node} refused to {transition} (see {child.log_path}): {child.tail(1)}"
-            raise LifecycleError(msg)
-    except LifecycleError as exc:
-        manager.close()
-        raise RunFailed(str(exc)) from None
-    say(f"{', '.join(MANAGED)} configured and active (lifecycle bring-up {time.monotonic() - t0:.2f} s)")
-    if plan.remote:
-        graph.manager = manager
-    else:
-        manager.close()
-
-
-def _release_remote(graph: _Graph, plan: _Plan) -> str | None:
-    """Deactivate the remote nodes (their diagnostics then give their final counts) and clean them
-    up for the next run. Returns a problem, or None."""
-    manager = graph.manager
-    if manager is None:
-        return None
-    from fxts_bringup.lifecycle_manager import LifecycleError  # noqa: PLC0415
-
-    graph.manager = None
-    try:
-        for transition in ("deactivate", "cleanup"):
-            refused = manager.change(list(plan.remote), transition)
-            if refused:
-                return f"{', '.join(refused)} refused to {transition} at the end of the run"
-        return None
-    except LifecycleError as exc:
-        return str(exc)
-    finally:
-        manager.close()
-
-
-def _say_live_view(plan: _Plan) -> None:
+def _say_live_view(plan: Plan) -> None:
     """Where the recorder serves the live view, and how to open it (once it is ready)."""
     live = (_read_status(plan.status_path) or {}).get("live_view")
     if live:
@@ -478,7 +269,7 @@ def _say_live_view(plan: _Plan) -> None:
             "Layouts -> Import from file -> docs/foxglove/fxts_layout.json")
 
 
-def _monitor(graph: _Graph, plan: _Plan, *, stop: _StopSignals, quiet: bool) -> str | None:
+def _monitor(graph: Graph, plan: Plan, *, stop: StopSignals, quiet: bool) -> str | None:
     """Wait for the plant to finish, showing progress (:mod:`fxts_analysis.progress`: a bar on a
     terminal, a line a second elsewhere). Returns a failure or None."""
 
@@ -491,7 +282,7 @@ STATUS_POLL_S = 0.2
 """How often the progress reads the recorder's status file (it rewrites it every 0.1 s)."""
 
 
-def _watch(graph: _Graph, plan: _Plan, *, stop: _StopSignals, progress: Any) -> str | None:
+def _watch(graph: Graph, plan: Plan, *, stop: StopSignals, progress: Any) -> str | None:
     plant = graph.plant
     t0 = time.monotonic()
     next_poll = t0 + STATUS_POLL_S
@@ -501,7 +292,7 @@ def _watch(graph: _Graph, plan: _Plan, *, stop: _StopSignals, progress: Any) -> 
         if graph.manager is not None and plant_name in (_read_status(plan.status_path) or {}).get("final", ()):
             # The plant has finished: the nodes on other hosts are released now, so that the
             # recorder (which may be finishing in the plant's process) gets their final counts.
-            problem = _release_remote(graph, plan)
+            problem = release_remote(graph, plan)
             if problem is not None:
                 return problem
         code = plant.returncode
@@ -537,7 +328,7 @@ def _watch(graph: _Graph, plan: _Plan, *, stop: _StopSignals, progress: Any) -> 
         time.sleep(0.05)
 
 
-def _stop(graph: _Graph, *, failure: str | None) -> str | None:
+def _stop(graph: Graph, *, failure: str | None) -> str | None:
     """SIGINT to every process still running, the recorder's last (it drains and finalises).
 
     Returns ``failure``, or the first shutdown problem when there was none.
@@ -565,7 +356,7 @@ def _stop(graph: _Graph, *, failure: str | None) -> str | None:
     return failure
 
 
-def _report(plan: _Plan, *, failure: str | None, interrupted: bool, wall_time_s: float, plots: bool) -> int:
+def _report(plan: Plan, *, failure: str | None, interrupted: bool, wall_time_s: float, plots: bool) -> int:
     """Finalise (or repair) the recording, write the summary and plots; the exit code of the run."""
     bag = plan.bag
     rec_status = _read_status(plan.status_path) or {}

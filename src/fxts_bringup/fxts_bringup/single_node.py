@@ -48,13 +48,13 @@ def command(name: str, *, namespace: str = "/", manual: bool = False, ros_args: 
 def main(name: str, *, domain_id: int, namespace: str = "/", manual: bool = False,
          ros_args: Sequence[str] = (), discovery: str = "localhost", peers: Sequence[str] = ()) -> int:
     """Validate, say what runs where, and become the node. Returns 2 for invalid input."""
-    from fxts_bringup.launcher import _check_namespace  # noqa: PLC0415
+    from fxts_bringup.run_options import check_namespace  # noqa: PLC0415
 
     try:
         if not 0 <= domain_id <= 232:
             msg = f"--domain-id must be in 0..232, got {domain_id}"
             raise ValueError(msg)
-        _check_namespace(namespace)
+        check_namespace(namespace)
         argv = command(name, namespace=namespace, manual=manual, ros_args=ros_args)
         env = discovery_env(domain_id, ament_env(), discovery=discovery, peers=peers)
     except (ValueError, FileNotFoundError) as exc:

@@ -1,0 +1,95 @@
+"""The run's managed nodes through their lifecycle: brought up at the start, remote ones released
+at the end (:mod:`fxts_bringup.lifecycle_manager` is the client of their services)."""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING
+
+from fxts_bringup.run_outputs import say
+
+if TYPE_CHECKING:
+    from fxts_bringup.launcher import Graph, Plan, StopSignals
+
+__all__ = ["NODES_READY_TIMEOUT_S", "RunFailed", "bring_up", "release_remote"]
+
+NODES_READY_TIMEOUT_S = 30.0
+"""How long the managed nodes have to offer their lifecycle services (process start-up)."""
+
+
+class RunFailed(RuntimeError):
+    """The run itself failed (a node died, a timeout); the message is one line for the user."""
+
+
+def bring_up(graph: Graph, plan: Plan, *, env: dict[str, str], stop: StopSignals) -> None:
+    """Take the managed nodes to active through their lifecycle services; a remote node first gets
+    the scenario's parameters. Raises RunFailed. With remote nodes the manager stays (in
+    ``graph.manager``) to release them at the end."""
+    from fxts_bringup.lifecycle_manager import MANAGED, LifecycleError, LifecycleManager  # noqa: PLC0415
+
+    def alive() -> str | None:
+        if stop.raised:
+            return "interrupted (SIGINT/SIGTERM) while the nodes were starting"
+        for name, child in graph.processes.items():
+            if child.returncode is not None:
+                return (f"{name} exited with code {child.returncode} while starting "
+                        f"(see {child.log_path}): {child.tail(1)}")
+        return None
+
+    t0 = time.monotonic()
+    manager = LifecycleManager(int(env["ROS_DOMAIN_ID"]), namespace=plan.namespace, env=env)
+    try:
+        try:
+            manager.wait_for(MANAGED, timeout_s=NODES_READY_TIMEOUT_S, alive=alive)
+        except LifecycleError as exc:
+            if plan.remote:
+                raise LifecycleError(f"{exc} (a --remote node is started on its host with "
+                                     "launch.py node NAME --manual, on this domain and with --peer)") from None
+            raise
+        for node in plan.remote:
+            state = manager.state(node)
+            if state != "unconfigured":
+                msg = (f"{node} on the other host is {state}: the run configures it itself "
+                       f"(start it with launch.py node {node} --manual, or clean it up)")
+                raise LifecycleError(msg)
+            problems = manager.set_parameters(node, plan.scenario.params[node])
+            if problems:
+                raise LifecycleError(f"{node} refused the scenario's parameters: {problems[0]}")
+        refused = manager.bring_up(MANAGED)
+        if refused:
+            node, transition = refused[0]
+            if node in plan.remote:
+                msg = f"{node} (on another host) refused to {transition}: see its own output"
+            else:
+                child = graph.of(node)
+                msg = f"{node} refused to {transition} (see {child.log_path}): {child.tail(1)}"
+            raise LifecycleError(msg)
+    except LifecycleError as exc:
+        manager.close()
+        raise RunFailed(str(exc)) from None
+    say(f"{', '.join(MANAGED)} configured and active (lifecycle bring-up {time.monotonic() - t0:.2f} s)")
+    if plan.remote:
+        graph.manager = manager
+    else:
+        manager.close()
+
+
+def release_remote(graph: Graph, plan: Plan) -> str | None:
+    """Deactivate the remote nodes (their diagnostics then give their final counts) and clean them
+    up for the next run. Returns a problem, or None."""
+    manager = graph.manager
+    if manager is None:
+        return None
+    from fxts_bringup.lifecycle_manager import LifecycleError  # noqa: PLC0415
+
+    graph.manager = None
+    try:
+        for transition in ("deactivate", "cleanup"):
+            refused = manager.change(list(plan.remote), transition)
+            if refused:
+                return f"{', '.join(refused)} refused to {transition} at the end of the run"
+        return None
+    except LifecycleError as exc:
+        return str(exc)
+    finally:
+        manager.close()
