@@ -11,7 +11,7 @@ import time
 import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from fxts_bag.recorder_node import import_type, known_topics
+from fxts_bag.recorded_topics import import_type, known_topics
 
 
 def main() -> int:

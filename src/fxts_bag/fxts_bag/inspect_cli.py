@@ -172,7 +172,7 @@ def _resolve(topic: str) -> str:
 
 
 def echo(topic: str, *, domain_id: int, count: int = 0, timeout_s: float = 0.0, history: bool = False) -> int:
-    from fxts_bag.recorder_node import import_type  # noqa: PLC0415
+    from fxts_bag.recorded_topics import import_type  # noqa: PLC0415
 
     topic = _resolve(topic)
     rclpy, node, stop = _start(domain_id, "fxts_echo")
@@ -205,7 +205,7 @@ def echo(topic: str, *, domain_id: int, count: int = 0, timeout_s: float = 0.0, 
 
 
 def hz(topic: str, *, domain_id: int, window_s: float = 1.0, duration_s: float = 0.0) -> int:
-    from fxts_bag.recorder_node import import_type  # noqa: PLC0415
+    from fxts_bag.recorded_topics import import_type  # noqa: PLC0415
 
     topic = _resolve(topic)
     rclpy, node, stop = _start(domain_id, "fxts_hz")

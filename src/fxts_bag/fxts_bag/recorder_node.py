@@ -41,25 +41,23 @@ Parameters: ``out`` (MCAP path, required), ``status_file`` (JSON progress, optio
 
 from __future__ import annotations
 
-import importlib
 import json
 import os
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from mcap.writer import CompressionType, Writer
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 
 from fxts_bag import bagqos, foxglove_bridge, msgdefs
+from fxts_bag.final_counts import FinalCounts
 from fxts_bag.own_messages import in_namespace, owner_filter, publishers_in
-from fxts_ros import container, diagnostics, qos, topics
+from fxts_bag.recorded_topics import DdsTopic, LocalTopic, import_type, known_topics
+from fxts_ros import container, diagnostics, topics
 from fxts_ros.component import Component
 from fxts_ros.container import Container
-from fxts_ros.diagnostic_keys import FINAL, published_counts
 from fxts_ros.intra import Outlet, Tap
 from fxts_ros.params import Param, declare
 
@@ -105,71 +103,6 @@ PARAMS = (
 )
 
 
-def known_topics(namespace: str = "/") -> dict[str, tuple[str, DurabilityPolicy]]:
-    """Topics subscribed up front: ``{absolute name: (type, durability their publishers offer)}``;
-    our relative topics under ``namespace``, the ROS-wide ones as they are."""
-
-    def absolute(name: str) -> str:
-        return name if name.startswith("/") else f"{namespace.rstrip('/')}/{name}"
-
-    return {
-        absolute(topics.STATE): ("fxts_msgs/msg/SegwayState", qos.STREAM.durability),
-        absolute(topics.VOLTAGE): ("fxts_msgs/msg/VoltageCommand", qos.STREAM.durability),
-        absolute(topics.CONTROLLER_STATUS): ("fxts_msgs/msg/ControllerStatus", qos.STREAM.durability),
-        absolute(topics.REFERENCE): ("fxts_msgs/msg/PlannerReference", qos.REFERENCE.durability),
-        **{name: (type_name, durability) for name, (type_name, durability) in SHARED_TOPICS.items()},
-    }
-
-
-SHARED_TOPICS = {
-    topics.CLOCK: ("rosgraph_msgs/msg/Clock", qos.STREAM.durability),
-    topics.DIAGNOSTICS: ("diagnostic_msgs/msg/DiagnosticArray", qos.DIAGNOSTICS.durability),
-    "/rosout": ("rcl_interfaces/msg/Log", DurabilityPolicy.TRANSIENT_LOCAL),
-    "/parameter_events": ("rcl_interfaces/msg/ParameterEvent", DurabilityPolicy.VOLATILE),
-}
-"""The ROS-wide topics every graph on a domain shares, whatever its namespace."""
-
-
-def import_type(type_name: str) -> Any:
-    """The Python class of ``pkg/msg/Type``."""
-    pkg, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
-
-
-@dataclass
-class _Topic:
-    name: str
-    type_name: str
-    sub: Any
-    reliability: ReliabilityPolicy
-    durability: DurabilityPolicy
-    count: int = 0
-    retired: list[Any] = field(default_factory=list)
-    """Subscriptions replaced by ``sub`` that still receive until the new one has matched."""
-    written: set[tuple[int, int]] | None = None
-    """(source timestamp, publication sequence number) of what was written since a re-subscription;
-    None when there is nothing to de-duplicate."""
-    resubscribed_at: float = 0.0
-    matched_at: float | None = None
-    retired_newest_ns: int | None = None
-    """Once the retired subscriptions are gone: the newest source timestamp written while more than
-    one subscription received (set until then: None)."""
-
-    def subscriptions(self) -> list[Any]:
-        return [*self.retired, self.sub]
-
-
-@dataclass
-class _LocalTopic:
-    """A topic published in this process: its messages come from the bus, serialised once."""
-
-    name: str
-    type_name: str
-    count: int = 0
-    kind: str = ""
-    """``diagnostics``, ``clock`` or empty: what else the recorder reads from it."""
-
-
 class Recorder(Component):
     """Subscribes raw to everything (or taps the bus in a container) and appends to an MCAP writer."""
 
@@ -185,7 +118,7 @@ class Recorder(Component):
         self._graph_poll_s = float(values["graph_poll_s"])
         self._drain_idle_s = float(values["drain_idle_s"])
         self._owed_wait_s = float(values["owed_wait_s"])
-        self._promised: dict[str, dict[str, int]] = {}  # node status name -> its final publish counts
+        self._promised = FinalCounts()
         self._chunk_size = int(values["chunk_size"])
         self._poll_s = float(values["poll_s"])
         self._depth = int(values["depth"])
@@ -201,8 +134,8 @@ class Recorder(Component):
         self._writer: Any = None
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
-        self._topics: dict[str, _Topic] = {}
-        self._local: dict[str, _LocalTopic] = {}
+        self._topics: dict[str, DdsTopic] = {}
+        self._local: dict[str, LocalTopic] = {}
         self._skipped: dict[str, str] = {}
         self._latest_clock_ns: int | None = None
         self._clock_topic = topics.CLOCK
@@ -245,7 +178,7 @@ class Recorder(Component):
         outlet, data, t_ns = item
         topic = self._local.get(outlet.topic)
         if topic is None:
-            topic = self._local[outlet.topic] = _LocalTopic(outlet.topic, outlet.type_name)
+            topic = self._local[outlet.topic] = LocalTopic(outlet.topic, outlet.type_name)
             topic.kind = self._kind(outlet.topic)
         channel = self._channels.get(topic.name)
         if channel is None:
@@ -277,7 +210,7 @@ class Recorder(Component):
         sub = self.create_subscription(cls, name, lambda _msg: None, profile, raw=True)
         old = self._topics.get(name)
         if old is None:
-            self._topics[name] = _Topic(name, type_name, sub, reliability, durability)
+            self._topics[name] = DdsTopic(name, type_name, sub, reliability, durability)
         else:
             # Both receive until the new one has matched every publisher (see _retire); from now
             # on every written message is keyed, so the copy the other subscription takes is skipped.
@@ -289,7 +222,7 @@ class Recorder(Component):
         if self._bus.outlets(name):
             self.host.local_dds_subscription(name)
 
-    def _retire(self, topic: _Topic, publishers: int) -> None:
+    def _retire(self, topic: DdsTopic, publishers: int) -> None:
         """Drop the replaced subscriptions once the new one has matched every publisher.
 
         A replaced subscription that is stricter than the new one in reliability is never dropped
@@ -365,12 +298,12 @@ class Recorder(Component):
         )
         return channel
 
-    def _drain_one(self, topic: _Topic, limit: int = 2000) -> int:
+    def _drain_one(self, topic: DdsTopic, limit: int = 2000) -> int:
         if topic.retired:
             return sum(self._take(topic, sub, limit) for sub in topic.subscriptions())
         return self._take(topic, topic.sub, limit)
 
-    def _take(self, topic: _Topic, sub: Any, limit: int) -> int:
+    def _take(self, topic: DdsTopic, sub: Any, limit: int) -> int:
         """Write up to ``limit`` messages waiting on ``sub``; return how many were taken."""
         take = sub.handle.take_message
         cls = sub.msg_type
@@ -431,29 +364,12 @@ class Recorder(Component):
             self._latest_clock_ns = (int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000
                                      + int.from_bytes(data[8:12], "little"))
         else:
-            self._note_final_counts(data, cls)
-
-    def _note_final_counts(self, data: bytes, cls: Any) -> None:
-        """Keep the publish counts of a node's final /diagnostics (about 1 Hz: decoding is cheap)."""
-        try:
-            msg = deserialize_message(data, cls)
-        except Exception:  # noqa: BLE001 - a foreign, malformed message must not stop the recording
-            return
-        for st in msg.status:
-            values = {kv.key: kv.value for kv in st.values}
-            if FINAL in values:
-                self._promised[st.name] = published_counts(values)
+            self._promised.note(data, cls)
 
     def owed(self) -> dict[str, int]:
         """Messages the nodes' final diagnostics say they published on a recorded topic, beyond
-        what was recorded (foreign publishers only add to the recorded side)."""
-        promised: dict[str, int] = {}
-        for counts in self._promised.values():
-            for name, n in counts.items():
-                promised[name] = promised.get(name, 0) + n
-        counts = self.counts()
-        return {name: n - counts.get(name, 0) for name, n in promised.items()
-                if (name in self._topics or name in self._local) and n > counts.get(name, 0)}
+        what was recorded."""
+        return self._promised.owed(self.counts(), recorded={*self._topics, *self._local})
 
     def drain(self) -> int:
         """Take everything waiting on every DDS subscription once round; return how many."""
@@ -483,7 +399,7 @@ class Recorder(Component):
             "subscribed": sorted({*self._topics, *self._local}),
             "skipped": self._skipped,
             "other_namespaces": self._not_ours,
-            "final": sorted(self._promised),
+            "final": self._promised.nodes(),
             "live_view": None if self._live is None else self._live.url,
         }
         tmp = f"{self._status_path}.tmp"
@@ -537,7 +453,7 @@ class Recorder(Component):
             if now - idle_since >= self._drain_idle_s:
                 # Owed by a publisher that is still there (one that exited can send nothing more).
                 owed = {t: n for t, n in self.owed().items() if self.count_publishers(t) > 0}
-                unfinished = sorted(self._expect_final - set(self._promised))
+                unfinished = sorted(self._expect_final - set(self._promised.nodes()))
                 if not owed and not unfinished:
                     break
                 if now > give_up:

@@ -51,7 +51,7 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
     from rclpy.signals import SignalHandlerOptions  # noqa: PLC0415
 
     from fxts_bag import bagqos  # noqa: PLC0415
-    from fxts_bag.recorder_node import import_type  # noqa: PLC0415
+    from fxts_bag.recorded_topics import import_type  # noqa: PLC0415
 
     stop = Stop()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
