@@ -104,8 +104,9 @@ def parser() -> argparse.ArgumentParser:
                       help="one process hosting these nodes; repeat for each process, naming every node once "
                            "(e.g. --group fxts_recorder,segway_sim,fxts_controller --group fxts_planner)")
     comp.add_argument("--component", dest="components", action="append", default=[], metavar="NODE=MODULE:CLASS",
-                      help="host a Component subclass of your own in NODE's place (importable by the node's "
-                           "process, e.g. on PYTHONPATH)")
+                      help="host a class of your own in NODE's place (importable by the node's process, e.g. on "
+                           "PYTHONPATH): a fxts_ros.managed.ManagedComponent for segway_sim, fxts_planner and "
+                           "fxts_controller, a fxts_ros.component.Component for the recorder")
     hosts = run.add_argument_group("across hosts", "the graph on more than one machine (see README)")
     hosts.add_argument("--remote", action="append", default=[], metavar="NODE", choices=["fxts_planner", "fxts_controller"],
                        help="NODE runs on another host (launch.py node NODE --manual there): wait for it, "

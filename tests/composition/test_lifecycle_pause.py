@@ -1,9 +1,11 @@
-"""Deactivating the plant mid-run holds it; activating it again resumes the same trajectory.
+"""Deactivating a node mid-run holds the run; activating it again resumes the same trajectory.
 
 The plant, planner and controller are hosted in-process in lockstep and driven step by step (as
-the container's loop drives them). Half-way the plant is deactivated: it makes no step while
-inactive, whatever the others do; once activated again the run goes on, and its trajectory is
-the one-process closed loop's, bit for bit, as if it had never paused.
+the container's loop drives them). Each is deactivated once: the plant half-way (it makes no
+step while inactive, whatever the others do), the planner just before a boundary (the plant
+waits there for the plan) and the controller mid-period (the plant waits for its command). Once
+activated again each takes what came while it was inactive, the run goes on, and its trajectory
+is the one-process closed loop's, bit for bit, as if nothing had paused.
 """
 
 from __future__ import annotations
@@ -46,22 +48,41 @@ def test_a_deactivated_plant_holds_and_resumes_the_same_trajectory() -> None:
     container = Container(context=ctx)
     try:
         plant = container.add(SegwaySimNode)
-        container.add(PlannerNode)
-        container.add(ControllerNode)
+        planner = container.add(PlannerNode)
+        controller = container.add(ControllerNode)
         container.wire()
         assert container.bring_up() is None
+
+        def rounds(n: int) -> None:  # the others go on being polled while one is paused
+            for _ in range(n):
+                container.bus.dispatch()
+                for c in container.components:
+                    c.poll(time.monotonic())
+
         _drive(container, lambda: plant._k >= 1234)  # noqa: SLF001
         assert plant.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
         k, x = plant._k, plant._x  # noqa: SLF001
-        for _ in range(2000):  # the others go on being polled; the plant stays where it is
-            container.bus.dispatch()
-            for c in container.components:
-                c.poll(time.monotonic())
+        rounds(2000)
         assert (plant._k, plant._x) == (k, x)  # noqa: SLF001
         assert plant.lifecycle_state == "inactive"
         assert plant.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        assert plant.lifecycle_state == "active"
+
+        _drive(container, lambda: plant._k >= 1995)  # noqa: SLF001
+        assert planner.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+        _drive(container, lambda: plant._k >= 2000)  # noqa: SLF001
+        rounds(500)
+        assert plant._k == 2000  # noqa: SLF001  # waiting at the boundary for the plan
+        assert planner.trigger_activate() == TransitionCallbackReturn.SUCCESS
+
+        _drive(container, lambda: plant._k >= 3100)  # noqa: SLF001
+        assert controller.trigger_deactivate() == TransitionCallbackReturn.SUCCESS
+        rounds(500)
+        assert plant._k in (3100, 3101)  # noqa: SLF001  # waiting for the command
+        assert controller.trigger_activate() == TransitionCallbackReturn.SUCCESS
         _drive(container, lambda: plant.done)
         final = np.array(plant._x)  # noqa: SLF001
+        stale = controller.diag.counters["status_stale_reference"]
     finally:
         container.finish()
         container.destroy()
@@ -69,3 +90,4 @@ def test_a_deactivated_plant_holds_and_resumes_the_same_trajectory() -> None:
     reference = run_closed_loop(LoopSettings(duration_s=DURATION_S))
     assert plant._k == STEPS  # noqa: SLF001
     assert np.array_equal(final, reference.x[STEPS])
+    assert stale == 0

@@ -94,3 +94,17 @@ def test_a_mistyped_scenario_key_at_any_level_names_the_nearest_known_one(
     scenario.write_text(text)
     _refused(_run("--scenario", scenario, "--out", tmp_path / "o"), *needles)
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(("args", "needles"), [
+    (["--component", "fxts_controller=fxts_ros.component:Component"], ["fxts_controller is a managed node", "ManagedComponent"]),
+    (["--remote", "fxts_planner", "--component", "fxts_planner=fxts_planner.node:PlannerNode"], ["--remote puts fxts_planner"]),
+    (["--namespace", "robot1"], ["--namespace 'robot1'", "/robot1"]),
+    (["--remote", "segway_sim"], ["segway_sim"]),
+])
+def test_a_node_that_this_run_cannot_drive_is_refused_up_front(tmp_path: Path, args: list[str], needles: list[str]) -> None:
+    cp = _run("--scenario", "paper1", "--out", tmp_path / "o", *args)
+    assert cp.returncode == 2, cp.stdout + cp.stderr
+    assert "Traceback" not in cp.stderr and "[launch]" not in cp.stdout, cp.stderr
+    for needle in needles:
+        assert needle in cp.stderr, cp.stderr

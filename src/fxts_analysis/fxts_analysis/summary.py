@@ -22,7 +22,7 @@ from rosbags.highlevel import AnyReader
 
 from fxts_analysis.safety import U_TOL, distance_to_box
 from fxts_analysis.scenarios import Numbers
-from fxts_ros.diagnostic_keys import FINAL, published_counts
+from fxts_ros.diagnostic_keys import COMPLETE, FINAL, published_counts
 
 __all__ = ["Run", "load_run", "summarize"]
 
@@ -187,8 +187,8 @@ def load_run(path: str | Path, namespace: str = "/") -> Run:
             else:  # /diagnostics: each node's last message holds its final publish counts
                 for st in m.status:
                     values = run.diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
-                    if FINAL in values:
-                        run.final_nodes.append(st.name)
+                    if (FINAL in values or COMPLETE in values) and st.name not in run.final_nodes:
+                        run.final_nodes.append(st.name)  # counts complete: finished, or deactivated
                     counts = published_counts(values)
                     if counts:
                         last_diag[st.name] = counts

@@ -12,7 +12,7 @@ from typing import Any
 
 from rclpy.serialization import deserialize_message
 
-from fxts_ros.diagnostic_keys import FINAL, published_counts
+from fxts_ros.diagnostic_keys import COMPLETE, FINAL, published_counts
 
 __all__ = ["FinalCounts"]
 
@@ -22,6 +22,7 @@ class FinalCounts:
 
     def __init__(self) -> None:
         self._by_node: dict[str, dict[str, int]] = {}
+        self._finished: set[str] = set()
 
     def note(self, data: bytes, cls: Any) -> None:
         """Read a /diagnostics message (about 1 Hz: decoding is cheap); keep its final counts."""
@@ -31,11 +32,17 @@ class FinalCounts:
             return
         for st in msg.status:
             values = {kv.key: kv.value for kv in st.values}
-            if FINAL in values:
+            if FINAL in values or COMPLETE in values:
                 self._by_node[st.name] = published_counts(values)
+                if FINAL in values:
+                    self._finished.add(st.name)
 
     def nodes(self) -> list[str]:
-        """The nodes (status names) whose final counts are in."""
+        """The nodes (status names) that finished (their last diagnostics said ``final``)."""
+        return sorted(self._finished)
+
+    def complete(self) -> list[str]:
+        """The nodes whose counts are complete: finished, or deactivated (``complete``)."""
         return sorted(self._by_node)
 
     def owed(self, recorded_counts: Mapping[str, int], *, recorded: Collection[str]) -> dict[str, int]:

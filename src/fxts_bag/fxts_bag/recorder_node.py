@@ -453,7 +453,7 @@ class Recorder(Component):
             if now - idle_since >= self._drain_idle_s:
                 # Owed by a publisher that is still there (one that exited can send nothing more).
                 owed = {t: n for t, n in self.owed().items() if self.count_publishers(t) > 0}
-                unfinished = sorted(self._expect_final - set(self._promised.nodes()))
+                unfinished = sorted(self._expect_final - set(self._promised.complete()))
                 if not owed and not unfinished:
                     break
                 if now > give_up:

@@ -184,9 +184,7 @@ def _prepare(opts: Options) -> Plan:
                               mode=opts.mode)
     processes = composition(opts)
     for role, target in opts.components.items():
-        from fxts_bringup.container_main import load  # noqa: PLC0415 - imports rclpy
-
-        load(f"{role}={target}")  # SpecError (a ValueError) names what cannot be hosted
+        _check_component(role, target, remote=opts.remote)
     if opts.domain_id is not None:
         check_domain_id(opts.domain_id)
     check_namespace(opts.namespace)
@@ -234,6 +232,22 @@ def _prepare(opts: Options) -> Plan:
     return Plan(scenario=scenario, numbers=scenario.numbers(), processes=processes, argv=argv, out=out, bag=bag,
                  params=params, status_path=status_path, timeout_s=timeout_s, namespace=opts.namespace,
                  remote=tuple(opts.remote))
+
+
+def _check_component(role: str, target: str, *, remote: list[str]) -> None:
+    """Raise ValueError (one line) unless ``--component role=target`` can be hosted in this run."""
+    from fxts_bringup.container_main import load  # noqa: PLC0415 - imports rclpy
+    from fxts_bringup.lifecycle_manager import MANAGED  # noqa: PLC0415
+    from fxts_ros.managed import ManagedComponent  # noqa: PLC0415
+
+    if role in remote:
+        msg = f"--component {role}=...: --remote puts {role} on another host"
+        raise ValueError(msg)
+    _role, cls = load(f"{role}={target}")  # SpecError (a ValueError) names what cannot be hosted
+    if role in MANAGED and not issubclass(cls, ManagedComponent):
+        msg = (f"--component {role}={target}: {role} is a managed node (the run configures and activates it): "
+               "subclass fxts_ros.managed.ManagedComponent, not Component")
+        raise ValueError(msg)
 
 
 def _start(group: Group, plan: Plan, *, env: dict[str, str], stop: StopSignals) -> Graph:

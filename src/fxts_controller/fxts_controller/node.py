@@ -75,8 +75,11 @@ class ControllerNode(ManagedComponent):
         self.declare_table(PARAMS, settings_from, self._apply)  # type: ignore[arg-type]
         self._cmd_pub = self.stream_publisher(VoltageCommand, topics.VOLTAGE, qos.STREAM)
         self._status_pub = self.stream_publisher(ControllerStatus, topics.CONTROLLER_STATUS, qos.STREAM)
-        self.stream_subscription(PlannerReference, topics.REFERENCE, self._on_reference, qos.REFERENCE)
-        self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB)
+        # While inactive the newest plan and state are held and taken at activation: a lockstep
+        # plant paused with it waits on exactly that state.
+        self.stream_subscription(PlannerReference, topics.REFERENCE, self._on_reference, qos.REFERENCE,
+                                 while_inactive="latest")
+        self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, while_inactive="latest")
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published.update({topics.VOLTAGE: 0, topics.CONTROLLER_STATUS: 0})
         self.diag.counters.update({f"status_{name.lower()}": 0 for name in NAMES.values()})

@@ -47,7 +47,10 @@ class PlannerNode(ManagedComponent):
         super().__init__("fxts_planner", host=host)
         self.declare_table(PARAMS, settings_from, self._build)  # type: ignore[arg-type]
         self._pub = self.stream_publisher(PlannerReference, topics.REFERENCE, qos.REFERENCE, keep_history=True)
-        self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, wanted_cdr=self._wanted_cdr)
+        # While inactive the newest state is held and taken at activation (the boundary state a
+        # lockstep plant waits on while the planner is paused).
+        self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, wanted_cdr=self._wanted_cdr,
+                                 while_inactive="latest")
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published[topics.REFERENCE] = 0
         self.diag.counters.update(
@@ -72,6 +75,10 @@ class PlannerNode(ManagedComponent):
         self._gate = StartGate(self, [Readers(self._pub, self._expected)], timeout_s=self._start_timeout_s)
         self._early: deque[SegwayState] = deque(maxlen=EARLY_MAX)  # before the gate opened: planned then
         self._last_period = -1
+        self._resumed = False  # activated again: the next boundary is planned even if periods were missed
+
+    def activate(self) -> None:
+        self._resumed = self._last_period >= 0
 
     def cleanup(self) -> None:
         self._configure_from(self.parameter_values())
@@ -102,7 +109,7 @@ class PlannerNode(ManagedComponent):
             self._early.append(msg)
             return
         x = (msg.p, msg.v, msg.theta, msg.omega)
-        skipped = self._lockstep and self._last_period >= 0 and i != self._last_period + 1
+        skipped = self._lockstep and self._last_period >= 0 and i != self._last_period + 1 and not self._resumed
         if skipped or any(abs(v) >= _PLAUSIBLE for v in x):
             # In lockstep the plant reaches every boundary in turn, so a boundary state of a later
             # period, or one with absurd values, comes from another publisher: planning from it
@@ -117,6 +124,7 @@ class PlannerNode(ManagedComponent):
         if not on_boundary:
             self.diag.count("late_periods")
         self._last_period = i
+        self._resumed = False
         t0 = time.perf_counter()
         plan = self.planner.solve(np.array([msg.p, msg.v, msg.theta, msg.omega]))
         solve_s = time.perf_counter() - t0

@@ -1,7 +1,9 @@
 """The keys of a node's /diagnostics that other tools read (ROS-free: the summary imports it).
 
 Every message carries ``published:<topic>`` counts of what the node sent; its last one also
-carries ``final`` (its counts are then complete: a killed node never sends one).
+carries ``final`` (its counts are then complete: a killed node never sends one). A managed node
+that is deactivated sends ``complete`` instead: its counts are complete for as long as it stays
+inactive (a node on another host, released at the end of a run, never sends ``final`` into it).
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 FINAL = "final"
+COMPLETE = "complete"
 PUBLISHED = "published:"
 
 

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from fxts_ros import qos, topics
-from fxts_ros.diagnostic_keys import FINAL, published_key
+from fxts_ros.diagnostic_keys import COMPLETE, FINAL, published_key
 
 if TYPE_CHECKING:
     from fxts_ros.component import Component
@@ -62,10 +62,12 @@ class Diagnostics:
         lifecycle = getattr(self._node, "lifecycle_state", None)
         if lifecycle is not None:
             values.append(KeyValue(key="lifecycle_state", value=lifecycle))
-        if self._final or complete:
+        if self._final:
             # Marks the node's last message: its published counts are complete (a node that was
             # killed never sends one, and the summary then knows its counts are not final).
             values.append(KeyValue(key=FINAL, value="1"))
+        elif complete:
+            values.append(KeyValue(key=COMPLETE, value="1"))
         status = DiagnosticStatus(
             level=level, name=self._name, message=message, hardware_id="fxts", values=values
         )

@@ -70,6 +70,8 @@ class ManagedComponent(LifecycleNodeMixin, Component):
         self.is_active = False
         """True in the active state (read on every message: a plain attribute)."""
         self._configured = False
+        self._held: dict[str, tuple[Callable[[Any], None], Any]] = {}
+        """``while_inactive="latest"``: the newest message per topic that came while inactive."""
         self.refusal = ""
         """Why the last refused transition was refused (empty after a successful one)."""
         self.log_refusals = True
@@ -151,26 +153,28 @@ class ManagedComponent(LifecycleNodeMixin, Component):
         return self.poll_active(now) if self.is_active else math.inf
 
     def stream_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: Any, *,
-                            wanted_cdr: Callable[[bytes], bool] | None = None, while_inactive: bool = False) -> None:
-        """As :meth:`Component.stream_subscription`; messages are ignored unless active, or, with
-        ``while_inactive``, unless configured (the callback must then only store them)."""
-        if while_inactive:
-            def when_configured(msg: Any) -> None:
-                if self.is_configured:
-                    callback(msg)
-                else:
-                    self.dropped_inactive += 1
+                            wanted_cdr: Callable[[bytes], bool] | None = None, while_inactive: str = "drop") -> None:
+        """As :meth:`Component.stream_subscription`; what arrives while the node is not active:
 
-            super().stream_subscription(msg_type, topic, when_configured, qos, wanted_cdr=wanted_cdr)
-            return
+        * ``"drop"``: ignored (counted in :attr:`dropped_inactive`);
+        * ``"keep"``: delivered once the node is configured (the callback must only store it:
+          the plant keeps a command for the state it holds);
+        * ``"latest"``: the newest one is held and delivered when the node is activated (the
+          state a lockstep plant waits on while the controller or the planner is paused).
+        """
+        if while_inactive not in ("drop", "keep", "latest"):
+            msg = f"while_inactive must be drop, keep or latest, got {while_inactive!r}"
+            raise ValueError(msg)
 
-        def when_active(msg: Any) -> None:
-            if self.is_active:
+        def deliver(msg: Any) -> None:
+            if self.is_active or (while_inactive == "keep" and self._configured):
                 callback(msg)
-            else:
-                self.dropped_inactive += 1
+                return
+            self.dropped_inactive += 1
+            if while_inactive == "latest" and self._configured:
+                self._held[topic] = (callback, msg)
 
-        super().stream_subscription(msg_type, topic, when_active, qos, wanted_cdr=wanted_cdr)
+        super().stream_subscription(msg_type, topic, deliver, qos, wanted_cdr=wanted_cdr)
 
     def configure_time_change(self, names: list[str]) -> str | None:
         """Why changing the configure-time parameters ``names`` is refused now, or None."""
@@ -207,33 +211,45 @@ class ManagedComponent(LifecycleNodeMixin, Component):
         del state
         result = self._hook("activate", self.activate)
         self.is_active = result == SUCCESS
+        if self.is_active:
+            held, self._held = self._held, {}
+            for callback, msg in held.values():
+                callback(msg)
         return result
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         del state
-        self.is_active = False
+        self.is_active = False  # nothing more goes out from here, whatever the hook does
         result = self._hook("deactivate", self.deactivate)
+        if result != SUCCESS:
+            self.is_active = result == FAILURE  # a refused deactivate leaves the node active
+            return result
         diag = getattr(self, "diag", None)
         if diag is not None:
             # Nothing more is published until an activate: the counts are complete (a recorder
-            # on another host waits for what they promise, as for a node that stops).
+            # waits for them from a node on another host, released at the end of a run).
             diag.publish(complete=True)
         return result
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         del state
-        self._configured = False
-        return self._hook("cleanup", self.cleanup)
+        result = self._hook("cleanup", self.cleanup)
+        if result == SUCCESS:
+            self._configured = False
+            self._held.clear()
+        return result
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         was_configured = state.state_id in (State.PRIMARY_STATE_INACTIVE, State.PRIMARY_STATE_ACTIVE)
         self.is_active = self._configured = False
         result = self._hook("shutdown", self.cleanup) if was_configured else SUCCESS
-        self.end(0)
+        if not self.done:
+            self.end(0)
         return result
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
         del state
         self.is_active = self._configured = False
+        self._held.clear()
         self._hook("cleanup after an error", self.cleanup)
         return SUCCESS  # back to unconfigured: a new configure may succeed

@@ -50,7 +50,7 @@ class SegwaySimNode(ManagedComponent):
         # A command that comes while the plant is inactive is kept (never applied until it is active
         # again): in lockstep it answers the state the plant holds.
         self.stream_subscription(VoltageCommand, topics.VOLTAGE, self._on_command, qos.STREAM_SUB_LATE,
-                                 while_inactive=True)
+                                 while_inactive="keep")
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published.update({topics.STATE: 0, topics.CLOCK: 0})
         self.diag.counters.update(
