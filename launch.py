@@ -2,8 +2,10 @@
 """fxts launcher: run the graph and record it, compare runs, replay a bag, inspect a live graph.
 
     launch.py run --scenario paper1|paper2|FILE.yaml --out DIR [--set NODE.PARAM=VALUE]...
-                  [--duration S] [--mode lockstep|realtime] [--domain-id N]
+                  [--duration S] [--mode lockstep|realtime] [--domain-id N] [--namespace NS]
                   [--isolated | --group NODE,NODE... ...] [--component NODE=MODULE:CLASS]
+                  [--remote NODE]... [--discovery localhost|subnet] [--peer HOST]...
+                  [--foxglove [PORT]] [--timeout S] [--force] [--no-plots] [--quiet]
                   [--foxglove [PORT]] [--foxglove-rate HZ]
     launch.py compare DIR1 DIR2 [--out DIR]
     launch.py replay DIR/run.mcap [--rate X] [--clock log|sim] [--domain-id N]
@@ -15,7 +17,7 @@
     launch.py sweep [--scenario paper1] [--n 200] [--modes fxt exponential] [--out DIR] [--scheduler ADDRESS] ...
     launch.py study FILE.yaml [--out DIR] [--scheduler ADDRESS] ...
 
-A thin command line: everything is in the fxts_bringup package.
+A thin command line over the fxts_bringup, fxts_bag and fxts_analysis packages.
 """
 
 from __future__ import annotations

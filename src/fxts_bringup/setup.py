@@ -18,7 +18,6 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "fxts_recorder = fxts_bag.recorder_node:main",
             "fxts_container = fxts_bringup.container_main:main",
         ],
     },

@@ -75,7 +75,7 @@ def test_an_outside_client_takes_the_controller_through_its_lifecycle(processes,
     ok, reason = _set(m, "fxts_controller", "c", 0.7)
     assert not ok and "unconfigured" in reason and "inactive" in reason, reason
 
-    # Inactive: a state gets no answer.
+    # Inactive: a state gets no answer (the newest one is held, and answered at activation).
     def state(step: int) -> None:
         s = SegwayState(step=step, p=0.01, theta=0.01, lockstep=False)
         s.header.stamp.sec, s.header.stamp.nanosec = 0, 100_000 * step + 1
@@ -87,12 +87,13 @@ def test_an_outside_client_takes_the_controller_through_its_lifecycle(processes,
 
     assert change("activate")
     assert m.state("fxts_controller") == "active"
+    assert m.spin_until(lambda: bool(cmds), 10.0) and [c.step for c in cmds] == [1]  # the held state
     ok, reason = _set(m, "fxts_controller", "c", 0.7)
     assert not ok and "active" in reason and "configured" in reason, reason
     assert _set(m, "fxts_controller", "w_delta", -1.0)[0] is False  # live, validated
     assert _set(m, "fxts_controller", "mode", "exponential") == (True, "")  # live, accepted
     state(2)
-    assert m.spin_until(lambda: bool(cmds), 10.0), "the active controller did not answer"
+    assert m.spin_until(lambda: len(cmds) > 1, 10.0), "the active controller did not answer"
     assert cmds[-1].step == 2 and cmds[-1].u == 0.0  # no plan yet: u = 0 (QP_NO_REFERENCE)
 
     assert change("deactivate")

@@ -11,9 +11,12 @@ from __future__ import annotations
 import json
 import subprocess
 
+import pytest
 from conftest import LAUNCH, PY
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+
+from fxts_ros.domain import reserve_domain_id
 
 DURATION = "0.3"
 STEPS = 3000
@@ -27,7 +30,18 @@ def _decoded(path):  # noqa: ANN001, ANN202
             yield channel.topic, msg
 
 
-def test_two_namespaced_runs_on_one_domain_record_only_their_own(procs, domain_id, tmp_path) -> None:
+@pytest.fixture
+def shared_domain_id():  # noqa: ANN201
+    """A free id, held the way a namespaced run holds it (shared): the two runs can join it, no
+    run in the root namespace can take it meanwhile."""
+    with reserve_domain_id() as free:
+        pass
+    with reserve_domain_id(free, namespace="/the_test_holding_it"):
+        yield free
+
+
+def test_two_namespaced_runs_on_one_domain_record_only_their_own(procs, shared_domain_id, tmp_path) -> None:
+    domain_id = shared_domain_id
     started = {}
     for ns, x0 in X0.items():
         out = tmp_path / ns.strip("/")

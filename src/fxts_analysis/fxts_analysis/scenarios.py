@@ -41,7 +41,7 @@ def config_dir() -> Path:
     here = Path(__file__).resolve().parent.parent / "config"
     if here.is_dir():
         return here
-    return Path(sys.prefix) / "share" / "fxts_bringup" / "config"
+    return Path(sys.prefix) / "share" / "fxts_analysis" / "config"
 
 
 def builtin_names() -> list[str]:

@@ -31,7 +31,9 @@ def _env_domain() -> int:
 
 def _describe(note: dict) -> str:
     started = time.strftime("%H:%M:%S", time.localtime(float(note.get("started", 0))))
-    return f"the live run of {note.get('scenario', '?')} writing {note.get('out', '?')} (started {started})"
+    ns = note.get("namespace", "/")
+    under = f", under {ns}: its topics are {ns}/segway/state, ..." if ns != "/" else ""
+    return f"the live run of {note.get('scenario', '?')} writing {note.get('out', '?')} (started {started}{under})"
 
 
 def resolve_domain(domain_id: int | None, run_dir: Path | None) -> tuple[int, str]:
@@ -41,17 +43,17 @@ def resolve_domain(domain_id: int | None, run_dir: Path | None) -> tuple[int, st
     notes = live_notes()
     if run_dir is not None:
         want = run_dir.resolve()
-        for d, note in notes.items():
+        for d, note in notes:
             if Path(note.get("out", "")) == want:
                 return d, _describe(note)
         msg = (f"--run {run_dir}: no live run is writing there (its graph is gone once it has finished; "
                "`launch.py replay DIR` republishes a recorded run)")
         raise NoLiveRun(msg)
     if notes:
-        newest = max(notes, key=lambda d: float(notes[d].get("started", 0)))
+        newest, note = max(notes, key=lambda item: float(item[1].get("started", 0)))
         others = len(notes) - 1
         more = f"; {others} other live run{'s' if others > 1 else ''}: --run DIR picks one" if others else ""
-        return newest, _describe(notes[newest]) + more
+        return newest, _describe(note) + more
     env = _env_domain()
     source = "$ROS_DOMAIN_ID" if "ROS_DOMAIN_ID" in os.environ else "the default, 0"
     return env, (f"{source}: no live fxts run on this machine (`launch.py run` prints its domain id; "

@@ -4,9 +4,10 @@ Two runs on one ROS domain under ``/robot1`` and ``/robot2`` have their own topi
 (``/robot1/segway/state``, ...) but share the ROS-wide ones. The recorder of ``/robot1``
 therefore records
 
-* topics under ``/robot1`` only (and, in the root namespace, every topic, as before);
+* topics under ``/robot1`` only (and, in the root namespace, every topic, as before; runs that
+  share a domain id have namespaces that do not nest, :func:`fxts_ros.domain.reserve_domain_id`);
 * on ``/diagnostics``, ``/rosout`` and ``/parameter_events``, only messages of nodes under
-  ``/robot1``: each such message names its node (a ``DiagnosticStatus.name``, a ``Log.name``,
+  ``/robot1`` itself: each such message names its node (a ``DiagnosticStatus.name``, a ``Log.name``,
   the logger ``robot1.segway_sim``, a ``ParameterEvent.node``);
 * on ``/clock``, which names nobody, only what publishers under ``/robot1`` send when it can tell
   them apart: in a composed run the plant's clock comes in-process and another run's plant is
@@ -38,11 +39,11 @@ def in_namespace(topic: str, namespace: str) -> bool:
 
 
 def publishers_in(infos: Iterable[Any], namespace: str) -> int:
-    """How many of the publishers ``infos`` (rclpy TopicEndpointInfo) are nodes of ``namespace``."""
+    """How many of the publishers ``infos`` (rclpy TopicEndpointInfo) are nodes of ``namespace``
+    (exactly: a node under ``/robot1/arm`` is not one of ``/robot1``'s)."""
     if namespace == "/":
         return sum(1 for _ in infos)
-    prefix = _prefix(namespace)
-    return sum(1 for i in infos if _prefix(i.node_namespace).startswith(prefix))
+    return sum(1 for i in infos if i.node_namespace.rstrip("/") == namespace.rstrip("/"))
 
 
 def owner_filter(topic: str, namespace: str, msg_type: Any) -> Callable[[bytes], bool] | None:
@@ -68,6 +69,6 @@ def owner_filter(topic: str, namespace: str, msg_type: Any) -> Callable[[bytes],
             names = node_names(deserialize_message(data, msg_type))
         except Exception:  # noqa: BLE001 - a malformed message names nobody of ours
             return False
-        return bool(names) and all(n.startswith(prefix) for n in names)
+        return bool(names) and all(n.startswith(prefix) and "/" not in n[len(prefix):] for n in names)
 
     return ours

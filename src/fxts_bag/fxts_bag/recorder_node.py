@@ -158,7 +158,7 @@ class Recorder(Component):
         that leaves no bag behind."""
         if self._live_port >= 0:
             self._live = foxglove_bridge.FoxgloveBridge(port=self._live_port, max_hz=self._live_max_hz)
-            for name, (type_name, _durability) in known_topics().items():
+            for name, (type_name, _durability) in known_topics(self._namespace).items():
                 self._live.advertise(name, type_name)  # a viewer can subscribe before the first message
             self.get_logger().info(f"live view on {self._live.url} (Foxglove WebSocket)")
         self._path.parent.mkdir(parents=True, exist_ok=True)

@@ -65,6 +65,7 @@ def bring_up(graph: Graph, plan: Plan, *, env: dict[str, str], stop: StopSignals
                 msg = f"{node} refused to {transition} (see {child.log_path}): {child.tail(1)}"
             raise LifecycleError(msg)
     except LifecycleError as exc:
+        _back_to_unconfigured(manager, plan.remote)
         manager.close()
         raise RunFailed(str(exc)) from None
     say(f"{', '.join(MANAGED)} configured and active (lifecycle bring-up {time.monotonic() - t0:.2f} s)")
@@ -72,6 +73,23 @@ def bring_up(graph: Graph, plan: Plan, *, env: dict[str, str], stop: StopSignals
         graph.manager = manager
     else:
         manager.close()
+
+
+def _back_to_unconfigured(manager: object, nodes: tuple[str, ...]) -> None:
+    """After a failed bring-up: the nodes on other hosts back to unconfigured, ready for the next
+    run (each as far as it got; one that is unreachable stays as it is)."""
+    from fxts_bringup.lifecycle_manager import LifecycleError  # noqa: PLC0415
+
+    for node in nodes:
+        try:
+            state = manager.state(node)  # type: ignore[attr-defined]
+            if state == "active":
+                manager.change([node], "deactivate")  # type: ignore[attr-defined]
+                state = "inactive"
+            if state == "inactive":
+                manager.change([node], "cleanup")  # type: ignore[attr-defined]
+        except LifecycleError:
+            continue
 
 
 def release_remote(graph: Graph, plan: Plan) -> str | None:

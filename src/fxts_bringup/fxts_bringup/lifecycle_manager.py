@@ -105,7 +105,8 @@ class LifecycleManager:
         deadline = time.monotonic() + timeout_s
         waiting = list(nodes)
         while waiting:
-            waiting = [n for n in waiting if not self._clients(n)[1].service_is_ready()]  # type: ignore[attr-defined]
+            waiting = [n for n in waiting
+                       if not all(c.service_is_ready() for c in self._clients(n))]  # type: ignore[attr-defined]
             if not waiting:
                 return
             problem = alive()

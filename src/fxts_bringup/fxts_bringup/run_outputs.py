@@ -44,9 +44,22 @@ def summary_after_repair(bag: Path) -> None:
 
     numbers = scenarios.load(str(params)).numbers()
     result = summary.summarize(bag, numbers, aborted="the run did not finish; summary written from the recording "
-                               "by launch.py repair")
+                               "by launch.py repair", namespace=run_namespace(run_dir))
     write_summary(run_dir, result)
     print(f"[repair] summary: {summary_path}")
+
+
+def run_namespace(run_dir: Path) -> str:
+    """The namespace a run ran under, read back from its ``recorder.yaml`` (the section names the
+    recorder, ``/ns/fxts_recorder``); ``/`` when it has none."""
+    import yaml  # noqa: PLC0415
+
+    try:
+        sections = yaml.safe_load((run_dir / "recorder.yaml").read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        return "/"
+    key = next(iter(sections), "fxts_recorder") if isinstance(sections, dict) else "fxts_recorder"
+    return key.rsplit("/", 1)[0] or "/" if "/" in str(key) else "/"
 
 
 def write_summary(out: Path, result: dict[str, Any]) -> None:

@@ -88,9 +88,22 @@ def _port_free(domain_id: int) -> bool:
 _LOCK_PREFIX = "fxts-ros-domain-"
 
 
-def _lock_path(domain_id: int, tag: str = "") -> Path:
-    """The lock of ``domain_id`` (``tag``: a namespace's, ``_robot1``, for runs sharing the id)."""
+def _lock_path(domain_id: int, namespace: str = "/") -> Path:
+    """The lock of ``domain_id`` (the root namespace's, shared by the namespaced runs), or the
+    lock of one namespace on it (``fxts-ros-domain-7@robot1%2Farm.lock`` for ``/robot1/arm``)."""
+    tag = "" if namespace == "/" else "@" + namespace.strip("/").replace("%", "%25").replace("/", "%2F")
     return Path(tempfile.gettempdir()) / f"{_LOCK_PREFIX}{domain_id}{tag}.lock"
+
+
+def _lock(path: Path, kind: int) -> int | None:
+    """An open descriptor of ``path`` locked with ``kind``, or None when someone else holds it."""
+    fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o666)
+    try:
+        fcntl.flock(fd, kind | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
 
 
 @contextlib.contextmanager
@@ -100,67 +113,89 @@ def reserve_domain_id(preferred: int | None = None, *, note: dict[str, Any] | No
 
     ``preferred`` is used when given (and locked, so two runs asking for it are told at once);
     otherwise the first free id of :data:`DOMAIN_IDS` is taken. ``note`` (JSON) is what
-    :func:`live_notes` tells about this holder while it holds the id. A run under a
-    ``namespace`` other than the root shares ``preferred`` with runs under other namespaces (its
-    nodes and topics are its own), not with another run under the same namespace.
+    :func:`live_notes` tells about this holder while it holds the id.
+
+    Runs under namespaces other than the root may share ``preferred`` (their nodes and topics are
+    their own): each holds the id's lock shared and its namespace's lock exclusively. A run in the
+    root namespace records every topic of its domain, so it holds the id's lock exclusively: it
+    never shares the id, and no namespaced run joins it.
     """
     candidates = [preferred] if preferred is not None else list(DOMAIN_IDS)
-    tag = "" if preferred is None or namespace == "/" else namespace.replace("/", "_")
+    shared = preferred is not None and namespace != "/"
     for domain_id in candidates:
         check_domain_id(domain_id, "ROS domain id")
-        fd = os.open(_lock_path(domain_id, tag), os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
+        base = _lock(_lock_path(domain_id), fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
+        if base is None:
             continue
-        if preferred is None and not _port_free(domain_id):
-            os.close(fd)
+        own = _lock(_lock_path(domain_id, namespace), fcntl.LOCK_EX) if shared else base
+        if own is not None and shared and (nested := _nested_holder(domain_id, namespace)):
+            os.close(own)
+            os.close(base)
+            msg = (f"ROS domain id {domain_id} is in use by an fxts run under {nested}, which nests with {namespace}: "
+                   "runs sharing an id need namespaces that do not contain one another")
+            raise RuntimeError(msg)
+        if own is None or (preferred is None and not _port_free(domain_id)):
+            os.close(base)
             continue
         try:
             if note is not None:
-                os.ftruncate(fd, 0)
-                os.pwrite(fd, json.dumps(note).encode(), 0)
+                os.ftruncate(own, 0)
+                os.pwrite(own, json.dumps(note).encode(), 0)
             yield domain_id
         finally:
             if note is not None:
-                os.ftruncate(fd, 0)
-            os.close(fd)
+                os.ftruncate(own, 0)
+            if own != base:
+                os.close(own)
+            os.close(base)
         return
     if preferred is not None:
-        under = "" if namespace == "/" else f" under {namespace}"
+        under = "" if namespace == "/" else f" under {namespace} (or in the root namespace)"
         msg = f"ROS domain id {preferred} is in use by another fxts run{under} on this machine"
         raise RuntimeError(msg)
     msg = "no free ROS domain id in 1..101 on this machine"
     raise RuntimeError(msg)
 
 
-def live_notes() -> dict[int, dict[str, Any]]:
-    """``{domain id: note}`` of every id held now by a holder that left a note (see the module)."""
-    out: dict[int, dict[str, Any]] = {}
+def _held(path: Path) -> bool:
+    fd = _lock(path, fcntl.LOCK_EX)
+    if fd is None:
+        return True
+    os.close(fd)
+    return False
+
+
+def _nested_holder(domain_id: int, namespace: str) -> str | None:
+    """The namespace of a live run on ``domain_id`` that contains ``namespace`` or lies inside it."""
+    mine = namespace.rstrip("/") + "/"
+    for path in Path(tempfile.gettempdir()).glob(f"{_LOCK_PREFIX}{domain_id}@*.lock"):
+        other = "/" + path.stem.split("@", 1)[1].replace("%2F", "/").replace("%25", "%")
+        theirs = other + "/"
+        if other != namespace.rstrip("/") and (theirs.startswith(mine) or mine.startswith(theirs)) and _held(path):
+            return other
+    return None
+
+
+def live_notes() -> list[tuple[int, dict[str, Any]]]:
+    """``[(domain id, note)]`` of every holder that left a note and holds its lock now (see the
+    module); runs under namespaces that share an id each have their own."""
+    out: list[tuple[int, dict[str, Any]]] = []
     for path in Path(tempfile.gettempdir()).glob(f"{_LOCK_PREFIX}*.lock"):
         try:
-            domain_id = int(path.stem[len(_LOCK_PREFIX):].split("_", 1)[0])
+            domain_id = int(path.stem[len(_LOCK_PREFIX):].split("@", 1)[0])
             text = path.read_text()
         except (OSError, ValueError):
             continue
         if not text.strip():
             continue  # free, or held without a note (a test's reservation)
-        try:
-            fd = os.open(path, os.O_RDONLY)
-        except OSError:
+        fd = _lock(path, fcntl.LOCK_EX)
+        if fd is not None:  # nobody holds it: a note left by a killed holder
+            os.close(fd)
             continue
         try:
-            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-        except OSError:  # held: the note is live
-            try:
-                note = json.loads(text)
-            except ValueError:
-                note = None
-            if isinstance(note, dict):
-                out[domain_id] = note
-        else:  # nobody holds it: a note left by a killed holder
-            fcntl.flock(fd, fcntl.LOCK_UN)
-        finally:
-            os.close(fd)
+            note = json.loads(text)
+        except ValueError:
+            continue
+        if isinstance(note, dict):
+            out.append((domain_id, note))
     return out
