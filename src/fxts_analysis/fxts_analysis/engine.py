@@ -148,6 +148,12 @@ def run_points(
                     done[_key(futures[fut])] = result
                     results.append(result)
                     progress(len(results), len(points), resumed, results)
+        except KeyboardInterrupt:
+            # Tearing down a cluster in the middle of its work makes distributed and tornado log
+            # errors of their own shutdown (futures cancelled under them): the user asked for
+            # the stop, and the one line of run_cli says what was kept.
+            logging.disable(logging.CRITICAL)  # the process ends with that line: nothing else to log
+            raise
         finally:
             client.close()
             if cluster is not None:
