@@ -30,7 +30,14 @@ def _run(processes, out: Path, *, profile: str, last: int, params: list[str], ti
     ctl = processes.start(sys.executable, CONTROLLER, "--out", out, "--profile", profile, "--last", str(last))
     plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", *(a for p in params for a in ("-p", p)))
     plant_out, _ = plant.communicate(timeout=timeout)
-    ctl_out, _ = ctl.communicate(timeout=timeout)
+    try:
+        ctl_out, _ = ctl.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        ctl.kill()
+        ctl_out, _ = ctl.communicate()
+        msg = (f"the scripted controller never saw the plant finish; the plant exited with {plant.returncode}:\n"
+               f"{plant_out}\ncontroller:\n{ctl_out}")
+        raise AssertionError(msg) from None
     assert plant.returncode == 0, plant_out
     assert ctl.returncode == 0, ctl_out
     return json.loads(out.read_text()), plant_out
