@@ -4,7 +4,7 @@ at the end (:mod:`fxts_bringup.lifecycle_manager` is the client of their service
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from fxts_bringup.run_outputs import say
 
@@ -75,19 +75,14 @@ def bring_up(graph: Graph, plan: Plan, *, env: dict[str, str], stop: StopSignals
         manager.close()
 
 
-def _back_to_unconfigured(manager: object, nodes: tuple[str, ...]) -> None:
+def _back_to_unconfigured(manager: Any, nodes: tuple[str, ...]) -> None:
     """After a failed bring-up: the nodes on other hosts back to unconfigured, ready for the next
     run (each as far as it got; one that is unreachable stays as it is)."""
     from fxts_bringup.lifecycle_manager import LifecycleError  # noqa: PLC0415
 
     for node in nodes:
         try:
-            state = manager.state(node)  # type: ignore[attr-defined]
-            if state == "active":
-                manager.change([node], "deactivate")  # type: ignore[attr-defined]
-                state = "inactive"
-            if state == "inactive":
-                manager.change([node], "cleanup")  # type: ignore[attr-defined]
+            manager.bring_down([node])
         except LifecycleError:
             continue
 
@@ -102,10 +97,9 @@ def release_remote(graph: Graph, plan: Plan) -> str | None:
 
     graph.manager = None
     try:
-        for transition in ("deactivate", "cleanup"):
-            refused = manager.change(list(plan.remote), transition)
-            if refused:
-                return f"{', '.join(refused)} refused to {transition} at the end of the run"
+        refused = manager.bring_down(plan.remote)
+        if refused:
+            return "; ".join(f"{node} refused to {transition} at the end of the run" for node, transition in refused)
         return None
     except LifecycleError as exc:
         return str(exc)

@@ -120,25 +120,27 @@ class LifecycleManager:
     def state(self, node: str) -> str:
         """The node's current state label (``unconfigured``, ``inactive``, ``active``, ...)."""
         future = self._clients(node)[0].call_async(GetState.Request())  # type: ignore[attr-defined]
-        self._executor.spin_until_future_complete(future, timeout_sec=TRANSITION_TIMEOUT_S)
-        if not future.done():
-            msg = f"{node} did not answer get_state within {TRANSITION_TIMEOUT_S:g} s"
-            raise LifecycleError(msg)
-        return str(future.result().current_state.label)
+        return str(self._answers({node: future}, "get_state")[node].current_state.label)
 
     def change(self, nodes: Sequence[str], transition: str) -> list[str]:
         """Ask every node of ``nodes`` for ``transition`` at once; the nodes that refused it."""
         request = ChangeState.Request()
         request.transition.id = _TRANSITIONS[transition]
         futures = {n: self._clients(n)[1].call_async(request) for n in nodes}  # type: ignore[attr-defined]
+        return [n for n, answer in self._answers(futures, transition).items() if not answer.success]
+
+    def _answers(self, futures: Mapping[str, Any], what: str = "") -> dict[str, Any]:
+        """``{name: answer}`` of ``futures`` (one request each), all within ``TRANSITION_TIMEOUT_S``;
+        LifecycleError names those that did not answer ``what`` in time."""
         deadline = time.monotonic() + TRANSITION_TIMEOUT_S
         while not all(f.done() for f in futures.values()) and time.monotonic() < deadline:
             self._executor.spin_once(timeout_sec=0.02)
         late = [n for n, f in futures.items() if not f.done()]
         if late:
-            msg = f"{', '.join(late)} did not answer {transition} within {TRANSITION_TIMEOUT_S:g} s"
+            asked = f" {what}" if what else ""
+            msg = f"{', '.join(late)} did not answer{asked} within {TRANSITION_TIMEOUT_S:g} s"
             raise LifecycleError(msg)
-        return [n for n, f in futures.items() if not f.result().success]
+        return {n: f.result() for n, f in futures.items()}
 
     def set_parameters(self, node: str, values: Mapping[str, Any]) -> list[str]:
         """Set ``values`` on ``node`` (unconfigured: its configure validates them); the problems,
@@ -163,12 +165,7 @@ class LifecycleManager:
             if not client.wait_for_service(timeout_sec=TRANSITION_TIMEOUT_S):
                 msg = f"{name} is not offered"
                 raise LifecycleError(msg)
-            future = client.call_async(request)
-            self._executor.spin_until_future_complete(future, timeout_sec=TRANSITION_TIMEOUT_S)
-            if not future.done():
-                msg = f"{name} did not answer within {TRANSITION_TIMEOUT_S:g} s"
-                raise LifecycleError(msg)
-            return future.result()
+            return self._answers({name: client.call_async(request)})[name]
         finally:
             self._node.destroy_client(client)
 
@@ -186,6 +183,22 @@ class LifecycleManager:
             if refused:
                 return [(n, "activate") for n in refused]
         return []
+
+    def bring_down(self, nodes: Sequence[str]) -> list[tuple[str, str]]:
+        """Take each node of ``nodes`` back to unconfigured from where it is (active: deactivate,
+        then cleanup; inactive: cleanup), ready for another run. Returns ``[(node, transition)]``
+        of the refusals."""
+        refused: list[tuple[str, str]] = []
+        for node in nodes:
+            state = self.state(node)
+            if state == "active":
+                if self.change([node], "deactivate"):
+                    refused.append((node, "deactivate"))
+                    continue
+                state = "inactive"
+            if state == "inactive" and self.change([node], "cleanup"):
+                refused.append((node, "cleanup"))
+        return refused
 
     def close(self) -> None:
         self._executor.shutdown(timeout_sec=0)
