@@ -293,7 +293,25 @@ def _monitor(graph: Graph, plan: Plan, *, stop: StopSignals, quiet: bool) -> str
 
 
 STATUS_POLL_S = 0.2
-"""How often the progress reads the recorder's status file (it rewrites it every 0.1 s)."""
+"""How often the recorder's status file is read for the progress and the plant's end (the
+recorder rewrites it every 0.1 s)."""
+
+
+def _show(progress: Any, st: dict[str, Any], waited_s: float, rate: RateWindow, now: float) -> None:
+    """The progress as the recorder's status ``st`` tells it."""
+    clock_ns = st.get("clock_ns")
+    if clock_ns is None:
+        if waited_s >= 1.0:  # said once, and only when the wait is noticeable
+            progress.waiting("waiting for the graph to connect")
+        return
+    sim = clock_ns / 1e9
+    # Timed by the recorder's own clock at the write (it rewrites the file every 0.1 s; timing by
+    # when we read it would add up to a poll's jitter to each sample). Its last write comes after
+    # the shutdown, which is not the loop's speed.
+    recording = st.get("state") == "recording"
+    rtf = rate.add(float(st.get("wall_elapsed_s", now)), sim) if recording else rate.rate()
+    progress.update(sim, f"real-time factor {'…' if rtf is None else f'{rtf:.2f}'}, "
+                         f"{st.get('messages', 0):,} messages recorded")
 
 
 def _watch(graph: Graph, plan: Plan, *, stop: StopSignals, progress: Any) -> str | None:
@@ -303,12 +321,6 @@ def _watch(graph: Graph, plan: Plan, *, stop: StopSignals, progress: Any) -> str
     rate = RateWindow()
     plant_name = f"{plan.namespace.rstrip('/')}/segway_sim"
     while True:
-        if graph.manager is not None and plant_name in (_read_status(plan.status_path) or {}).get("final", ()):
-            # The plant has finished: the nodes on other hosts are released now, so that the
-            # recorder (which may be finishing in the plant's process) gets their final counts.
-            problem = release_remote(graph, plan)
-            if problem is not None:
-                return problem
         code = plant.returncode
         if code is not None:
             if code == 0:
@@ -323,22 +335,17 @@ def _watch(graph: Graph, plan: Plan, *, stop: StopSignals, progress: Any) -> str
             return "interrupted (SIGINT/SIGTERM); the recording up to now was kept"
         if now - t0 > plan.timeout_s:
             return f"the run did not finish within {plan.timeout_s:g} s of wall time (--timeout)"
-        if progress is not None and now >= next_poll:
+        if (progress is not None or graph.manager is not None) and now >= next_poll:
             next_poll = now + STATUS_POLL_S
             st = _read_status(plan.status_path) or {}
-            clock_ns = st.get("clock_ns")
-            if clock_ns is None:
-                if now - t0 >= 1.0:  # said once, and only when the wait is noticeable
-                    progress.waiting("waiting for the graph to connect")
-            else:
-                sim = clock_ns / 1e9
-                # Timed by the recorder's own clock at the write (it rewrites the file every 0.1 s;
-                # timing by when we read it would add up to a poll's jitter to each sample). Its
-                # last write comes after the shutdown, which is not the loop's speed.
-                recording = st.get("state") == "recording"
-                rtf = rate.add(float(st.get("wall_elapsed_s", now)), sim) if recording else rate.rate()
-                progress.update(sim, f"real-time factor {'…' if rtf is None else f'{rtf:.2f}'}, "
-                                     f"{st.get('messages', 0):,} messages recorded")
+            if graph.manager is not None and plant_name in st.get("final", ()):
+                # The plant has finished: the nodes on other hosts are released now, so that the
+                # recorder (which may be finishing in the plant's process) gets their final counts.
+                problem = release_remote(graph, plan)
+                if problem is not None:
+                    return problem
+            if progress is not None:
+                _show(progress, st, now - t0, rate, now)
         time.sleep(0.05)
 
 
