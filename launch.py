@@ -27,8 +27,14 @@ import os
 import sys
 from pathlib import Path
 
-from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
 from fxts_analysis.helpfmt import DefaultsHelp
+from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
+from fxts_ros.graph import GRAPH
+
+
+def _names(names: tuple[str, ...]) -> str:
+    """``a, b and c``."""
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} and {names[-1]}"
 
 
 def _domain_default() -> int:
@@ -98,8 +104,8 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--force", action="store_true",
                      help="replace the files of an earlier run in --out (without it such a directory is refused)")
     comp = run.add_argument_group(
-        "composition", "by default one container process hosts the recorder, segway_sim, fxts_planner and "
-        "fxts_controller; they exchange messages in-process and stay visible on their topics")
+        "composition", f"by default one container process hosts {_names(GRAPH.names)}; they exchange their data "
+        "in-process, in the graph's order, and every topic stays visible to outside tools")
     comp.add_argument("--isolated", action="store_true", help="one process per node instead")
     comp.add_argument("--group", dest="groups", action="append", default=[], metavar="NODE,NODE...",
                       type=lambda text: [n.strip() for n in text.split(",") if n.strip()],
@@ -107,10 +113,10 @@ def parser() -> argparse.ArgumentParser:
                            "(e.g. --group fxts_recorder,segway_sim,fxts_controller --group fxts_planner)")
     comp.add_argument("--component", dest="components", action="append", default=[], metavar="NODE=MODULE:CLASS",
                       help="host a class of your own in NODE's place (importable by the node's process, e.g. on "
-                           "PYTHONPATH): a fxts_ros.managed.ManagedComponent for segway_sim, fxts_planner and "
-                           "fxts_controller, a fxts_ros.component.Component for the recorder")
+                           f"PYTHONPATH): a fxts_ros.managed.ManagedComponent for {_names(GRAPH.managed)}, "
+                           "a fxts_ros.component.Component for the others")
     hosts = run.add_argument_group("across hosts", "the graph on more than one machine (see README)")
-    hosts.add_argument("--remote", action="append", default=[], metavar="NODE", choices=["fxts_planner", "fxts_controller"],
+    hosts.add_argument("--remote", action="append", default=[], metavar="NODE", choices=list(GRAPH.remote_able),
                        help="NODE runs on another host (launch.py node NODE --manual there): wait for it, "
                             "set its parameters, drive its lifecycle; repeatable")
     _add_discovery(hosts)
@@ -169,8 +175,7 @@ def parser() -> argparse.ArgumentParser:
     _add_live_domain(hz)
 
     one = command("node", "start one node on its own, joining a running graph (remap it with --ros-args)")
-    one.add_argument("name", metavar="NAME", choices=["segway_sim", "fxts_controller", "fxts_planner", "fxts_recorder"],
-                     help="segway_sim, fxts_controller, fxts_planner or fxts_recorder")
+    one.add_argument("name", metavar="NAME", choices=list(GRAPH.names), help=_names(GRAPH.names))
     one.add_argument("--namespace", default="/", metavar="NS", help="the node's namespace (its relative topics follow)")
     one.add_argument("--manual", action="store_true",
                      help="leave a managed node unconfigured for a lifecycle manager (default: it configures "

@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from fxts_ros.domain import isolated_env, reserve_domain_id
+from fxts_ros.domain import discovery_env, reserve_domain_id
 from fxts_ros.workspace import node_executable
 from segway_sim.integrator import rk4_step
 
@@ -41,7 +41,7 @@ def core_steps_per_s(*, steps: int = 20_000, repeats: int = 7, dt: float = 1e-4)
 def _node_run(params: list[str], *, peer_args: list[str], stop_plant: bool) -> dict[str, float]:
     """Run the plant and a peer on a fresh domain; return the peer's JSON record."""
     with reserve_domain_id() as domain_id, tempfile.TemporaryDirectory() as tmp:
-        env = isolated_env(domain_id)
+        env = discovery_env(domain_id)
         env["PYTHONUNBUFFERED"] = "1"
         out = Path(tmp) / "peer.json"
         peer = subprocess.Popen([sys.executable, __file__, "--peer", "--out", str(out), *peer_args], env=env)

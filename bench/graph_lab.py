@@ -25,7 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fxts_analysis import scenarios
-from fxts_bringup.processes import executable, ros_env
+from fxts_bringup.processes import ros_env
+from fxts_ros.workspace import node_executable as executable
 from fxts_ros.domain import reserve_domain_id
 
 _RATE = re.compile(r"finished after (\d+) steps .* in ([0-9.]+) s of wall time: (\d+) steps/s")

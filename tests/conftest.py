@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from fxts_ros.domain import isolated_env, reserve_domain_id
+from fxts_ros.domain import discovery_env, reserve_domain_id
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -21,7 +21,7 @@ from fxts_ros.workspace import ament_env, node_executable  # noqa: E402,F401  (r
 def ros_env() -> Iterator[dict[str, str]]:
     """Environment of a fresh, localhost-only ROS domain reserved for this test."""
     with reserve_domain_id() as domain_id:
-        env = isolated_env(domain_id, ament_env())
+        env = discovery_env(domain_id, ament_env())
         env["PYTHONUNBUFFERED"] = "1"
         yield env
 

@@ -1,4 +1,4 @@
-"""The in-process bus: who gets what, in which order, and a raising callback named."""
+"""The in-process bus: who gets what, when and in which order, and a raising callback named."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ from rclpy.context import Context
 from rclpy.serialization import deserialize_message
 
 from fxts_ros import qos
+from fxts_ros.cdr import LAYOUTS
 from fxts_ros.intra import Bus, ComponentError, Outlet, Route, Tap
+from fxts_ros.samples import FRAME_ID, StateSample
 
 
 @pytest.fixture
@@ -32,8 +34,10 @@ def test_in_process_subscribers_get_the_object_the_tap_gets_its_cdr_nothing_goes
     bus.taps.append(Tap(tapped.append, "/recorder"))
     msg = SegwayState(step=7, p=1.5)
     out.publish(msg)
-    assert got == [] and bus.pending  # nothing is delivered inside publish
-    assert bus.dispatch() == 3
+    # Message subscribers get the object after the publishing callback returns; the recorder
+    # gets the CDR inside publish.
+    assert got == [] and bus.pending and len(tapped) == 1
+    assert bus.dispatch() == 2
     assert got == [("a", msg), ("b", msg)] and got[0][1] is msg
     (outlet, data, t_ns), = tapped
     assert outlet is out and t_ns > 0 and deserialize_message(data, SegwayState) == msg
@@ -41,6 +45,25 @@ def test_in_process_subscribers_get_the_object_the_tap_gets_its_cdr_nothing_goes
     assert out.subscriber_count() == 3  # two routes and the recorder
     assert sorted(out.local_reader_names()) == ["/a", "/b", "/recorder"]
     assert not bus.is_echo(out.topic, data)  # nothing was sent to DDS
+
+
+def test_a_sample_is_handed_over_inside_publish_and_a_message_reader_gets_the_same_values(node) -> None:  # noqa: ANN001
+    bus = Bus()
+    out = Outlet(bus, node.create_publisher(SegwayState, "segway/state", qos.STREAM), owner="/plant")
+    samples: list[StateSample] = []
+    msgs: list[SegwayState] = []
+    bus.add_route(Route(out.topic, samples.append, "/controller"), direct=True)
+    bus.add_route(Route(out.topic, msgs.append, "/user_node"))
+    tapped: list[tuple[Outlet, bytes, int]] = []
+    bus.taps.append(Tap(tapped.append, "/recorder"))
+    sample = StateSample(1_200_000_000, 12000, 0.5, -0.25, 0.125, 2.0, 3.5, True, FRAME_ID)
+    out.publish_sample(sample)
+    assert samples == [sample] and msgs == []  # the sample at once, the message when dispatched
+    bus.dispatch()
+    (msg,) = msgs
+    assert LAYOUTS[SegwayState].from_msg(msg) == sample
+    assert deserialize_message(tapped[0][1], SegwayState) == msg
+    assert out.subscriber_count() == 3
 
 
 def test_what_a_callback_publishes_is_delivered_in_the_same_dispatch_in_order(node) -> None:  # noqa: ANN001

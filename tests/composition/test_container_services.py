@@ -21,7 +21,9 @@ from rclpy.parameter import Parameter
 from fxts_controller.node import ControllerNode
 from fxts_planner.node import PlannerNode
 from fxts_ros import qos, topics
-from fxts_ros.container import Container, StopFlag
+from fxts_ros.container import Container
+from fxts_ros.process import loop_for
+from fxts_ros.stop import StopSignals
 
 DOMAIN = 229
 
@@ -35,8 +37,8 @@ def composed():  # noqa: ANN201
     planner = container.add(PlannerNode)
     container.wire()
     assert container.bring_up() is None
-    stop = StopFlag()
-    loop = threading.Thread(target=container.spin, args=(stop,), daemon=True)
+    stop = StopSignals()  # not entered: the test sets it
+    loop = threading.Thread(target=loop_for(container).run, args=(stop,), daemon=True)
     loop.start()
     yield ctl, planner
     stop.requested = True

@@ -2,12 +2,15 @@
 
 A container in the test's own process (its own rclpy context and domain) hosts the real nodes and
 a scripted component that publishes states and plans through the in-process bus, so bursts and
-out-of-sequence states arrive exactly as scripted, with no DDS timing involved.
+out-of-sequence states arrive exactly as scripted, with no DDS timing involved. The planner reads
+the scripted states as it would a full-rate state stream remapped onto its boundary-state input;
+in realtime it solves in a process of its own, so its plans are waited for.
 """
 
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 import rclpy
@@ -30,6 +33,7 @@ class ScriptedPlant(Component):
     def __init__(self, *, host: Container) -> None:
         super().__init__("scripted_plant", host=host)
         self.states = self.stream_publisher(SegwayState, topics.STATE, qos.STREAM)
+        self.boundary = self.stream_publisher(SegwayState, topics.BOUNDARY_STATE, qos.REFERENCE)
         self.refs = self.stream_publisher(PlannerReference, topics.REFERENCE, qos.REFERENCE)
         self.cmds: list[VoltageCommand] = []
         self.plans: list[PlannerReference] = []
@@ -42,6 +46,7 @@ class ScriptedPlant(Component):
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(t, 1_000_000_000)
         m.header.frame_id = "base_link"
         self.states.publish(m)
+        self.boundary.publish(m)
 
     def plan(self, period: int) -> None:
         r = PlannerReference(period=period, step=period * 2000, period_s=0.2, z_reset=[0.0] * 4,
@@ -66,14 +71,20 @@ def hosted(request):  # noqa: ANN201
     rclpy.shutdown(context=ctx)
 
 
-def _settle(container: Container, now: float = 0.0) -> None:
-    """Deliver and poll until nothing moves (one pass of the container's loop, repeated)."""
-    for _ in range(10):
-        moved = container.bus.dispatch()
-        for c in container.components:
-            c.poll(now)
-        if not (moved or container.bus.pending):
+def _settle(container: Container, now: float = 0.0, *, until=None, timeout_s: float = 60.0) -> None:  # noqa: ANN001
+    """Deliver and poll until nothing moves (one pass of the container's loop, repeated), and until
+    ``until()`` (a plan from the planner's own process) within ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        for _ in range(10):
+            moved = container.bus.dispatch()
+            for c in container.components:
+                c.poll(now)
+            if not (moved or container.bus.pending):
+                break
+        if until is None or until() or time.monotonic() > deadline:
             return
+        time.sleep(0.001)
 
 
 @pytest.mark.parametrize("hosted", [ControllerNode], indirect=True)
@@ -118,11 +129,11 @@ def test_realtime_controller_follows_the_stream_again_after_a_forged_jump_ahead(
 def test_realtime_planner_plans_on_the_first_state_at_or_after_each_boundary(hosted) -> None:
     container, plant, planner = hosted
     plant.state(0)  # on the boundary of period 0
-    _settle(container)
+    _settle(container, until=lambda: len(plant.plans) == 1)
     plant.state(1999)  # still period 0: nothing
     plant.state(2003)  # period 1, 0.3 ms after its boundary: planned, and counted late
     plant.state(2004)  # period 1 again: nothing
-    _settle(container)
+    _settle(container, until=lambda: len(plant.plans) == 2)
     assert [(int(p.period), int(p.step)) for p in plant.plans] == [(0, 0), (1, 2003)]
     assert planner.diag.counters["late_periods"] == 1
     assert planner.diag.counters["plans"] == 2

@@ -22,10 +22,12 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from fxts_ros.graph import GRAPH
 
 __all__ = ["NODES", "Scenario", "ScenarioError", "Numbers", "builtin_names", "load", "nearest"]
 
-NODES = ("segway_sim", "fxts_planner", "fxts_controller")
+NODES = GRAPH.with_parameters
+"""The nodes a scenario has a section for (the graph's nodes with a parameter table)."""
 LAUNCH_KEY = "fxts_launch"
 LAUNCH_KEYS = ("name", "description", "duration_s", "base")
 """What a scenario's ``fxts_launch`` section may hold."""
@@ -50,7 +52,7 @@ def builtin_names() -> list[str]:
 
 def node_table(node: str) -> dict[str, Any]:
     """``{param: default}`` of a node, from its own ``PARAMS`` table (ROS-free: ``NODE.parameters``)."""
-    module = importlib.import_module(f"{node}.parameters")
+    module = importlib.import_module(GRAPH[node].parameters or f"{node}.parameters")
     return {p.name: p.default for p in module.PARAMS}
 
 
@@ -288,15 +290,17 @@ def load(
         msg = f"duration must be a positive number of simulated seconds, got {duration!r}"
         raise ScenarioError(msg)
     params["segway_sim"]["duration_s"] = float(duration)
-    # At least the graph's own three readers; a user may ask for more (a tool of their own).
-    params["segway_sim"]["expected_subscribers"] = max(3, int(params["segway_sim"].get("expected_subscribers", 0)))
-    # By name too: the controller and planner read the state VOLATILE, so one that matched after
-    # state 0 would never see it; an outside subscriber must not be counted in its place.
-    params["segway_sim"]["expected_readers"] = ["fxts_controller", "fxts_planner", "fxts_recorder"]
     # Nothing a node sends before the recorder has matched it may depend on TRANSIENT_LOCAL alone
-    # (a node killed early would take its history along): every stream waits for its readers.
-    params["fxts_controller"]["expected_subscribers"] = [2, 1]  # voltage: plant, recorder; status: recorder
-    params["fxts_planner"]["expected_subscribers"] = 2  # controller, recorder
+    # (a node killed early would take its history along): every stream waits for its readers, as
+    # the graph names them (by name too for the plant's: the controller and planner read VOLATILE,
+    # so one that matched after the first state would never see it, and an outside subscriber must
+    # not be counted in its place). A user may ask the plant for more (a tool of their own).
+    asked = int(params["segway_sim"].get("expected_subscribers", 0))
+    for node, gate in GRAPH.start_gates().items():
+        params[node].update(gate)
+    params["segway_sim"]["expected_subscribers"] = max(asked, int(params["segway_sim"]["expected_subscribers"]))
+    # The plant publishes the state of every planning instant for the planner.
+    params["segway_sim"]["period_s"] = params["fxts_planner"].get("period_s", tables["fxts_planner"]["period_s"])
     params["fxts_controller"]["lockstep"] = sim_mode == "lockstep"
     params["fxts_planner"]["lockstep"] = sim_mode == "lockstep"
     scenario = Scenario(

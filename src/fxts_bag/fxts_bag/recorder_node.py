@@ -55,9 +55,9 @@ from fxts_bag import bagqos, foxglove_bridge, msgdefs
 from fxts_bag.final_counts import FinalCounts
 from fxts_bag.own_messages import in_namespace, owner_filter, publishers_in
 from fxts_bag.recorded_topics import DdsTopic, LocalTopic, import_type, known_topics
-from fxts_ros import container, diagnostics, topics
+from fxts_ros import diagnostics, process, topics
 from fxts_ros.component import Component
-from fxts_ros.container import Container
+from fxts_ros.host import Host
 from fxts_ros.intra import Outlet, Tap
 from fxts_ros.params import Param, declare
 
@@ -108,7 +108,7 @@ class Recorder(Component):
 
     serves_executor = False  # no timers, no parameter services: nothing for the executor
 
-    def __init__(self, *, host: Container) -> None:
+    def __init__(self, *, host: Host) -> None:
         super().__init__("fxts_recorder", host=host, start_parameter_services=False)
         values = declare(self, PARAMS)
         if not values["out"]:
@@ -174,7 +174,7 @@ class Recorder(Component):
     # --- in-process messages -----------------------------------------------------------------
 
     def _on_local(self, item: tuple[Outlet, bytes, int]) -> None:
-        """A message published in this process (the bus serialised it once for every reader)."""
+        """A message published in this process (serialised once for every reader)."""
         outlet, data, t_ns = item
         topic = self._local.get(outlet.topic)
         if topic is None:
@@ -488,7 +488,7 @@ class Recorder(Component):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point ``fxts_recorder``: the recorder alone in its process."""
-    return container.run([Recorder], args)
+    return process.run([Recorder], args)
 
 
 if __name__ == "__main__":

@@ -5,13 +5,13 @@ from __future__ import annotations
 import os
 import signal
 
-from fxts_ros.domain import isolated_env
+from fxts_ros.domain import discovery_env
 from fxts_ros.workspace import ament_env
 
 
 def use_domain(domain_id: int) -> None:
     """Point this process (before ``rclpy.init``) at ``domain_id`` with localhost discovery."""
-    os.environ.update(isolated_env(domain_id, ament_env()))
+    os.environ.update(discovery_env(domain_id, ament_env()))
 
 
 class Stop:

@@ -9,7 +9,8 @@ from typing import TYPE_CHECKING, Any
 from fxts_bringup.run_outputs import say
 
 if TYPE_CHECKING:
-    from fxts_bringup.launcher import Graph, Plan, StopSignals
+    from fxts_bringup.launcher import Plan, Processes
+    from fxts_ros.stop import StopSignals
 
 __all__ = ["NODES_READY_TIMEOUT_S", "RunFailed", "bring_up", "release_remote"]
 
@@ -21,26 +22,27 @@ class RunFailed(RuntimeError):
     """The run itself failed (a node died, a timeout); the message is one line for the user."""
 
 
-def bring_up(graph: Graph, plan: Plan, *, env: dict[str, str], stop: StopSignals) -> None:
+def bring_up(procs: Processes, plan: Plan, *, env: dict[str, str], stop: StopSignals) -> None:
     """Take the managed nodes to active through their lifecycle services; a remote node first gets
     the scenario's parameters. Raises RunFailed. With remote nodes the manager stays (in
-    ``graph.manager``) to release them at the end."""
-    from fxts_bringup.lifecycle_manager import MANAGED, LifecycleError, LifecycleManager  # noqa: PLC0415
+    ``procs.manager``) to release them at the end."""
+    from fxts_bringup.lifecycle_manager import LifecycleError, LifecycleManager  # noqa: PLC0415
 
     def alive() -> str | None:
-        if stop.raised:
+        if stop.requested:
             return "interrupted (SIGINT/SIGTERM) while the nodes were starting"
-        for name, child in graph.processes.items():
+        for name, child in procs.processes.items():
             if child.returncode is not None:
                 return (f"{name} exited with code {child.returncode} while starting "
                         f"(see {child.log_path}): {child.tail(1)}")
         return None
 
     t0 = time.monotonic()
-    manager = LifecycleManager(int(env["ROS_DOMAIN_ID"]), namespace=plan.namespace, env=env)
+    managed = plan.graph.managed
+    manager = LifecycleManager(int(env["ROS_DOMAIN_ID"]), namespace=plan.namespace, env=env, graph=plan.graph)
     try:
         try:
-            manager.wait_for(MANAGED, timeout_s=NODES_READY_TIMEOUT_S, alive=alive)
+            manager.wait_for(managed, timeout_s=NODES_READY_TIMEOUT_S, alive=alive)
         except LifecycleError as exc:
             if plan.remote:
                 raise LifecycleError(f"{exc} (a --remote node is started on its host with "
@@ -55,22 +57,22 @@ def bring_up(graph: Graph, plan: Plan, *, env: dict[str, str], stop: StopSignals
             problems = manager.set_parameters(node, plan.scenario.params[node])
             if problems:
                 raise LifecycleError(f"{node} refused the scenario's parameters: {problems[0]}")
-        refused = manager.bring_up(MANAGED)
+        refused = manager.bring_up(managed)
         if refused:
             node, transition = refused[0]
             if node in plan.remote:
                 msg = f"{node} (on another host) refused to {transition}: see its own output"
             else:
-                child = graph.of(node)
+                child = procs.of(node)
                 msg = f"{node} refused to {transition} (see {child.log_path}): {child.tail(1)}"
             raise LifecycleError(msg)
     except LifecycleError as exc:
         _back_to_unconfigured(manager, plan.remote)
         manager.close()
         raise RunFailed(str(exc)) from None
-    say(f"{', '.join(MANAGED)} configured and active (lifecycle bring-up {time.monotonic() - t0:.2f} s)")
+    say(f"{', '.join(managed)} configured and active (lifecycle bring-up {time.monotonic() - t0:.2f} s)")
     if plan.remote:
-        graph.manager = manager
+        procs.manager = manager
     else:
         manager.close()
 
@@ -87,15 +89,15 @@ def _back_to_unconfigured(manager: Any, nodes: tuple[str, ...]) -> None:
             continue
 
 
-def release_remote(graph: Graph, plan: Plan) -> str | None:
+def release_remote(procs: Processes, plan: Plan) -> str | None:
     """Deactivate the remote nodes (their diagnostics then give their final counts) and clean them
     up for the next run. Returns a problem, or None."""
-    manager = graph.manager
+    manager = procs.manager
     if manager is None:
         return None
     from fxts_bringup.lifecycle_manager import LifecycleError  # noqa: PLC0415
 
-    graph.manager = None
+    procs.manager = None
     try:
         refused = manager.bring_down(plan.remote)
         if refused:

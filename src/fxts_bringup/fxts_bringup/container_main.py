@@ -1,13 +1,17 @@
-"""``fxts_container``: one process hosting any subset of the fxts nodes (a component container).
+"""``fxts_container``: one process hosting any set of the graph's nodes (a component container).
 
-    fxts_container ROLE[=MODULE:CLASS] [ROLE ...] [--ros-args ...]
+    fxts_container [--whole-graph] ROLE[=MODULE:CLASS] [ROLE ...] [--ros-args ...]
 
-ROLE is ``fxts_recorder``, ``segway_sim``, ``fxts_planner`` or ``fxts_controller``; ``=MODULE:CLASS``
-hosts a :class:`fxts_ros.component.Component` subclass of your own in that role instead (a
-controller to swap in, say). Whatever the order given, the nodes are created recorder first, then
-plant, planner and controller, and finished in reverse: the recorder finalises the bag last.
-``--ros-args`` apply to every node of the process: ``-p NODE:PARAM:=VALUE`` or a parameter file's
-``NODE:`` section targets one node, ``-p PARAM:=VALUE`` every node that declares PARAM.
+ROLE is a node of the graph (``fxts_ros.graph.GRAPH``: fxts_recorder, segway_sim, fxts_planner,
+fxts_controller); ``=MODULE:CLASS`` hosts a :class:`fxts_ros.component.Component` subclass of
+your own in that role instead (a controller to swap in, say), or a node the graph does not have
+(a monitor of your own). The graph's nodes are created in the graph's order whatever the order
+given (the recorder first: its subscriptions exist before anything is published), others after
+them in the order given, and all are finished in reverse. ``--whole-graph``: these nodes are the
+whole graph (the default when every node of the graph is named), so every subscriber outside the
+process is a tool. ``--ros-args`` apply to every node of the process: ``-p NODE:PARAM:=VALUE`` or a
+parameter file's ``NODE:`` section targets one node, ``-p PARAM:=VALUE`` every node that declares
+PARAM.
 """
 
 from __future__ import annotations
@@ -18,32 +22,24 @@ from collections.abc import Sequence
 
 from rclpy.utilities import remove_ros_args
 
-from fxts_ros import container
+from fxts_ros import process
 from fxts_ros.component import Component
+from fxts_ros.graph import GRAPH, Graph
 
-__all__ = ["COMPONENTS", "ROLES", "load", "main"]
-
-COMPONENTS = {
-    "fxts_recorder": "fxts_bag.recorder_node:Recorder",
-    "segway_sim": "segway_sim.node:SegwaySimNode",
-    "fxts_planner": "fxts_planner.node:PlannerNode",
-    "fxts_controller": "fxts_controller.node:ControllerNode",
-}
-ROLES = tuple(COMPONENTS)
-"""Creation order (the recorder's subscriptions exist before anything is published)."""
+__all__ = ["SpecError", "load", "main"]
 
 
 class SpecError(ValueError):
     """A component named on the command line cannot be hosted; the message says why."""
 
 
-def load(spec: str) -> tuple[str, type[Component]]:
-    """``(role, class)`` of ``ROLE`` or ``ROLE=MODULE:CLASS``."""
+def load(spec: str, graph: Graph = GRAPH) -> tuple[str, type[Component]]:
+    """``(role, class)`` of ``ROLE`` (a node of ``graph``) or ``NAME=MODULE:CLASS``."""
     role, _, target = spec.partition("=")
-    if role not in COMPONENTS:
-        msg = f"unknown node {role!r}: choose from {', '.join(ROLES)}"
+    if role not in graph and not target:
+        msg = f"unknown node {role!r}: choose from {', '.join(graph.names)}, or give NAME=MODULE:CLASS"
         raise SpecError(msg)
-    target = target or COMPONENTS[role]
+    target = target or graph[role].component
     module_name, _, class_name = target.partition(":")
     if not module_name or not class_name:
         msg = f"{spec!r}: give the class as MODULE:CLASS"
@@ -62,6 +58,8 @@ def load(spec: str) -> tuple[str, type[Component]]:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv if argv is None else argv)
     ours = remove_ros_args(argv)[1:]
+    whole = "--whole-graph" in ours
+    ours = [a for a in ours if a != "--whole-graph"]
     if not ours or any(a in ("-h", "--help") for a in ours):
         print(__doc__.strip())
         return 0 if ours else 2
@@ -73,9 +71,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if len(chosen) != len(ours):
         print("fxts_container: a role was named twice", file=sys.stderr)
         return 2
-    factories = [chosen[role] for role in ROLES if role in chosen]
-    # Hosting every role, the process is the whole graph: outside subscribers are tools.
-    return container.run(factories, argv, prog="fxts_container", outside_are_tools=len(chosen) == len(ROLES))
+    order = [r for r in GRAPH.names if r in chosen] + [r for r in chosen if r not in GRAPH]
+    whole = whole or all(r in chosen for r in GRAPH.names)
+    # Hosting the whole graph, the process is every reader that matters: outside subscribers are tools.
+    return process.run([chosen[r] for r in order], argv, prog="fxts_container", outside_are_tools=whole)
 
 
 if __name__ == "__main__":

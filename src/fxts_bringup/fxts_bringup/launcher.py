@@ -37,16 +37,17 @@ from typing import Any
 import yaml
 
 from fxts_analysis import scenarios
+from fxts_analysis.progress import Progress, RateWindow
 from fxts_bag.foxglove_bridge import check_port
 from fxts_bringup.bring_up import RunFailed, bring_up, release_remote
-from fxts_bringup.processes import Child, Group, executable, ros_env
-from fxts_analysis.progress import Progress, RateWindow
+from fxts_bringup.processes import Child, Group, ros_env
+from fxts_bringup.run_options import CONTAINER_EXE, Options, check_namespace, composition
 from fxts_bringup.run_outputs import repair_in_place, say, write_outputs, write_summary
-from fxts_bringup.run_options import (
-    COMPOSED, CONTAINER_EXE, NODE_EXES, NODES, STOP_ORDER, Options, check_namespace, composition,
-)
 from fxts_bringup.rundir import prepare_output_dir
 from fxts_ros.domain import EPHEMERAL_PORT_IDS, check_domain_id, reserve_domain_id
+from fxts_ros.graph import GRAPH, Graph
+from fxts_ros.stop import StopSignals
+from fxts_ros.workspace import node_executable
 
 RECORDER_READY_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 15.0
@@ -74,10 +75,12 @@ class Plan:
     namespace: str = "/"
     remote: tuple[str, ...] = ()
     """Nodes on other hosts (see :attr:`Options.remote`)."""
+    graph: Graph = GRAPH
+    """The run's nodes."""
 
 
 @dataclass
-class Graph:
+class Processes:
     """The started processes by name, and which one hosts each node."""
 
     processes: dict[str, Child] = field(default_factory=dict)
@@ -87,34 +90,14 @@ class Graph:
     """``time.monotonic()`` just before the nodes were started (the run's wall time counts from it)."""
     manager: Any = None
     """The lifecycle manager, kept while nodes on other hosts must be released at the end."""
+    plant_name: str = GRAPH.plant.name
 
     def of(self, node: str) -> Child:
         return self.processes[self.host[node]]
 
     @property
     def plant(self) -> Child:
-        return self.of("segway_sim")
-
-
-class StopSignals:
-    """SIGINT/SIGTERM set :attr:`raised` instead of raising, so the run stops in order; the
-    previous handlers come back on exit."""
-
-    def __init__(self) -> None:
-        self.raised = False
-        self._old: dict[int, Any] = {}
-
-    def _on_signal(self, _signum: int, _frame: object) -> None:
-        self.raised = True
-
-    def __enter__(self) -> StopSignals:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._old[sig] = signal.signal(sig, self._on_signal)
-        return self
-
-    def __exit__(self, *_exc: object) -> None:
-        for sig, handler in self._old.items():
-            signal.signal(sig, handler)
+        return self.of(self.plant_name)
 
 
 def _read_status(path: Path) -> dict[str, Any] | None:
@@ -158,21 +141,21 @@ def run(opts: Options) -> int:
             # signal handlers and the domain id are given back.
             group = stack.enter_context(Group())
             env = ros_env(domain_id, discovery=opts.discovery, peers=opts.peers)
-            graph = _start(group, plan, env=env, stop=stop)
+            procs = _start(group, plan, env=env, stop=stop)
             if plan.remote:
                 say(f"{', '.join(plan.remote)} joined from another host")
             _say_live_view(plan)
             try:
-                failure = _monitor(graph, plan, stop=stop, quiet=opts.quiet)
+                failure = _monitor(procs, plan, stop=stop, quiet=opts.quiet)
                 if failure is not None:
                     say(f"stopping the run: {failure}")
             finally:
-                wall_time_s = time.monotonic() - graph.started_at
-                released = release_remote(graph, plan)
-                failure = _stop(graph, failure=failure or released)
+                wall_time_s = time.monotonic() - procs.started_at
+                released = release_remote(procs, plan)
+                failure = _stop(procs, plan.graph, failure=failure or released)
         except RunFailed as exc:
             failure = str(exc)
-    return _report(plan, failure=failure, interrupted=stop.raised, wall_time_s=wall_time_s, plots=opts.plots)
+    return _report(plan, failure=failure, interrupted=stop.requested, wall_time_s=wall_time_s, plots=opts.plots)
 
 
 def _prepare(opts: Options) -> Plan:
@@ -184,7 +167,7 @@ def _prepare(opts: Options) -> Plan:
                               mode=opts.mode)
     processes = composition(opts)
     for role, target in opts.components.items():
-        _check_component(role, target, remote=opts.remote)
+        _check_component(role, target, remote=opts.remote, graph=opts.graph)
     if opts.domain_id is not None:
         check_domain_id(opts.domain_id)
     check_namespace(opts.namespace)
@@ -211,67 +194,75 @@ def _prepare(opts: Options) -> Plan:
     # The recorder's own parameters go in a file of their own: params.yaml stays a scenario that
     # ``--scenario DIR/params.yaml`` runs again.
     recorder_params = out / "recorder.yaml"
-    recorder_key = "fxts_recorder" if ns == "/" else f"{ns}/fxts_recorder"
+    recorder_name = opts.graph.recorder.name  # type: ignore[union-attr]
+    recorder_key = recorder_name if ns == "/" else f"{ns}/{recorder_name}"
     recorder: dict[str, Any] = {"out": str(bag), "status_file": str(status_path), "chunk_size": RECORDER_CHUNK_BYTES}
     if opts.remote:  # their final diagnostics come when the launcher releases them, at the end
         recorder["expect_final"] = [f"{ns.rstrip('/')}/{n}" for n in opts.remote]
     if opts.foxglove is not None:  # the recorder serves the live view (fxts_bag.foxglove_bridge)
         recorder |= {"foxglove_port": opts.foxglove, "foxglove_max_hz": float(opts.foxglove_max_hz)}
     recorder_params.write_text(yaml.safe_dump({recorder_key: {"ros__parameters": recorder}}, sort_keys=False))
+    graph = opts.graph
+    for role, target in opts.components.items():
+        graph = graph.replaced(role, component=target)
     argv: dict[str, list[str]] = {}
+    whole = len(processes) == 1 and not opts.remote
     for name, nodes in processes.items():
-        if len(nodes) == 1 and nodes[0] not in opts.components:
-            cmd = [str(executable(*NODE_EXES[nodes[0]]))]
+        role = graph[nodes[0]]
+        if len(nodes) == 1 and role.component == opts.graph[role.name].component and role.executable:
+            cmd = [str(node_executable(role.package, role.executable))]  # the node's own entry point
         else:
-            cmd = [str(executable(*CONTAINER_EXE))]
-            cmd += [f"{n}={opts.components[n]}" if n in opts.components else n for n in nodes]
+            cmd = [str(node_executable(*CONTAINER_EXE)), *(["--whole-graph"] if whole else [])]
+            # Named with its class where it is not the default graph's: the container then hosts it.
+            cmd += [n if n in GRAPH and graph[n].component == GRAPH[n].component else f"{n}={graph[n].component}"
+                    for n in nodes]
         remap = ["-r", f"__ns:={ns}"] if ns != "/" else []
         argv[name] = [*cmd, "--ros-args", *remap, "--params-file", str(node_params),
                       "--params-file", str(recorder_params)]
     timeout_s = opts.timeout_s if opts.timeout_s is not None else 60.0 + 60.0 * scenario.duration_s
     return Plan(scenario=scenario, numbers=scenario.numbers(), processes=processes, argv=argv, out=out, bag=bag,
                  params=params, status_path=status_path, timeout_s=timeout_s, namespace=opts.namespace,
-                 remote=tuple(opts.remote))
+                 remote=tuple(opts.remote), graph=graph)
 
 
-def _check_component(role: str, target: str, *, remote: list[str]) -> None:
+def _check_component(role: str, target: str, *, remote: list[str], graph: Graph) -> None:
     """Raise ValueError (one line) unless ``--component role=target`` can be hosted in this run."""
     from fxts_bringup.container_main import load  # noqa: PLC0415 - imports rclpy
-    from fxts_bringup.lifecycle_manager import MANAGED  # noqa: PLC0415
     from fxts_ros.managed import ManagedComponent  # noqa: PLC0415
 
     if role in remote:
         msg = f"--component {role}=...: --remote puts {role} on another host"
         raise ValueError(msg)
     _role, cls = load(f"{role}={target}")  # SpecError (a ValueError) names what cannot be hosted
-    if role in MANAGED and not issubclass(cls, ManagedComponent):
+    if role in graph.managed and not issubclass(cls, ManagedComponent):
         msg = (f"--component {role}={target}: {role} is a managed node (the run configures and activates it): "
                "subclass fxts_ros.managed.ManagedComponent, not Component")
         raise ValueError(msg)
 
 
-def _start(group: Group, plan: Plan, *, env: dict[str, str], stop: StopSignals) -> Graph:
+def _start(group: Group, plan: Plan, *, env: dict[str, str], stop: StopSignals) -> Processes:
     """The recorder's process, then (once it is ready) the others. Raises RunFailed."""
     logs = plan.out / "logs"
-    graph = Graph(host={n: p for p, nodes in plan.processes.items() for n in nodes})
-    first = graph.host["fxts_recorder"]
-    recorder = graph.processes[first] = group.start(first, plan.argv[first], env=env, log_dir=logs)
+    procs = Processes(host={n: p for p, nodes in plan.processes.items() for n in nodes},
+                      plant_name=plan.graph.plant.name)
+    first = procs.host[plan.graph.recorder.name]  # type: ignore[union-attr]
+    recorder = procs.processes[first] = group.start(first, plan.argv[first], env=env, log_dir=logs)
     deadline = time.monotonic() + RECORDER_READY_TIMEOUT_S
     while (_read_status(plan.status_path) or {}).get("state") not in ("ready", "recording", "done"):
         if recorder.returncode is not None:
             msg = (f"{first} exited with code {recorder.returncode} before the recorder was ready "
                    f"(see {recorder.log_path}): {recorder.tail(1)}")
             raise RunFailed(msg)
-        if time.monotonic() > deadline or stop.raised:
+        if time.monotonic() > deadline or stop.requested:
             msg = f"the recorder was not ready within {RECORDER_READY_TIMEOUT_S:g} s"
             raise RunFailed(msg)
         time.sleep(0.02)
-    graph.started_at = time.monotonic()
+    procs.started_at = time.monotonic()
     for name in plan.processes:  # in start order (composition() orders them by their first node)
         if name != first:
-            graph.processes[name] = group.start(name, plan.argv[name], env=env, log_dir=logs)
-    bring_up(graph, plan, env=env, stop=stop)
-    return graph
+            procs.processes[name] = group.start(name, plan.argv[name], env=env, log_dir=logs)
+    bring_up(procs, plan, env=env, stop=stop)
+    return procs
 
 
 def _say_live_view(plan: Plan) -> None:
@@ -283,13 +274,13 @@ def _say_live_view(plan: Plan) -> None:
             "Layouts -> Import from file -> docs/foxglove/fxts_layout.json")
 
 
-def _monitor(graph: Graph, plan: Plan, *, stop: StopSignals, quiet: bool) -> str | None:
+def _monitor(procs: Processes, plan: Plan, *, stop: StopSignals, quiet: bool) -> str | None:
     """Wait for the plant to finish, showing progress (:mod:`fxts_analysis.progress`: a bar on a
     terminal, a line a second elsewhere). Returns a failure or None."""
 
     with Progress(plan.scenario.duration_s, label="t", unit="s sim", count_text=lambda v: f"{v:.3f}",
                   total_text=f"{plan.scenario.duration_s:g}", prefix="[launch] ") as progress:
-        return _watch(graph, plan, stop=stop, progress=None if quiet else progress)
+        return _watch(procs, plan, stop=stop, progress=None if quiet else progress)
 
 
 STATUS_POLL_S = 0.2
@@ -314,34 +305,34 @@ def _show(progress: Any, st: dict[str, Any], waited_s: float, rate: RateWindow, 
                          f"{st.get('messages', 0):,} messages recorded")
 
 
-def _watch(graph: Graph, plan: Plan, *, stop: StopSignals, progress: Any) -> str | None:
-    plant = graph.plant
+def _watch(procs: Processes, plan: Plan, *, stop: StopSignals, progress: Any) -> str | None:
+    plant = procs.plant
     t0 = time.monotonic()
     next_poll = t0 + STATUS_POLL_S
     rate = RateWindow()
-    plant_name = f"{plan.namespace.rstrip('/')}/segway_sim"
+    plant_name = f"{plan.namespace.rstrip('/')}/{procs.plant_name}"
     while True:
         code = plant.returncode
         if code is not None:
             if code == 0:
                 return None
-            return f"{graph.host['segway_sim']} exited with code {code} (see {plant.log_path}): {plant.tail(1)}"
-        for name, child in graph.processes.items():
+            return f"{procs.host[procs.plant_name]} exited with code {code} (see {plant.log_path}): {plant.tail(1)}"
+        for name, child in procs.processes.items():
             if child is not plant and child.returncode is not None:
                 return (f"{name} exited with code {child.returncode} while the run was going "
                         f"(see {child.log_path}): {child.tail(1)}")
         now = time.monotonic()
-        if stop.raised:
+        if stop.requested:
             return "interrupted (SIGINT/SIGTERM); the recording up to now was kept"
         if now - t0 > plan.timeout_s:
             return f"the run did not finish within {plan.timeout_s:g} s of wall time (--timeout)"
-        if (progress is not None or graph.manager is not None) and now >= next_poll:
+        if (progress is not None or procs.manager is not None) and now >= next_poll:
             next_poll = now + STATUS_POLL_S
             st = _read_status(plan.status_path) or {}
-            if graph.manager is not None and plant_name in st.get("final", ()):
+            if procs.manager is not None and plant_name in st.get("final", ()):
                 # The plant has finished: the nodes on other hosts are released now, so that the
                 # recorder (which may be finishing in the plant's process) gets their final counts.
-                problem = release_remote(graph, plan)
+                problem = release_remote(procs, plan)
                 if problem is not None:
                     return problem
             if progress is not None:
@@ -349,30 +340,31 @@ def _watch(graph: Graph, plan: Plan, *, stop: StopSignals, progress: Any) -> str
         time.sleep(0.05)
 
 
-def _stop(graph: Graph, *, failure: str | None) -> str | None:
+def _stop(procs: Processes, graph: Graph, *, failure: str | None) -> str | None:
     """SIGINT to every process still running, the recorder's last (it drains and finalises).
 
     Returns ``failure``, or the first shutdown problem when there was none.
     """
     order: list[str] = []
-    for node in STOP_ORDER:
-        name = graph.host.get(node)
+    for node in graph.stop_order:
+        name = procs.host.get(node)
         if name is not None and name not in order:
             order.append(name)
-    recorder = order.pop(order.index(graph.host["fxts_recorder"]))
+    recorder = order.pop(order.index(procs.host[graph.recorder.name]))  # type: ignore[union-attr]
     for name in order:
-        graph.processes[name].signal(signal.SIGINT)
+        procs.processes[name].signal(signal.SIGINT)
     # A plant alone in its process exits 1 after its own failure, which _monitor reported already.
-    plant_alone = [n for n, p in graph.host.items() if p == graph.host["segway_sim"]] == ["segway_sim"]
+    plant = procs.plant_name
+    plant_alone = [n for n, p in procs.host.items() if p == procs.host[plant]] == [plant]
     for name in [*order, recorder]:
-        child = graph.processes[name]
+        child = procs.processes[name]
         timeout_s = RECORDER_STOP_TIMEOUT_S if name == recorder else STOP_TIMEOUT_S
         code = child.stop(timeout_s)
         if failure is not None:
             continue
         if child.killed:
             failure = f"{name} did not stop within {timeout_s:g} s of SIGINT and was killed"
-        elif code not in (0, -signal.SIGINT) and not (plant_alone and child is graph.plant):
+        elif code not in (0, -signal.SIGINT) and not (plant_alone and child is procs.plant):
             failure = f"{name} exited with code {code} at shutdown (see {child.log_path}): {child.tail(1)}"
     return failure
 

@@ -1,10 +1,11 @@
 """The launcher's lifecycle manager: takes a run's managed nodes to active through their services.
 
 As nav2's lifecycle manager does, it is a plain client of the standard services
-(``<node>/get_state``, ``<node>/change_state``): it waits until every node answers, configures
-them all at once, then activates the controller and the planner, and the plant last (the plant's
-first state must find both acting on it). The nodes may live in any process of the run, or on
-another host of its domain: the manager only sees services.
+(``<node>/get_state``, ``<node>/change_state``): it waits until every node answers, then takes
+them through the graph's sequence (:mod:`fxts_ros.lifecycle_sequence`, the one the container uses
+for the nodes it hosts: configure all, activate wave by wave, the plant last, so that its first
+state finds everyone acting on it). The nodes may live in any process of the run, or on another
+host of its domain: the manager only sees services.
 """
 
 from __future__ import annotations
@@ -26,16 +27,15 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from fxts_ros.domain import isolated_env
+from fxts_ros import lifecycle_sequence
+from fxts_ros.domain import discovery_env
+from fxts_ros.graph import GRAPH, Graph
 
-__all__ = ["MANAGED", "ACTIVATION_WAVES", "LifecycleError", "LifecycleManager"]
+__all__ = ["LifecycleError", "LifecycleManager"]
 
-MANAGED = ("segway_sim", "fxts_planner", "fxts_controller")
-"""The managed nodes of a run (the recorder is a plain node: it records from its start)."""
-ACTIVATION_WAVES = (("fxts_controller", "fxts_planner"), ("segway_sim",))
-"""Activated wave by wave: the plant last."""
-TRANSITION_TIMEOUT_S = 5.0
-"""A transition answers in well under a second; this bounds a node that is stuck."""
+TRANSITION_TIMEOUT_S = 30.0
+"""A transition answers in well under a second, but a realtime planner's configure starts its
+solver's process (seconds on a loaded machine); this bounds a node that is stuck."""
 
 _TRANSITIONS = {"configure": Transition.TRANSITION_CONFIGURE, "activate": Transition.TRANSITION_ACTIVATE,
                 "deactivate": Transition.TRANSITION_DEACTIVATE, "cleanup": Transition.TRANSITION_CLEANUP}
@@ -68,9 +68,11 @@ def _discovery_env(env: dict[str, str]) -> Iterator[None]:
 class LifecycleManager:
     """A node ``fxts_lifecycle_manager`` on the run's domain, driving its managed nodes."""
 
-    def __init__(self, domain_id: int, *, namespace: str = "/", env: dict[str, str] | None = None) -> None:
+    def __init__(self, domain_id: int, *, namespace: str = "/", env: dict[str, str] | None = None,
+                 graph: Graph = GRAPH) -> None:
         self._ctx = Context()
-        with _discovery_env(env if env is not None else isolated_env(domain_id)):
+        self._graph = graph
+        with _discovery_env(env if env is not None else discovery_env(domain_id)):
             rclpy.init(context=self._ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self._node = rclpy.create_node("fxts_lifecycle_manager", namespace=namespace, context=self._ctx,
                                        start_parameter_services=False)
@@ -169,36 +171,17 @@ class LifecycleManager:
         finally:
             self._node.destroy_client(client)
 
-    def bring_up(self, nodes: Sequence[str] = MANAGED) -> list[tuple[str, str]]:
-        """Configure ``nodes`` at once, then activate them wave by wave (the plant last).
+    def bring_up(self, nodes: Sequence[str]) -> list[tuple[str, str]]:
+        """Configure ``nodes``, then activate them in the graph's waves (the plant last).
 
         Returns ``[(node, transition)]`` of the refusals (empty: every node is active).
         """
-        refused = self.change(nodes, "configure")
-        if refused:
-            return [(n, "configure") for n in refused]
-        for wave in ACTIVATION_WAVES:
-            present = [n for n in wave if n in nodes]
-            refused = self.change(present, "activate") if present else []
-            if refused:
-                return [(n, "activate") for n in refused]
-        return []
+        return lifecycle_sequence.bring_up(nodes, self.change, self._graph)
 
     def bring_down(self, nodes: Sequence[str]) -> list[tuple[str, str]]:
-        """Take each node of ``nodes`` back to unconfigured from where it is (active: deactivate,
-        then cleanup; inactive: cleanup), ready for another run. Returns ``[(node, transition)]``
-        of the refusals."""
-        refused: list[tuple[str, str]] = []
-        for node in nodes:
-            state = self.state(node)
-            if state == "active":
-                if self.change([node], "deactivate"):
-                    refused.append((node, "deactivate"))
-                    continue
-                state = "inactive"
-            if state == "inactive" and self.change([node], "cleanup"):
-                refused.append((node, "cleanup"))
-        return refused
+        """Take each node of ``nodes`` back to unconfigured from where it is, ready for another
+        run. Returns ``[(node, transition)]`` of the refusals."""
+        return lifecycle_sequence.bring_down(nodes, self.state, self.change, self._graph)
 
     def close(self) -> None:
         self._executor.shutdown(timeout_sec=0)

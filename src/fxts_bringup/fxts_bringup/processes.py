@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from fxts_ros.domain import discovery_env
-from fxts_ros.workspace import ament_env, node_executable
+from fxts_ros.workspace import ament_env
 
 PR_SET_PDEATHSIG = 1
 
@@ -23,11 +23,6 @@ PR_SET_PDEATHSIG = 1
 def _die_with_parent() -> None:
     libc = ctypes.CDLL("libc.so.6", use_errno=True)
     libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
-
-
-def executable(pkg: str, exe: str) -> Path:
-    """The installed entry point ``<prefix>/lib/<pkg>/<exe>`` on any ament prefix (venv or docker)."""
-    return node_executable(pkg, exe)
 
 
 def ros_env(domain_id: int, *, discovery: str = "localhost", peers: Sequence[str] = ()) -> dict[str, str]:

@@ -1,7 +1,8 @@
 """What ``launch.py run`` is asked for: its options, and the processes they compose (validated).
 
 :class:`Options` is the command line as data; :func:`composition` turns its composition options
-(``--isolated``, ``--group``, ``--remote``) into ``{process name: [node names]}``.
+(``--isolated``, ``--group``, ``--remote``) into ``{process name: [node names]}``, for the nodes
+of the run's graph (:mod:`fxts_ros.graph`).
 """
 
 from __future__ import annotations
@@ -10,18 +11,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ
+from fxts_ros.graph import GRAPH, Graph
 
-__all__ = ["COMPOSED", "CONTAINER_EXE", "NODES", "NODE_EXES", "Options", "REMOTE_ABLE", "STOP_ORDER", "check_namespace",
-           "composition"]
+__all__ = ["COMPOSED", "CONTAINER_EXE", "Options", "check_namespace", "composition"]
 
-NODE_EXES = {"fxts_recorder": ("fxts_bag", "fxts_recorder"),
-             "segway_sim": ("segway_sim", "segway_sim"),
-             "fxts_planner": ("fxts_planner", "fxts_planner"),
-             "fxts_controller": ("fxts_controller", "fxts_controller")}
 CONTAINER_EXE = ("fxts_bringup", "fxts_container")
-NODES = tuple(NODE_EXES)
-"""Every node of a run, in start order (the recorder first)."""
-STOP_ORDER = tuple(reversed(NODES))
 COMPOSED = "fxts_container"
 """The process name of the default composition (all nodes in one container)."""
 
@@ -90,31 +84,33 @@ class Options:
     foxglove_max_hz: float = DEFAULT_MAX_HZ
     """Live view: messages forwarded per topic and second at most (0: every one)."""
 
-
-REMOTE_ABLE = ("fxts_planner", "fxts_controller")
-"""Nodes that may run on another host (the recorder writes here, and the plant ends the run)."""
+    graph: Graph = GRAPH
+    """The nodes of the run (a graph extended with :meth:`Graph.with_role` adds one)."""
 
 
 def composition(opts: Options) -> dict[str, list[str]]:
     """``{process name: [node names]}`` asked for by ``opts`` (raises ValueError when invalid);
     the nodes of ``opts.remote`` are in no process of this host."""
-    bad = [n for n in opts.remote if n not in REMOTE_ABLE]
+    graph = opts.graph
+    nodes = graph.names  # the run's nodes, in start order
+    remote_able = graph.remote_able
+    bad = [n for n in opts.remote if n not in remote_able]
     if bad:
-        msg = f"--remote {bad[0]}: only {' and '.join(REMOTE_ABLE)} can run on another host"
+        msg = f"--remote {bad[0]}: only {' and '.join(remote_able)} can run on another host"
         raise ValueError(msg)
-    local = [n for n in NODES if n not in opts.remote]
+    local = [n for n in nodes if n not in opts.remote]
     for role in opts.components:
-        if role not in NODES:
-            msg = f"--component {role}=...: unknown node {role!r} (choose from {', '.join(NODES)})"
+        if role not in nodes:
+            msg = f"--component {role}=...: unknown node {role!r} (choose from {', '.join(nodes)})"
             raise ValueError(msg)
     if opts.groups:
         if opts.isolated:
             msg = "--isolated and --group exclude each other"
             raise ValueError(msg)
         named = [n for g in opts.groups for n in g]
-        unknown = sorted(set(named) - set(NODES))
+        unknown = sorted(set(named) - set(nodes))
         if unknown:
-            msg = f"--group: unknown node {', '.join(unknown)} (choose from {', '.join(NODES)})"
+            msg = f"--group: unknown node {', '.join(unknown)} (choose from {', '.join(nodes)})"
             raise ValueError(msg)
         elsewhere = [n for n in named if n in opts.remote]
         if elsewhere:
@@ -127,8 +123,8 @@ def composition(opts: Options) -> dict[str, list[str]]:
                    + (f"named twice: {', '.join(twice)}; " if twice else "")
                    + (f"missing: {', '.join(missing)}" if missing else "")).rstrip("; ")
             raise ValueError(msg)
-        ordered = [sorted(g, key=NODES.index) for g in opts.groups]
-        ordered.sort(key=lambda g: NODES.index(g[0]))
+        ordered = [sorted(g, key=nodes.index) for g in opts.groups]
+        ordered.sort(key=lambda g: nodes.index(g[0]))
         return {(g[0] if len(g) == 1 else f"{COMPOSED}_{k}"): g for k, g in enumerate(ordered, 1)}
     if opts.isolated:
         return {n: [n] for n in local}

@@ -19,28 +19,23 @@ import os
 import sys
 from collections.abc import Sequence
 
-from fxts_bringup.processes import executable
 from fxts_ros.domain import discovery_env
-from fxts_ros.workspace import ament_env
+from fxts_ros.graph import GRAPH
+from fxts_ros.workspace import ament_env, node_executable
 
-__all__ = ["NODES", "main"]
-
-NODES = {"segway_sim": ("segway_sim", "segway_sim"),
-         "fxts_controller": ("fxts_controller", "fxts_controller"),
-         "fxts_planner": ("fxts_planner", "fxts_planner"),
-         "fxts_recorder": ("fxts_bag", "fxts_recorder")}
-MANAGED = ("segway_sim", "fxts_controller", "fxts_planner")
+__all__ = ["main"]
 
 
 def command(name: str, *, namespace: str = "/", manual: bool = False, ros_args: Sequence[str] = ()) -> list[str]:
     """The node's command line (raises ValueError for an unknown node)."""
-    if name not in NODES:
-        msg = f"unknown node {name!r}: choose from {', '.join(NODES)}"
+    if name not in GRAPH:
+        msg = f"unknown node {name!r}: choose from {', '.join(GRAPH.names)}"
         raise ValueError(msg)
-    argv = [str(executable(*NODES[name])), "--ros-args"]
+    role = GRAPH[name]
+    argv = [str(node_executable(role.package, role.executable)), "--ros-args"]
     if namespace != "/":
         argv += ["-r", f"__ns:={namespace}"]
-    if name in MANAGED and not manual:
+    if role.managed and not manual:
         argv += ["-p", "autostart:=true"]
     return [*argv, *(a for a in ros_args if a != "--ros-args")]
 
@@ -61,7 +56,7 @@ def main(name: str, *, domain_id: int, namespace: str = "/", manual: bool = Fals
         print(f"launch.py node: {exc}", file=sys.stderr)
         return 2
     where = f"namespace {namespace}, " if namespace != "/" else ""
-    state = "left unconfigured for a lifecycle manager" if manual and name in MANAGED else "active once configured"
+    state = "left unconfigured for a lifecycle manager" if manual and GRAPH[name].managed else "active once configured"
     print(f"[launch] {name} on ROS domain {domain_id} ({where}discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}"
           f"{', peers ' + env['ROS_STATIC_PEERS'] if env.get('ROS_STATIC_PEERS') else ''}); {state}; Ctrl-C stops it",
           flush=True)

@@ -39,38 +39,38 @@ its ``command_hold_s``, and in lockstep waits for the command and ends the run a
 from __future__ import annotations
 
 import math
-from collections import deque
 import time
+from collections import deque
 
 from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, VoltageCommand
 
-from fxts_controller.controller import ControllerSettings, LowLevelController
+from fxts_controller.controller import MODE_CODES, ControllerSettings, LowLevelController
 from fxts_controller.parameters import PARAMS, settings_from
 from fxts_controller.status import BAD_INPUT, NAMES, NO_REFERENCE, STALE_REFERENCE
-from fxts_ros import container, diagnostics, qos, topics
+from fxts_ros import diagnostics, process, qos, topics
 from fxts_ros.component import EARLY_MAX
-from fxts_ros.container import Container
 from fxts_ros.gate import Readers, StartGate
+from fxts_ros.host import Host
 from fxts_ros.managed import ManagedComponent
-from fxts_ros.timebase import NS_PER_S, ns_from_stamp, period_index, seconds_to_ns
+from fxts_ros.protocol import PlanWait, StateSequence, boundary
+from fxts_ros.samples import CommandSample, StateSample, StatusSample
+from fxts_ros.timebase import NS_PER_S, ns_from_stamp, seconds_to_ns
+from segway_sim.settings import PLAUSIBLE_ABS
 
-MODE_CODES = {"fxt": ControllerStatus.MODE_FXT, "exponential": ControllerStatus.MODE_EXPONENTIAL,
-              "off": ControllerStatus.MODE_OFF}
-
-
-_PLAUSIBLE = 1e6  # |entries| above this are treated as garbage, not as a plan
-_RESYNC_AFTER = 100  # realtime: consecutive states behind the held one before following them
+_new = tuple.__new__
 
 
 def _valid_reference(ref: PlannerReference) -> bool:
     values = (*ref.z_target, ref.u_m)
-    return len(ref.z_target) == 4 and all(math.isfinite(v) and abs(v) < _PLAUSIBLE for v in values)
+    return len(ref.z_target) == 4 and all(math.isfinite(v) and abs(v) < PLAUSIBLE_ABS for v in values)
 
 
 class ControllerNode(ManagedComponent):
     """Answers each SegwayState with a VoltageCommand and a ControllerStatus."""
 
-    def __init__(self, *, host: Container) -> None:
+    loop_part = "update"
+
+    def __init__(self, *, host: Host) -> None:
         super().__init__("fxts_controller", host=host)
         self.declare_table(PARAMS, settings_from, self._apply)  # type: ignore[arg-type]
         self._cmd_pub = self.stream_publisher(VoltageCommand, topics.VOLTAGE, qos.STREAM)
@@ -79,7 +79,8 @@ class ControllerNode(ManagedComponent):
         # plant paused with it waits on exactly that state.
         self.stream_subscription(PlannerReference, topics.REFERENCE, self._on_reference, qos.REFERENCE,
                                  while_inactive="latest")
-        self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, while_inactive="latest")
+        self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, samples=True,
+                                 while_inactive="latest")
         self.diag = diagnostics.Diagnostics(self, status=self._status)
         self.diag.published.update({topics.VOLTAGE: 0, topics.CONTROLLER_STATUS: 0})
         self.diag.counters.update({f"status_{name.lower()}": 0 for name in NAMES.values()})
@@ -105,19 +106,17 @@ class ControllerNode(ManagedComponent):
         self._gate = StartGate(self, [Readers(self._cmd_pub, want[0] if want else 0),
                                       Readers(self._status_pub, want[1] if len(want) > 1 else 0)],
                                timeout_s=self._start_timeout_s)
-        self._early: deque[SegwayState] = deque(maxlen=EARLY_MAX)  # before the gate opened: answered then
+        self._early: deque[StateSample] = deque(maxlen=EARLY_MAX)  # before the gate opened: answered then
         self._ref: PlannerReference | None = None  # the newest valid reference
-        self._pending: SegwayState | None = None  # lockstep: boundary state waiting for its plan
-        self._pending_deadline = 0.0
-        self._latest: SegwayState | None = None  # realtime: newest state not answered yet
-        self._out_of_sequence_run = 0
-        self._last_step = -1  # the newest state taken in sequence (-1: none yet)
-        self._last_t_ns = -1
+        self._sequence = StateSequence(lockstep=self._lockstep)
+        self._plan_wait: PlanWait[StateSample] = PlanWait()  # lockstep: a boundary state waiting for its plan
+        self._due: deque[StateSample] = deque()  # lockstep: states to answer, in order
+        self._latest: StateSample | None = None  # realtime: newest state not answered yet
 
     def activate(self) -> None:
         # A plan awaited before a deactivate gets its whole wait again.
-        if self._pending is not None:
-            self._pending_deadline = time.monotonic() + self._ref_timeout_s
+        if self._plan_wait.state is not None:
+            self._plan_wait.deadline = time.monotonic() + self._ref_timeout_s
 
     def cleanup(self) -> None:
         self._configure_from(self.parameter_values(), build=False)
@@ -129,7 +128,7 @@ class ControllerNode(ManagedComponent):
         self._period_ns = seconds_to_ns(settings.fxt.period_s)
         self._mode_code = MODE_CODES[settings.mode]
 
-    # -- inputs ----------------------------------------------------------------------------
+    # -- inputs (they store; poll() answers) -----------------------------------------------
     def _on_reference(self, ref: PlannerReference) -> None:
         if not _valid_reference(ref):
             self.diag.count("rejected_references")
@@ -157,60 +156,42 @@ class ControllerNode(ManagedComponent):
             )
             return
         self._ref = ref
-        pending = self._pending
-        if pending is not None and ref.period >= self._period_of(pending):
-            self._pending = None
-            self._answer(pending)
+        if self._plan_wait.met_by(ref.period):
+            self._due.append(self._plan_wait.release())  # type: ignore[arg-type]
 
-    def _period_of(self, state: SegwayState) -> int:
-        return period_index(ns_from_stamp(state.header.stamp), self._period_ns)[0]
+    def _period_of(self, t_ns: int) -> int:
+        return boundary(t_ns, self._period_ns)[0]
 
     def _newest_period(self) -> int:
         """Period of the newest state taken in sequence (0 before any)."""
-        return period_index(self._last_t_ns, self._period_ns)[0] if self._last_t_ns >= 0 else 0
+        last = self._sequence.last_t_ns
+        return self._period_of(last) if last >= 0 else 0
 
-    def _in_sequence(self, step: int, t_ns: int) -> bool:
-        if self._last_step < 0:
-            return True
-        if self._lockstep:
-            return self._pending is None and step == self._last_step + 1 and t_ns > self._last_t_ns
-        if step > self._last_step and t_ns > self._last_t_ns:
-            self._out_of_sequence_run = 0
-            return True
-        # Realtime: a state that does not move forward is ignored, unless the stream keeps going
-        # "backwards" for a while: then the held position was the outlier (a forged state far
-        # ahead, or the plant restarted), and the controller follows the stream again.
-        self._out_of_sequence_run += 1
-        if self._out_of_sequence_run > _RESYNC_AFTER:
-            self._out_of_sequence_run = 0
-            self.get_logger().warn(f"state sequence restarted at step {step}", throttle_duration_sec=1.0)
-            return True
-        return False
-
-    def _on_state(self, state: SegwayState) -> None:
+    def _on_state(self, state: StateSample) -> None:
         if not self._gate.is_open:
             self._early.append(state)
             return
-        t_ns = ns_from_stamp(state.header.stamp)
-        if not self._in_sequence(state.step, t_ns):
+        t_ns = state.t_ns
+        seq = self._sequence
+        if not seq.accept(state.step, t_ns, waiting=self._plan_wait.state is not None):
             self.diag.count("ignored_states")
             self.get_logger().warn(
                 f"ignored a state out of sequence (step {state.step}, stamp {t_ns} ns, after step "
-                f"{self._last_step}); is another node publishing on {topics.STATE}?",
+                f"{seq.last_step}); is another node publishing on {topics.STATE}?",
                 throttle_duration_sec=1.0,
             )
             return
-        self._last_step, self._last_t_ns = state.step, t_ns
+        if seq.restarted:
+            self.get_logger().warn(f"state sequence restarted at step {state.step}", throttle_duration_sec=1.0)
         if self._lockstep:
-            i, on_boundary = period_index(t_ns, self._period_ns)
+            i, on_boundary = boundary(t_ns, self._period_ns)
             if on_boundary and (self._ref is None or self._ref.period < i):
-                self._pending = state
                 # The first plan also carries the planner's start-up (imports, its start gate, the
                 # first solve): it gets the start gate's timeout, as the plant's first command does.
                 wait_s = self._ref_timeout_s if self._ref is not None else max(self._ref_timeout_s, self._start_timeout_s)
-                self._pending_deadline = time.monotonic() + wait_s
+                self._plan_wait.hold(state, i, time.monotonic() + wait_s)
                 return
-            self._answer(state)
+            self._due.append(state)
             return
         # Realtime: answer only the newest state of what arrived together (poll() does it after
         # the batch); answering a backlog one by one would only add latency.
@@ -219,8 +200,9 @@ class ControllerNode(ManagedComponent):
         self._latest = state
 
     # -- output ----------------------------------------------------------------------------
-    def _answer(self, state: SegwayState, *, waited_out: bool = False) -> None:
-        i = self._period_of(state)
+    def _answer(self, state: StateSample, *, waited_out: bool = False) -> None:
+        t_ns = state.t_ns
+        i = self._period_of(t_ns)
         ref = self._ref
         x = (state.p, state.v, state.theta, state.omega)
         if ref is None:
@@ -234,14 +216,14 @@ class ControllerNode(ManagedComponent):
         else:
             # Seconds since the state the plan was made from (the reference's stamp); only the
             # moving-reference barrier uses it and the reset.
-            t_s = (ns_from_stamp(state.header.stamp) - ns_from_stamp(ref.header.stamp)) / NS_PER_S
+            t_s = (t_ns - ns_from_stamp(ref.header.stamp)) / NS_PER_S
             res = self.core.step(x, z, u_m, ref.z_reset, t_s)
         status = STALE_REFERENCE if stale else res.status
         dist = math.sqrt(sum((a - b) ** 2 for a, b in zip(x, z)))
         self._publish(state, ref.period, res.u, res.u_l, res.u_m, res.h, res.slack, status, res.solve_time_s, dist)
 
     def _publish(
-        self, state: SegwayState, period: int, u: float, u_l: float, u_m: float, h: float,
+        self, state: StateSample, period: int, u: float, u_l: float, u_m: float, h: float,
         slack: float, status: int, solve_s: float, dist: float,
     ) -> None:
         u_max = self.settings.u_max
@@ -251,17 +233,13 @@ class ControllerNode(ManagedComponent):
             self.diag.count("output_guard")
             u = min(u_max, max(-u_max, u)) if math.isfinite(u) else 0.0
             status = BAD_INPUT
-        # Fresh messages: ownership passes to the subscribers in this process (the header is the
-        # state's own, which nobody modifies either). Every value is a float or int computed
-        # here, so rosidl's per-field checks are skipped.
         u_m = float(u_m) if math.isfinite(u_m) else 0.0
-        header, step = state.header, state.step
-        self._cmd_pub.publish(VoltageCommand(header=header, step=step, u=float(u), u_l=float(u_l), u_m=u_m,
-                                             check_fields=False))
-        self._status_pub.publish(ControllerStatus(
-            header=header, step=step, period=period, mode=self._mode_code, h=float(h), dist_to_target=float(dist),
-            slack=float(slack), u_l=float(u_l), u_m=u_m, u=float(u), qp_status=status, solve_time_s=float(solve_s),
-            check_fields=False))
+        t_ns, step, frame = state.t_ns, state.step, state.frame_id
+        # Stamped with the state's time: the command answers that state.
+        self._cmd_pub.publish_sample(_new(CommandSample, (t_ns, step, float(u), float(u_l), u_m, frame)))
+        self._status_pub.publish_sample(_new(StatusSample, (
+            t_ns, step, period, self._mode_code, float(h), float(dist), float(slack), float(u_l), u_m, float(u),
+            status, float(solve_s), frame)))
         d = self.diag
         d.published[topics.VOLTAGE] += 1
         d.published[topics.CONTROLLER_STATUS] += 1
@@ -281,27 +259,31 @@ class ControllerNode(ManagedComponent):
             return diagnostics.WARN, "; ".join(problems)
         return diagnostics.OK, f"mode {self.settings.mode}"
 
-    # -- work (driven by the container) -----------------------------------------------------
+    # -- work (driven by the host) ---------------------------------------------------------
     def poll_active(self, now: float) -> float:
-        """Open the start gate; answer the newest state (realtime); time out a missing plan."""
+        """Open the start gate; answer the states due (lockstep) or the newest (realtime); time
+        out a missing plan."""
         wait = self.through_gate(self._gate, now, self._early, self._on_state)
         if wait is not None:
             return wait
+        due = self._due
+        while due:
+            self._answer(due.popleft())
         latest = self._latest
         if latest is not None:
             self._latest = None
             self._answer(latest)
-        pending = self._pending
-        if pending is None:
+        plan_wait = self._plan_wait
+        if plan_wait.state is None:
             return math.inf
-        if now <= self._pending_deadline:
-            return self._pending_deadline
-        self._pending = None
+        if not plan_wait.overdue(now):
+            return plan_wait.deadline
+        pending = plan_wait.release()
         self.get_logger().error(
-            f"no plan for period {self._period_of(pending)} in time: answering with "
+            f"no plan for period {plan_wait.period} in time: answering with "
             + ("the stale reference" if self._ref is not None else "u = 0 (no plan yet)")
         )
-        self._answer(pending, waited_out=True)
+        self._answer(pending, waited_out=True)  # type: ignore[arg-type]
         return math.inf
 
     def finish(self) -> None:
@@ -311,7 +293,7 @@ class ControllerNode(ManagedComponent):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point ``fxts_controller``: the controller alone in its process."""
-    return container.run([ControllerNode], args)
+    return process.run([ControllerNode], args)
 
 
 if __name__ == "__main__":

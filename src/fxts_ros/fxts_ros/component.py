@@ -1,14 +1,16 @@
-"""A composable node: it never owns the process's loop; the container that hosts it drives it.
+"""A composable node: it never owns the process's loop; the host that creates it drives it.
 
 As with rclcpp_components, the same class runs alone (its entry point hosts it in a container of
 one) or composed with others in one process. A component
 
+* knows its host only through :class:`fxts_ros.host.Host`;
 * creates its streams with :meth:`Component.stream_publisher` and
-  :meth:`Component.stream_subscription` (the container routes them in-process or through DDS,
-  see :mod:`fxts_ros.intra`); timers and parameter services are plain rclpy and are served by
-  the container's executor;
-* does its time-driven work in :meth:`Component.poll`, which must return promptly and says
-  when it wants to be polled again;
+  :meth:`Component.stream_subscription` (the host routes them in-process or through DDS, see
+  :mod:`fxts_ros.intra`); timers and parameter services are plain rclpy and are served by the
+  host's executor;
+* does its work in :meth:`Component.poll`, which must return promptly and says when it wants to
+  be polled again; the host polls it after every delivery, and the step loop in the graph's order
+  (:mod:`fxts_ros.step_loop`), so a subscription's callback only needs to store what it gets;
 * ends itself with :meth:`Component.end` (the plant after its duration, or a fatal error), and
   publishes its last words in :meth:`Component.finish`.
 """
@@ -23,8 +25,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 if TYPE_CHECKING:
-    from fxts_ros.container import Container
     from fxts_ros.gate import StartGate
+    from fxts_ros.host import Host
     from fxts_ros.intra import Outlet
 
 M = TypeVar("M")
@@ -42,9 +44,14 @@ class Component(Node):
     """True for the node whose end is the end of the run (the plant): the host then stops."""
 
     serves_executor: bool = True
-    """False for a node with no timers or services (the recorder): the executor never sees it."""
+    """False for a node with no timers or services (the recorder): nothing to serve."""
 
-    def __init__(self, name: str, *, host: Container, **kwargs: Any) -> None:
+    loop_part: str = "none"
+    """Its part in the step loop (:mod:`fxts_ros.step_loop`): ``plant``, ``boundary`` or ``update``
+    for a node the loop calls in the graph's order; ``none`` (a node of your own, the recorder):
+    driven by what it receives and by its own :meth:`poll` times."""
+
+    def __init__(self, name: str, *, host: Host, **kwargs: Any) -> None:
         super().__init__(name, context=host.context, **kwargs)
         self.host = host
         self.done = False
@@ -69,14 +76,18 @@ class Component(Node):
 
     def stream_subscription(
         self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: QoSProfile, *,
-        wanted_cdr: Callable[[bytes], bool] | None = None,
+        samples: bool = False, wanted_cdr: Callable[[bytes], bool] | None = None,
     ) -> None:
-        """Receive ``topic`` in ``callback`` (message objects), in-process or through DDS.
+        """Receive ``topic`` in ``callback``, in-process or through DDS.
 
-        ``wanted_cdr``: through DDS, take the serialised message first and deserialise only
-        those it accepts (a subscriber that needs few of many messages).
+        ``samples``: a type with a layout (:mod:`fxts_ros.cdr`: the 10 kHz streams) arrives as its
+        plain values (:mod:`fxts_ros.samples`), handed over inside the publisher's ``publish`` when
+        it is in the process: the callback must then only store it (and check it), never publish.
+        Otherwise message objects arrive, delivered after the publishing callback returns.
+        ``wanted_cdr``: through DDS, take the serialised message first and deliver only those it
+        accepts (a subscriber that needs few of many messages).
         """
-        self.host.subscribe(self, msg_type, topic, callback, qos, wanted_cdr=wanted_cdr)
+        self.host.subscribe(self, msg_type, topic, callback, qos, samples=samples, wanted_cdr=wanted_cdr)
 
     def on_wired(self) -> None:
         """Called once every node of the container exists and its streams are routed."""

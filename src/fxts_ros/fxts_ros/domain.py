@@ -70,11 +70,6 @@ def discovery_env(domain_id: int, base: dict[str, str] | None = None, *, discove
     return env
 
 
-def isolated_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
-    """Environment of a process on ``domain_id`` with discovery limited to this machine."""
-    return discovery_env(domain_id, base)
-
-
 def _port_free(domain_id: int) -> bool:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)

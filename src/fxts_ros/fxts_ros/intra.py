@@ -4,12 +4,17 @@ rclpy has no intra-process manager: two nodes in one process exchange messages t
 which serialises, copies and wakes a listener thread for every message. Here a composed node
 publishes through an :class:`Outlet` instead:
 
-* every in-process subscriber of the topic gets **the message object itself**, queued on the
-  :class:`Bus` and delivered when the host dispatches (never inside ``publish``, so a callback
-  that publishes cannot recurse). Ownership passes with it: a publisher never modifies a message
-  after publishing it (the nodes build a fresh one each time);
-* the recorder in the same process (a *tap*) gets the message serialised once, with its publish
-  time;
+* the 10 kHz types (the state, the command, the controller's status, /clock: those with a layout
+  in :mod:`fxts_ros.cdr`) travel as plain values (:mod:`fxts_ros.samples`). A subscriber in the
+  process that takes samples gets the sample **handed over directly**, inside ``publish``: its
+  callback only stores it (checks included) and the node acts on it when the step loop
+  (:mod:`fxts_ros.step_loop`) or the host's loop calls it next, so the order of the work is the
+  loop's, never the publisher's. A subscriber that wants message objects gets one built from the
+  sample, queued on the :class:`Bus` and delivered when the host dispatches;
+* any other type is queued as the message object itself (ownership passes with it: a publisher
+  never modifies a message after publishing it);
+* the recorder in the same process (a *tap*) gets every message serialised once, with its
+  publish time, at once;
 * DDS gets those same bytes when a subscriber outside the process is matched, so outside tools
   (echo, a second recorder, ``ros2 topic echo``) see every message while they are there, and
   the loop pays nothing for them while they are not (rclcpp's intra-process publish decides the
@@ -39,7 +44,7 @@ from rclpy.duration import Duration
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
 
-from fxts_ros.cdr import serializer
+from fxts_ros.cdr import layout_of, serializer
 from fxts_ros.qos import STREAM_DEPTH
 
 __all__ = ["Bus", "ComponentError", "Outlet", "Route", "Tap"]
@@ -69,7 +74,8 @@ class Route:
 
 @dataclass(frozen=True)
 class Tap:
-    """An in-process recorder: ``callback((outlet, data, publish_time_ns))`` for every publication."""
+    """An in-process recorder: ``callback((outlet, data, publish_time_ns))`` for every publication,
+    called inside ``publish`` (it only writes, and publishes nothing)."""
 
     callback: Callable[[tuple[Outlet, bytes, int]], None]
     owner: str
@@ -160,6 +166,7 @@ class Bus:
     def __init__(self) -> None:
         self._queue: deque[tuple[Callable[[Any], None], Any, str]] = deque()
         self._routes: dict[str, list[Route]] = {}
+        self._direct: dict[str, list[Route]] = {}
         self._outlets: dict[str, list[Outlet]] = {}
         self.taps: list[Tap] = []
         self.local_dds: dict[str, int] = {}
@@ -171,12 +178,18 @@ class Bus:
     def add_outlet(self, outlet: Outlet) -> None:
         self._outlets.setdefault(outlet.topic, []).append(outlet)
 
-    def add_route(self, route: Route) -> None:
-        self._routes.setdefault(route.topic, []).append(route)
+    def add_route(self, route: Route, *, direct: bool = False) -> None:
+        """Subscribe ``route`` in-process: handed over inside ``publish`` (``direct``: samples,
+        to a callback that only stores them) or queued (message objects)."""
+        (self._direct if direct else self._routes).setdefault(route.topic, []).append(route)
 
     def routes(self, topic: str) -> list[Route]:
-        """The in-process subscribers of ``topic`` (the list the outlets deliver to: it grows)."""
+        """The queued in-process subscribers of ``topic`` (the list the outlets deliver to: it grows)."""
         return self._routes.setdefault(topic, [])
+
+    def direct_routes(self, topic: str) -> list[Route]:
+        """The in-process subscribers of ``topic`` that take samples handed over directly."""
+        return self._direct.setdefault(topic, [])
 
     def outlets(self, topic: str) -> list[Outlet]:
         return self._outlets.get(topic, [])
@@ -248,8 +261,13 @@ class Outlet:
         self.count = 0
         """Messages published (the sequence number of the last one)."""
         self._routes = bus.routes(self.topic)
+        self._direct = bus.direct_routes(self.topic)
+        self._taps = bus.taps
         self._handle = publisher.handle
+        self.layout = layout_of(publisher.msg_type)
+        """How the type travels as a sample (:mod:`fxts_ros.cdr`), or None: as messages only."""
         self._serialize = serializer(publisher.msg_type)
+        self._pack = self.layout.pack if self.layout is not None else self._serialize
         self._keep_history = keep_history
         self._to_tools = outside_are_tools
         bus.add_outlet(self)
@@ -260,32 +278,65 @@ class Outlet:
 
     def local_reader_names(self) -> list[str]:
         """Full names of the in-process readers (subscribers and the recorder)."""
-        return [r.owner for r in self._routes] + [t.owner for t in self._bus.taps]
+        return [r.owner for r in (*self._direct, *self._routes)] + [t.owner for t in self._taps]
 
     def subscriber_count(self) -> int:
         """In-process subscribers (the recorder counted once) and outside ones."""
-        return len(self._routes) + (1 if self._bus.taps else 0) + max(0, self.outside_subscribers())
+        local = len(self._direct) + len(self._routes) + (1 if self._taps else 0)
+        return local + max(0, self.outside_subscribers())
 
     def publish(self, msg: Any) -> None:
         """Hand ``msg`` to every subscriber; the caller must not modify it afterwards."""
+        layout = self.layout
+        if layout is not None:
+            self._publish_sample(layout.from_msg(msg), msg)
+            return
         bus = self._bus
         self.count += 1
         for route in self._routes:
             bus.enqueue(route.callback, msg, route.owner)
-        taps = bus.taps
-        outside = self._keep_history or self.outside_subscribers() > 0 or not (taps or self._routes)
+        self._out(self._serialize, msg)
+
+    def publish_sample(self, sample: Any) -> None:
+        """Hand ``sample`` (of :attr:`layout`'s type) to every subscriber, as a message where one
+        wants a message."""
+        self._publish_sample(sample, None)
+
+    def _publish_sample(self, sample: Any, msg: Any) -> None:
+        self.count += 1
+        for route in self._direct:
+            try:
+                route.callback(sample)
+            except Exception as exc:
+                raise ComponentError(route.owner, exc) from exc
+        if self._routes:
+            if msg is None:
+                msg = self.layout.to_msg(sample)  # type: ignore[union-attr]
+            bus = self._bus
+            for route in self._routes:
+                bus.enqueue(route.callback, msg, route.owner)
+        self._out(self._pack, sample)
+
+    def _out(self, serialize: Callable[[Any], bytes], value: Any) -> None:
+        """The recorder's copy, and DDS's when someone outside listens (or nobody inside does)."""
+        taps = self._taps
+        local = bool(taps or self._routes or self._direct)
+        outside = self._keep_history or not local or self.outside_subscribers() > 0
         if not (taps or outside):
             return
-        data = self._serialize(msg)
+        data = serialize(value)
         if taps:
-            t_ns = time.time_ns()
+            item = (self, data, time.time_ns())
             for tap in taps:
-                bus.enqueue(tap.callback, (self, data, t_ns), tap.owner)
+                try:
+                    tap.callback(item)
+                except Exception as exc:
+                    raise ComponentError(tap.owner, exc) from exc
         if outside:
-            if self._routes or taps:  # a DDS subscription of this process may see it come back
-                bus.sent_to_dds(self.topic, data)
+            if local:  # a DDS subscription of this process may see it come back
+                self._bus.sent_to_dds(self.topic, data)
             if self._to_tools:
-                bus.forwarder.put(self.publisher, data)
+                self._bus.forwarder.put(self.publisher, data)
             else:  # graph nodes (the recorder) in other processes: everything, as from rclpy
                 self.publisher.publish(data)
 

@@ -14,7 +14,7 @@ any client of the standard ``<node>/change_state`` service) takes them through
 
 No transition waits for a peer: every one returns at once (configure builds in milliseconds);
 waiting for readers happens in the active state, in the node's start gate. The services are
-answered by the container's executor, within ``fxts_ros.container.SERVICE_PERIOD_S``.
+answered by the host's executor, within ``fxts_ros.event_loop.SERVICE_PERIOD_S``.
 
 Design choice: a node's topics (publishers and subscriptions) are created with the node, not in
 ``configure``, so that the container routes them in-process once; a node that is not active
@@ -31,9 +31,8 @@ from __future__ import annotations
 import math
 import traceback
 from collections.abc import Callable
-from typing import Any
-
 from collections.abc import Sequence
+from typing import Any
 
 from lifecycle_msgs.msg import State, Transition
 from rcl_interfaces.msg import ParameterDescriptor
@@ -153,7 +152,8 @@ class ManagedComponent(LifecycleNodeMixin, Component):
         return self.poll_active(now) if self.is_active else math.inf
 
     def stream_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: Any, *,
-                            wanted_cdr: Callable[[bytes], bool] | None = None, while_inactive: str = "drop") -> None:
+                            samples: bool = False, wanted_cdr: Callable[[bytes], bool] | None = None,
+                            while_inactive: str = "drop") -> None:
         """As :meth:`Component.stream_subscription`; what arrives while the node is not active:
 
         * ``"drop"``: ignored (counted in :attr:`dropped_inactive`);
@@ -174,7 +174,7 @@ class ManagedComponent(LifecycleNodeMixin, Component):
             if while_inactive == "latest" and self._configured:
                 self._held[topic] = (callback, msg)
 
-        super().stream_subscription(msg_type, topic, deliver, qos, wanted_cdr=wanted_cdr)
+        super().stream_subscription(msg_type, topic, deliver, qos, samples=samples, wanted_cdr=wanted_cdr)
 
     def configure_time_change(self, names: list[str]) -> str | None:
         """Why changing the configure-time parameters ``names`` is refused now, or None."""

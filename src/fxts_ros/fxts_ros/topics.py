@@ -5,6 +5,8 @@ keep their ROS-wide absolute names.
 """
 
 STATE = "segway/state"
+BOUNDARY_STATE = "segway/boundary_state"
+"""The state at each planning instant: all a planner needs (and all that crosses to one on another host)."""
 VOLTAGE = "segway/voltage"
 REFERENCE = "fxts/reference"
 CONTROLLER_STATUS = "fxts/controller_status"

@@ -38,11 +38,3 @@ def node_executable(package: str, executable: str | None = None) -> Path:
     raise FileNotFoundError(msg)
 
 
-def share_file(package: str, *parts: str) -> Path:
-    """A file installed under ``<prefix>/share/<package>/`` (e.g. a .msg definition)."""
-    for prefix in ament_prefixes():
-        path = prefix.joinpath("share", package, *parts)
-        if path.exists():
-            return path
-    msg = f"{'/'.join(parts)} of package {package!r} not found in {ament_prefixes()}"
-    raise FileNotFoundError(msg)

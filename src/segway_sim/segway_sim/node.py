@@ -1,9 +1,10 @@
 """segway_sim: the nonlinear Segway integrated at a fixed step and published as a ROS 2 node.
 
-The node only moves numbers between messages and :mod:`segway_sim.integrator`; the pacing
-(lockstep or realtime) is described in docs/protocol.md. It is a component: whatever hosts it
-(its own process, or a container with the rest of the graph) calls :meth:`SegwaySimNode.poll`,
-where it steps.
+The node only moves numbers between its streams and :mod:`segway_sim.integrator`; the pacing
+(lockstep or realtime) is described in docs/protocol.md and its rules live in
+:mod:`fxts_ros.protocol`. It is a component: whatever hosts it calls :meth:`SegwaySimNode.poll`,
+where it steps (its write: the held command over one ``dt``; then its read: state k out); in the
+process that hosts it, the step loop (:mod:`fxts_ros.step_loop`) does so in the graph's order.
 
 It is a managed node (:mod:`fxts_ros.managed`): ``configure`` validates the parameters and sets
 the state to ``x0``; ``activate`` opens the start gate and steps; ``deactivate`` stops stepping
@@ -13,6 +14,12 @@ Without commands it never applies a stale or unbounded voltage: every command is
 ``u_max``; in lockstep it waits ``command_timeout_s`` for the command of each step and then ends
 the run as failed; in realtime a command is applied for at most ``command_hold_s``, then 0 V
 until a new one arrives (counted as ``stale_steps``).
+
+Realtime accounting, as a control engineer counts it: a step is *missed* when it is taken after
+its period has ended (the plant ran more than ``dt`` behind the wall clock), and a command is
+missed when the step after its state went ahead without it (the plant applied an older one).
+``lag_s`` (at the end), ``max_lag_s``, ``missed_steps`` and ``missed_commands`` are in the
+diagnostics.
 """
 
 from __future__ import annotations
@@ -20,41 +27,45 @@ from __future__ import annotations
 import math
 import time
 
-from builtin_interfaces.msg import Time
 from fxts_msgs.msg import SegwayState, VoltageCommand
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Header
 
-from fxts_ros import container, diagnostics, qos, topics
-from fxts_ros.container import Container
+from fxts_ros import diagnostics, process, qos, topics
 from fxts_ros.gate import Readers, StartGate
+from fxts_ros.host import Host
 from fxts_ros.managed import ManagedComponent
+from fxts_ros.protocol import CommandWait
+from fxts_ros.samples import FRAME_ID, ClockSample, CommandSample, StateSample
 from fxts_ros.timebase import NS_PER_S
 from segway_sim.integrator import rk4_step
 from segway_sim.parameters import PARAMS
 from segway_sim.settings import PlantSettings
 
+_new = tuple.__new__
 
 
 class SegwaySimNode(ManagedComponent):
     """Publishes SegwayState and /clock every step; applies VoltageCommand (saturated)."""
 
     ends_run = True
+    loop_part = "plant"
 
-    def __init__(self, *, host: Container) -> None:
+    def __init__(self, *, host: Host) -> None:
         super().__init__("segway_sim", host=host)
         self.declare_table(PARAMS, PlantSettings.from_mapping, self._apply_settings)
         self._apply_settings(PlantSettings())
         self._state_pub = self.stream_publisher(SegwayState, topics.STATE, qos.STREAM)
         self._clock_pub = self.stream_publisher(Clock, topics.CLOCK, qos.STREAM)
+        self._boundary_pub = self.stream_publisher(SegwayState, topics.BOUNDARY_STATE, qos.REFERENCE)
         # A command that comes while the plant is inactive is kept (never applied until it is active
         # again): in lockstep it answers the state the plant holds.
         self.stream_subscription(VoltageCommand, topics.VOLTAGE, self._on_command, qos.STREAM_SUB_LATE,
-                                 while_inactive="keep")
+                                 samples=True, while_inactive="keep")
         self.diag = diagnostics.Diagnostics(self, status=self._status)
-        self.diag.published.update({topics.STATE: 0, topics.CLOCK: 0})
+        self.diag.published.update({topics.STATE: 0, topics.CLOCK: 0, topics.BOUNDARY_STATE: 0})
         self.diag.counters.update(
-            steps=0, rejected_nonfinite=0, rejected_wrong_step=0, saturated=0, stale_steps=0, lag_s=0.0, finished=0
+            steps=0, rejected_nonfinite=0, rejected_wrong_step=0, saturated=0, stale_steps=0, lag_s=0.0,
+            max_lag_s=0.0, missed_steps=0, missed_commands=0, finished=0,
         )
         self._last_error = ""
         self._reset()
@@ -73,19 +84,19 @@ class SegwaySimNode(ManagedComponent):
 
     def _reset(self) -> None:
         s = self.settings
-        self._gate = StartGate(self, [Readers(self._state_pub, s.expected_subscribers, s.expected_readers)],
+        self._gate = StartGate(self, [Readers(self._state_pub, s.expected_subscribers, s.expected_readers),
+                                      Readers(self._boundary_pub, 0, s.expected_boundary_readers)],
                                timeout_s=s.start_timeout_s)
         self._started = False
         self._resumed = False  # activated again after a deactivate: re-anchor the clocks
         self._x = tuple(float(v) for v in s.x0)
         self._k = 0
         self._u_applied = 0.0
-        self._awaiting = 0  # lockstep: the step whose command is awaited
-        self._command: float | None = None  # lockstep: valid command for step _awaiting
-        self._deadline = math.inf  # lockstep: wall time by which that command must have come
-        self._wait_s = 0.0
+        self._wait = CommandWait()  # lockstep: the command of the step published last
         self._latest_u = 0.0  # realtime: latest valid command, held for command_hold_s
+        self._latest_step = -1  # realtime: the state it answered
         self._latest_at = -math.inf  # realtime: wall time it came
+        self._next_boundary_ns = 0  # the first state at or after it goes out as a boundary state
         self._lag_s = 0.0
         self._t_first = time.monotonic()  # wall time of state 0, for the achieved rate
         self.diag.counters["steps"] = 0
@@ -95,40 +106,41 @@ class SegwaySimNode(ManagedComponent):
         assert isinstance(settings, PlantSettings)
         self.settings = settings
         self._lockstep = settings.mode == "lockstep"
+        self._dt_ns = settings.dt_ns
+        self._period_ns = settings.period_ns
 
     # -- messages --------------------------------------------------------------------------
     def _publish_state(self) -> None:
-        # A fresh message each step: ownership passes to the subscribers in this process. The
-        # values are ours and of the right types, so rosidl's per-field checks are skipped.
-        sec, nanosec = divmod(self._k * self.settings.dt_ns, NS_PER_S)
-        stamp = Time(sec=sec, nanosec=nanosec, check_fields=False)
+        t_ns = self._k * self._dt_ns
         p, v, theta, omega = self._x
-        m = SegwayState(header=Header(stamp=stamp, frame_id="base_link", check_fields=False), step=self._k,
-                        p=p, v=v, theta=theta, omega=omega, u_applied=self._u_applied, lockstep=self._lockstep,
-                        check_fields=False)
-        self._state_pub.publish(m)
-        self._clock_pub.publish(Clock(clock=stamp, check_fields=False))
+        state = _new(StateSample, (t_ns, self._k, p, v, theta, omega, self._u_applied, self._lockstep, FRAME_ID))
+        self._state_pub.publish_sample(state)
+        self._clock_pub.publish_sample(_new(ClockSample, (t_ns,)))
         pub = self.diag.published
         pub[topics.STATE] += 1
         pub[topics.CLOCK] += 1
+        period_ns = self._period_ns
+        if period_ns and t_ns >= self._next_boundary_ns:  # the first state at or after i T
+            self._next_boundary_ns = (t_ns // period_ns + 1) * period_ns
+            self._boundary_pub.publish_sample(state)
+            pub[topics.BOUNDARY_STATE] += 1
 
-    def _on_command(self, msg: VoltageCommand) -> None:
-        u = msg.u
+    def _on_command(self, cmd: CommandSample) -> None:
+        u = cmd.u
         if not math.isfinite(u):
             self.diag.count("rejected_nonfinite")
-            self.get_logger().warn(f"rejected a non-finite command (step {msg.step})", throttle_duration_sec=1.0)
+            self.get_logger().warn(f"rejected a non-finite command (step {cmd.step})", throttle_duration_sec=1.0)
             return
-        if self.settings.mode == "lockstep":
-            if msg.step != self._awaiting or self._command is not None:
+        if self._lockstep:
+            if not self._wait.offer(cmd.step, u):
                 self.diag.count("rejected_wrong_step")
                 self.get_logger().warn(
-                    f"rejected a command for step {msg.step} while waiting for step {self._awaiting}",
+                    f"rejected a command for step {cmd.step} while waiting for step {self._wait.awaiting}",
                     throttle_duration_sec=1.0,
                 )
-                return
-            self._command = u
         else:
             self._latest_u = u
+            self._latest_step = cmd.step
             self._latest_at = time.monotonic()
 
     def _saturate(self, u: float) -> float:
@@ -144,7 +156,15 @@ class SegwaySimNode(ManagedComponent):
         self._k += 1
         self.diag.counters["steps"] = self._k
 
-    # -- work (driven by the container) -----------------------------------------------------
+    # -- work (driven by the host) ---------------------------------------------------------
+    def next_poll(self) -> float:
+        """When the next step can be taken (0: now; the step loop's question)."""
+        if not (self.is_active and self._started) or self.done:
+            return math.inf if self.done else 0.0
+        if self._lockstep:
+            return 0.0 if self._wait.command is not None else self._wait.deadline
+        return self._t_first + (self._k + 1) * self.settings.dt
+
     def poll_active(self, now: float) -> float:
         """Open the start gate, then step: on each command (lockstep) or on the wall clock."""
         if self._resumed:
@@ -156,7 +176,7 @@ class SegwaySimNode(ManagedComponent):
                     self._fail(failed)
                 return self._gate.next_check
             self._start(now)
-        if self.settings.mode == "lockstep":
+        if self._lockstep:
             return self._step_lockstep(now)
         return self._step_realtime(now)
 
@@ -167,27 +187,22 @@ class SegwaySimNode(ManagedComponent):
         # The first command also waits for the controller's own start gate (its readers
         # matching, docs/protocol.md): the graph is still connecting.
         s = self.settings
-        self._expect(now, max(s.command_timeout_s, s.start_timeout_s))
+        self._wait.expect(self._k, now, max(s.command_timeout_s, s.start_timeout_s))
 
     def _resume(self, now: float) -> None:
         """Activated again: the time spent inactive is not the controller's, nor due steps."""
         self._resumed = False
-        self._deadline = now + self._wait_s
+        self._wait.resume(now)
         self._t_first = now - self._k * self.settings.dt
 
-    def _expect(self, now: float, wait_s: float) -> None:
-        self._awaiting = self._k
-        self._command = None
-        self._wait_s = wait_s
-        self._deadline = now + wait_s
-
     def _step_lockstep(self, now: float) -> float:
-        u = self._command
+        wait = self._wait
+        u = wait.command
         if u is None:
-            if now > self._deadline:
-                self._fail(f"no valid command for step {self._k} within {self._wait_s} s "
+            if now > wait.deadline:
+                self._fail(f"no valid command for step {self._k} within {wait.wait_s} s "
                            f"(is fxts_controller running on this domain?)")
-            return self._deadline
+            return wait.deadline
         if self._at_the_end():
             # The last state is answered too (its command is checked, never applied): the run
             # ends only when the controller, and on a boundary the planner, have acted on it,
@@ -195,8 +210,8 @@ class SegwaySimNode(ManagedComponent):
             return math.inf
         self._advance(u)
         self._publish_state()
-        self._expect(now, self.settings.command_timeout_s)
-        return self._deadline
+        wait.expect(self._k, now, self.settings.command_timeout_s)
+        return 0.0 if wait.command is not None else wait.deadline
 
     def _step_realtime(self, now: float) -> float:
         if self._at_the_end():
@@ -209,10 +224,18 @@ class SegwaySimNode(ManagedComponent):
         if now - self._latest_at > self.settings.command_hold_s and self._latest_at > -math.inf:
             u = 0.0  # the controller went quiet: no stale voltage
             self.diag.count("stale_steps")
+        counters = self.diag.counters
+        if self._latest_step != self._k and self._k > 0:
+            counters["missed_commands"] = int(counters["missed_commands"]) + 1
+        lag = now - due
+        if lag >= dt:
+            counters["missed_steps"] = int(counters["missed_steps"]) + 1
         self._advance(u)
         self._publish_state()
-        self._lag_s = max(0.0, now - due)
-        self.diag.counters["lag_s"] = round(self._lag_s, 6)
+        self._lag_s = lag
+        counters["lag_s"] = round(lag, 6)
+        if lag > counters["max_lag_s"]:
+            counters["max_lag_s"] = round(lag, 6)
         return self._t_first + (self._k + 1) * dt
 
     def _at_the_end(self) -> bool:
@@ -228,13 +251,18 @@ class SegwaySimNode(ManagedComponent):
         wall_s = time.monotonic() - self._t_first
         rate = self._k / wall_s if wall_s > 0 else 0.0
         self.diag.counters.update(finished=1, wall_s=round(wall_s, 6), steps_per_wall_s=round(rate, 1))
+        c = self.diag.counters
+        behind = ""
+        if not self._lockstep and (c["missed_steps"] or c["missed_commands"]):
+            behind = (f"; behind the wall clock: {c['missed_steps']} steps and {c['missed_commands']} commands "
+                      f"missed their period, largest lag {float(c['max_lag_s']) * 1e3:.1f} ms")
         self.get_logger().info(
             f"finished after {self._k} steps ({self._k * self.settings.dt:.4f} s simulated) in {wall_s:.3f} s "
-            f"of wall time: {rate:.0f} steps/s, real-time factor {rate * self.settings.dt:.4f}"
+            f"of wall time: {rate:.0f} steps/s, real-time factor {rate * self.settings.dt:.4f}{behind}"
         )
 
     def _fail(self, message: str) -> None:
-        """End the run as failed (the container stops, the launcher reports ``message``)."""
+        """End the run as failed (the host stops, the launcher reports ``message``)."""
         self._last_error = message
         self.end(1, message)
 
@@ -243,6 +271,8 @@ class SegwaySimNode(ManagedComponent):
             return diagnostics.ERROR, self._last_error
         if self.diag.counters.get("rejected_nonfinite") or self.diag.counters.get("rejected_wrong_step"):
             return diagnostics.WARN, "rejected commands (see counters)"
+        if self.diag.counters.get("missed_steps"):
+            return diagnostics.WARN, f"step {self._k}; behind the wall clock (see missed_steps, max_lag_s)"
         return diagnostics.OK, f"step {self._k}"
 
     def finish(self) -> None:
@@ -250,14 +280,14 @@ class SegwaySimNode(ManagedComponent):
         # After a failure (a stalled controller never acknowledges) waiting long gains nothing.
         failed = bool(self._last_error)
         self.diag.finish(
-            self._state_pub, self._clock_pub,
+            self._state_pub, self._clock_pub, self._boundary_pub,
             timeout_s=2.0 if failed else diagnostics.ACK_TIMEOUT_S, report_loss=not failed,
         )
 
 
 def main(args: list[str] | None = None) -> int:
     """Entry point ``segway_sim``: the plant alone in its process."""
-    return container.run([SegwaySimNode], args)
+    return process.run([SegwaySimNode], args)
 
 
 if __name__ == "__main__":

@@ -25,5 +25,9 @@ PARAMS = (
     Param("expected_subscribers", _D.expected_subscribers, "State subscriptions to wait for before step 0."),
     Param("expected_readers", None, "Node names that must be among those subscriptions (default: any).",
           type="string_array"),
+    Param("expected_boundary_readers", None, "Node names that must subscribe segway/boundary_state before step 0.",
+          type="string_array"),
     Param("start_timeout_s", _D.start_timeout_s, "Wall time to wait for the subscribers [s]."),
+    Param("period_s", _D.period_s, "The planning period T [s]: the state at each planning instant also goes out on "
+          "segway/boundary_state; 0: never.", min_value=0.0, max_value=3600.0),
 )

@@ -7,9 +7,13 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["MODES", "PlantSettings"]
+__all__ = ["MODES", "PLAUSIBLE_ABS", "PlantSettings"]
 
 MODES = ("lockstep", "realtime")
+
+PLAUSIBLE_ABS = 1e6
+"""A state (or a plan's state) entry of this magnitude or more is garbage, not a Segway state
+(metres, radians): every reader of states and plans refuses it by this one rule."""
 
 
 @dataclass(frozen=True)
@@ -37,11 +41,22 @@ class PlantSettings:
     """Nodes that must be among those subscriptions (a foreign subscriber must not stand in for one)."""
     start_timeout_s: float = 30.0
     """Wall time to wait for ``expected_subscribers`` before giving up [s]."""
+    period_s: float = 0.2
+    """The planning period T [s]: the first state at or after every planning instant ``i T`` (the
+    state at ``i T`` itself when T is a multiple of ``dt``, as the scenarios make it) also goes out
+    on ``segway/boundary_state``, which is all a planner needs; 0: no boundary states."""
+    expected_boundary_readers: tuple[str, ...] = ()
+    """Nodes that must subscribe ``segway/boundary_state`` before step 0 (the planner, the recorder)."""
 
     @property
     def dt_ns(self) -> int:
         """Integration step in integer nanoseconds."""
         return round(self.dt * 1e9)
+
+    @property
+    def period_ns(self) -> int:
+        """The planning period in integer nanoseconds (0: no boundary states)."""
+        return round(self.period_s * 1e9)
 
     @property
     def steps(self) -> int:
@@ -79,8 +94,13 @@ class PlantSettings:
         if self.expected_subscribers < 0:
             msg = f"segway_sim.expected_subscribers must be >= 0 (got {self.expected_subscribers})"
             raise ValueError(msg)
-        if not all(isinstance(n, str) and n.strip("/") for n in self.expected_readers):
-            msg = f"segway_sim.expected_readers must be node names (got {list(self.expected_readers)})"
+        for name in ("expected_readers", "expected_boundary_readers"):
+            names = getattr(self, name)
+            if not all(isinstance(n, str) and n.strip("/") for n in names):
+                msg = f"segway_sim.{name} must be node names (got {list(names)})"
+                raise ValueError(msg)
+        if not (math.isfinite(self.period_s) and self.period_s >= 0):
+            msg = f"segway_sim.period_s must be >= 0 s (got {self.period_s})"
             raise ValueError(msg)
         return self
 
@@ -88,6 +108,8 @@ class PlantSettings:
     def from_mapping(cls, values: Mapping[str, Any]) -> PlantSettings:
         """Build and validate from ROS parameter values (unknown keys are ignored)."""
         x0: Sequence[float] = values.get("x0", cls.x0)
-        kwargs = {k: values[k] for k in cls.__dataclass_fields__ if k in values and k not in ("x0", "expected_readers")}
-        readers = tuple(values.get("expected_readers") or ())  # None: declared, never set
-        return cls(x0=tuple(float(v) for v in x0), expected_readers=readers, **kwargs).validate()  # type: ignore[arg-type]
+        names = ("expected_readers", "expected_boundary_readers")
+        kwargs = {k: values[k] for k in cls.__dataclass_fields__ if k in values and k not in ("x0", *names)}
+        for name in names:
+            kwargs[name] = tuple(values.get(name) or ())  # None: declared, never set
+        return cls(x0=tuple(float(v) for v in x0), **kwargs).validate()  # type: ignore[arg-type]
