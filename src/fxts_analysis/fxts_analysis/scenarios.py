@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from fxts_ros.graph import GRAPH
+from fxts_ros.graph import GRAPH, Graph
 
 __all__ = ["NODES", "Scenario", "ScenarioError", "Numbers", "builtin_names", "load", "nearest"]
 
@@ -238,8 +238,9 @@ def load(
     overrides: Iterable[str] = (),
     duration_s: float | None = None,
     mode: str | None = None,
+    graph: Graph = GRAPH,
 ) -> Scenario:
-    """Read, override and validate a scenario. Raises :class:`ScenarioError`."""
+    """Read, override and validate a scenario for ``graph``'s nodes. Raises :class:`ScenarioError`."""
     doc, source = _read(name_or_path)
     doc = copy.deepcopy(doc)
     launch = doc.pop(LAUNCH_KEY, None) or {}
@@ -296,7 +297,9 @@ def load(
     # so one that matched after the first state would never see it, and an outside subscriber must
     # not be counted in its place). A user may ask the plant for more (a tool of their own).
     asked = int(params["segway_sim"].get("expected_subscribers", 0))
-    for node, gate in GRAPH.start_gates().items():
+    for node, gate in graph.start_gates().items():
+        if node not in params:
+            continue  # a node of your own without a scenario section
         params[node].update(gate)
     params["segway_sim"]["expected_subscribers"] = max(asked, int(params["segway_sim"]["expected_subscribers"]))
     # The plant publishes the state of every planning instant for the planner.

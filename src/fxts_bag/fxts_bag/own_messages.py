@@ -22,11 +22,12 @@ from typing import Any
 
 from rclpy.serialization import deserialize_message
 
+from fxts_bag.recorded_topics import SHARED_TOPICS
 from fxts_ros import topics
 
 __all__ = ["in_namespace", "owner_filter", "publishers_in"]
 
-SHARED = (topics.CLOCK, topics.DIAGNOSTICS, "/rosout", "/parameter_events")
+SHARED = tuple(SHARED_TOPICS)
 
 
 def _prefix(namespace: str) -> str:

@@ -10,24 +10,25 @@ from typing import Any
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
 from fxts_ros import qos, topics
+from fxts_ros.graph import GRAPH, Graph
 
 __all__ = ["SHARED_TOPICS", "DdsTopic", "LocalTopic", "import_type", "known_topics"]
 
 
-def known_topics(namespace: str = "/") -> dict[str, tuple[str, DurabilityPolicy]]:
-    """Topics subscribed up front: ``{absolute name: (type, durability their publishers offer)}``;
-    our relative topics under ``namespace``, the ROS-wide ones as they are."""
+_DURABILITY = {"step": qos.STREAM.durability, "period": qos.REFERENCE.durability,
+               "slow": qos.DIAGNOSTICS.durability}
+"""What the graph's publishers offer, by rate (:mod:`fxts_ros.qos`)."""
+
+
+def known_topics(namespace: str = "/", graph: Graph = GRAPH) -> dict[str, tuple[str, DurabilityPolicy]]:
+    """Topics subscribed up front: ``{absolute name: (type, durability their publishers offer)}``:
+    every stream of the graph (relative ones under ``namespace``) and the ROS-wide topics."""
 
     def absolute(name: str) -> str:
         return name if name.startswith("/") else f"{namespace.rstrip('/')}/{name}"
 
-    return {
-        absolute(topics.STATE): ("fxts_msgs/msg/SegwayState", qos.STREAM.durability),
-        absolute(topics.VOLTAGE): ("fxts_msgs/msg/VoltageCommand", qos.STREAM.durability),
-        absolute(topics.CONTROLLER_STATUS): ("fxts_msgs/msg/ControllerStatus", qos.STREAM.durability),
-        absolute(topics.REFERENCE): ("fxts_msgs/msg/PlannerReference", qos.REFERENCE.durability),
-        **{name: (type_name, durability) for name, (type_name, durability) in SHARED_TOPICS.items()},
-    }
+    out = {absolute(s.topic): (s.type_name, _DURABILITY[s.rate]) for s in graph.streams()}
+    return {**out, **{name: (type_name, durability) for name, (type_name, durability) in SHARED_TOPICS.items()}}
 
 
 SHARED_TOPICS = {

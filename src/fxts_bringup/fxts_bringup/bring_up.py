@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 from fxts_bringup.run_outputs import say
 
 if TYPE_CHECKING:
-    from fxts_bringup.launcher import Plan, Processes
+    from fxts_bringup.run_plan import Plan, Processes
     from fxts_ros.stop import StopSignals
 
 __all__ = ["NODES_READY_TIMEOUT_S", "RunFailed", "bring_up", "release_remote"]

@@ -30,7 +30,6 @@ import os
 import signal
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +39,8 @@ from fxts_analysis import scenarios
 from fxts_analysis.progress import Progress, RateWindow
 from fxts_bag.foxglove_bridge import check_port
 from fxts_bringup.bring_up import RunFailed, bring_up, release_remote
-from fxts_bringup.processes import Child, Group, ros_env
+from fxts_bringup.processes import Group, ros_env
+from fxts_bringup.run_plan import Plan, Processes
 from fxts_bringup.run_options import CONTAINER_EXE, Options, check_namespace, composition
 from fxts_bringup.run_outputs import repair_in_place, say, write_outputs, write_summary
 from fxts_bringup.rundir import prepare_output_dir
@@ -55,56 +55,6 @@ RECORDER_STOP_TIMEOUT_S = 120.0
 RECORDER_CHUNK_BYTES = 256 << 10
 """MCAP chunk size: a recorder killed mid-run loses at most its unwritten chunk (see repair)."""
 INTERRUPTED = "interrupted"
-
-
-@dataclass(frozen=True)
-class Plan:
-    """A validated run: its scenario, its processes and every path it will write."""
-
-    scenario: scenarios.Scenario
-    numbers: scenarios.Numbers
-    processes: dict[str, list[str]]
-    """``{process name: node names}``, in start order."""
-    argv: dict[str, list[str]]
-    """The command line of each process."""
-    out: Path
-    bag: Path
-    params: Path
-    status_path: Path
-    timeout_s: float
-    namespace: str = "/"
-    remote: tuple[str, ...] = ()
-    """Nodes on other hosts (see :attr:`Options.remote`)."""
-    graph: Graph = GRAPH
-    """The run's nodes."""
-
-
-@dataclass
-class Processes:
-    """The started processes by name, and which one hosts each node."""
-
-    processes: dict[str, Child] = field(default_factory=dict)
-    host: dict[str, str] = field(default_factory=dict)
-    """``{node name: process name}``."""
-    started_at: float = 0.0
-    """``time.monotonic()`` just before the nodes were started (the run's wall time counts from it)."""
-    manager: Any = None
-    """The lifecycle manager, kept while nodes on other hosts must be released at the end."""
-    plant_name: str = GRAPH.plant.name
-
-    def of(self, node: str) -> Child:
-        return self.processes[self.host[node]]
-
-    @property
-    def plant(self) -> Child:
-        return self.of(self.plant_name)
-
-
-def _read_status(path: Path) -> dict[str, Any] | None:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
 
 
 def run(opts: Options) -> int:
@@ -164,7 +114,7 @@ def _prepare(opts: Options) -> Plan:
     Raises ScenarioError, FileNotFoundError (an entry point is not installed) or ValueError.
     """
     scenario = scenarios.load(opts.scenario, overrides=opts.overrides, duration_s=opts.duration_s,
-                              mode=opts.mode)
+                              mode=opts.mode, graph=opts.graph)
     processes = composition(opts)
     for role, target in opts.components.items():
         _check_component(role, target, remote=opts.remote, graph=opts.graph)
@@ -209,7 +159,7 @@ def _prepare(opts: Options) -> Plan:
     whole = len(processes) == 1 and not opts.remote
     for name, nodes in processes.items():
         role = graph[nodes[0]]
-        if len(nodes) == 1 and role.component == opts.graph[role.name].component and role.executable:
+        if len(nodes) == 1 and role.component == opts.graph[role.name].component and role.package and role.executable:
             cmd = [str(node_executable(role.package, role.executable))]  # the node's own entry point
         else:
             cmd = [str(node_executable(*CONTAINER_EXE)), *(["--whole-graph"] if whole else [])]

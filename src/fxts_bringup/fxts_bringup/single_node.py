@@ -32,7 +32,10 @@ def command(name: str, *, namespace: str = "/", manual: bool = False, ros_args: 
         msg = f"unknown node {name!r}: choose from {', '.join(GRAPH.names)}"
         raise ValueError(msg)
     role = GRAPH[name]
-    argv = [str(node_executable(role.package, role.executable)), "--ros-args"]
+    if role.package and role.executable:
+        argv = [str(node_executable(role.package, role.executable)), "--ros-args"]
+    else:
+        argv = [str(node_executable("fxts_bringup", "fxts_container")), f"{name}={role.component}", "--ros-args"]
     if namespace != "/":
         argv += ["-r", f"__ns:={namespace}"]
     if role.managed and not manual:

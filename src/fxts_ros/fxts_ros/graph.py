@@ -47,10 +47,11 @@ class Role:
     """The node's name (under the run's namespace)."""
     component: str
     """``module:Class`` of the component that plays it (a subclass of ``fxts_ros.component.Component``)."""
-    package: str
+    package: str | None = None
     """The ament package that installs its entry point (``lib/<package>/<executable>``)."""
-    executable: str
-    """Its entry point: the node alone in a process (a container of one)."""
+    executable: str | None = None
+    """Its entry point: the node alone in a process (a container of one); None: a node alone in its
+    process is hosted by ``fxts_container NAME=MODULE:CLASS``."""
     publishes: tuple[Stream, ...] = ()
     subscribes: tuple[str, ...] = ()
     """Topics it reads (relative names, as it subscribes them before any remapping)."""

@@ -16,12 +16,16 @@ the next step follows at once; otherwise (a node in another process, a node of y
 answers by messages, a paused node) the loop serves everything (:class:`fxts_ros.event_loop.EventLoop`)
 until the plant has what it waits for or its deadline (:mod:`fxts_ros.protocol`).
 
-Other nodes of the process (the recorder) are polled every ``DDS_PERIOD_S``, and the executor is
-served every ``SERVICE_PERIOD_S``, as by the event loop.
+Other nodes of the process (the recorder) are polled every ``DDS_PERIOD_S``, and the timers and
+services are served every ``SERVICE_PERIOD_S``, as by the event loop.
+
+It times the work of every step it makes (the plant's step to the last update, waits excluded)
+and says at the end how long it took (:class:`WorkTimes`): the loop's headroom, in the log.
 """
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Protocol
@@ -48,6 +52,39 @@ class Plant(Protocol):
         ...
 
 
+class WorkTimes:
+    """A histogram of each step's work (1 us bins up to 10 ms): percentiles without keeping every value."""
+
+    BINS = 10_000
+
+    def __init__(self) -> None:
+        self.counts = [0] * (self.BINS + 1)
+        self.n = 0
+        self.max_ns = 0
+
+    def add(self, ns: int) -> None:
+        self.counts[min(ns // 1000, self.BINS)] += 1
+        self.n += 1
+        if ns > self.max_ns:
+            self.max_ns = ns
+
+    def percentile_us(self, q: float) -> float:
+        """The smallest bin (its upper edge, us) below which a share ``q`` of the steps fall."""
+        want, seen = q * self.n, 0
+        for us, c in enumerate(self.counts):
+            seen += c
+            if seen >= want:
+                return float(us + 1)
+        return float(self.BINS)
+
+    def line(self) -> str:
+        if not self.n:
+            return "no steps"
+        p = self.percentile_us
+        return (f"{self.n} steps; work per step (state out to the last update, waits excluded) p50 {p(0.5):.0f} us, "
+                f"p99 {p(0.99):.0f} us, p99.9 {p(0.999):.0f} us, max {self.max_ns / 1e3:.0f} us")
+
+
 class StepLoop:
     """Drives a container that hosts the plant; see the module docstring."""
 
@@ -57,18 +94,24 @@ class StepLoop:
         self.updaters = list(updaters)
         self.others = [c for c in host.components if c is not plant and c not in self.updaters]
         self.events = EventLoop(host)
+        self.work = WorkTimes()
 
     def run(self, stop: StopSignals) -> None:
         """Until the plant (or a node that fails) ends the run, or ``stop``."""
         host, plant, updaters, others, events = self.host, self.plant, self.updaters, self.others, self.events
         bus = host.bus
         next_poll = plant.next_poll  # type: ignore[attr-defined]
+        steps_of = plant.steps_made  # type: ignore[attr-defined]
+        clock = time.perf_counter_ns
+        add_work = self.work.add
         next_others = 0.0
         current = plant  # named when it raises
         try:
             while not stop.requested:
                 now = time.monotonic()
                 current = plant
+                k0 = steps_of()
+                t0 = clock()
                 plant.poll(now)
                 for node in updaters:
                     if bus.pending:
@@ -77,6 +120,8 @@ class StepLoop:
                     node.poll(now)
                 if bus.pending:
                     bus.dispatch()
+                if steps_of() != k0:
+                    add_work(clock() - t0)
                 if plant.done or host.ended():
                     break
                 if now >= next_others:
@@ -101,3 +146,4 @@ class StepLoop:
             host.fail(ComponentError(current.full_name, exc))
         finally:
             events.close()
+            print(f"fxts step loop: {self.work.line()}", file=sys.stderr, flush=True)

@@ -1,7 +1,8 @@
 """Simulation time as integer nanoseconds, converted to and from ``builtin_interfaces/Time``.
 
 The plant stamps state k with ``t_ns = k * dt_ns``; a step lies on a period boundary exactly when
-``t_ns % period_ns == 0``. Integer arithmetic keeps this exact at 10 kHz over any run length.
+``t_ns % period_ns == 0`` (:func:`fxts_ros.protocol.boundary`). Integer arithmetic keeps this exact
+at 10 kHz over any run length.
 """
 
 from builtin_interfaces.msg import Time
@@ -22,9 +23,3 @@ def stamp_from_ns(t_ns: int) -> Time:
 def ns_from_stamp(stamp: Time) -> int:
     """Integer nanoseconds of a ``builtin_interfaces/Time``."""
     return stamp.sec * NS_PER_S + stamp.nanosec
-
-
-def period_index(t_ns: int, period_ns: int) -> tuple[int, bool]:
-    """``(i, on_boundary)``: the period index ``floor(t/T)`` and whether ``t == i T``."""
-    i, rem = divmod(t_ns, period_ns)
-    return i, rem == 0

@@ -157,6 +157,10 @@ class SegwaySimNode(ManagedComponent):
         self.diag.counters["steps"] = self._k
 
     # -- work (driven by the host) ---------------------------------------------------------
+    def steps_made(self) -> int:
+        """States published so far (the step loop times the work of each)."""
+        return self._k + self._started
+
     def next_poll(self) -> float:
         """When the next step can be taken (0: now; the step loop's question)."""
         if not (self.is_active and self._started) or self.done:
