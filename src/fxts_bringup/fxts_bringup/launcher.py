@@ -57,6 +57,13 @@ RECORDER_CHUNK_BYTES = 256 << 10
 INTERRUPTED = "interrupted"
 
 
+def _read_status(path: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
 def run(opts: Options) -> int:
     """Validate, run, record, summarise. Returns the process exit code (0, 1 failed, 2 invalid, 130
     interrupted)."""

@@ -58,9 +58,3 @@ class Processes:
     def plant(self) -> Child:
         return self.of(self.plant_name)
 
-
-def _read_status(path: Path) -> dict[str, Any] | None:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None

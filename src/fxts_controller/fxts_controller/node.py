@@ -58,6 +58,7 @@ from fxts_ros.timebase import NS_PER_S, ns_from_stamp, seconds_to_ns
 from segway_sim.settings import PLAUSIBLE_ABS
 
 _new = tuple.__new__
+_STATUS_KEYS = {code: f"status_{name.lower()}" for code, name in NAMES.items()}
 
 
 def _valid_reference(ref: PlannerReference) -> bool:
@@ -82,8 +83,8 @@ class ControllerNode(ManagedComponent):
         self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, samples=True,
                                  while_inactive="latest")
         self.diag = diagnostics.Diagnostics(self, status=self._status)
-        self.diag.published.update({topics.VOLTAGE: 0, topics.CONTROLLER_STATUS: 0})
-        self.diag.counters.update({f"status_{name.lower()}": 0 for name in NAMES.values()})
+        self.diag.track(self._cmd_pub, self._status_pub)
+        self.diag.counters.update({key: 0 for key in _STATUS_KEYS.values()})
         self.diag.counters.update(
             rejected_references=0, ignored_states=0, superseded_states=0, output_guard=0, max_solve_us=0.0
         )
@@ -112,6 +113,9 @@ class ControllerNode(ManagedComponent):
         self._plan_wait: PlanWait[StateSample] = PlanWait()  # lockstep: a boundary state waiting for its plan
         self._due: deque[StateSample] = deque()  # lockstep: states to answer, in order
         self._latest: StateSample | None = None  # realtime: newest state not answered yet
+        self._plan: tuple[int, float, tuple[float, ...], tuple[float, ...], int] | None = None
+        """Of the newest reference: ``(period, u_m, z_target, z_reset, stamp ns)`` as plain values."""
+        self._max_solve_s = 0.0
 
     def activate(self) -> None:
         # A plan awaited before a deactivate gets its whole wait again.
@@ -156,6 +160,9 @@ class ControllerNode(ManagedComponent):
             )
             return
         self._ref = ref
+        # What every step needs of it, as plain floats once (not numpy scalars at 10 kHz).
+        self._plan = (ref.period, float(ref.u_m), tuple(float(v) for v in ref.z_target),
+                      tuple(float(v) for v in ref.z_reset), ns_from_stamp(ref.header.stamp))
         if self._plan_wait.met_by(ref.period):
             self._due.append(self._plan_wait.release())  # type: ignore[arg-type]
 
@@ -202,25 +209,24 @@ class ControllerNode(ManagedComponent):
     # -- output ----------------------------------------------------------------------------
     def _answer(self, state: StateSample, *, waited_out: bool = False) -> None:
         t_ns = state.t_ns
-        i = self._period_of(t_ns)
-        ref = self._ref
-        x = (state.p, state.v, state.theta, state.omega)
-        if ref is None:
+        i = t_ns // self._period_ns
+        if self._ref is None:
             self._publish(state, i, 0.0, 0.0, 0.0, math.nan, 0.0, NO_REFERENCE, 0.0, math.nan)
             return
-        stale = waited_out or ref.period < (i if self._lockstep else i - 1)
-        u_m = 0.0 if stale else ref.u_m
-        z = ref.z_target
+        period, u_m, z, z_reset, plan_t_ns = self._plan
+        p, v, th, om = x = (state.p, state.v, state.theta, state.omega)
+        stale = waited_out or period < (i if self._lockstep else i - 1)
         if stale:
+            u_m = 0.0
             res = self.core.step(x, z, u_m)
         else:
             # Seconds since the state the plan was made from (the reference's stamp); only the
             # moving-reference barrier uses it and the reset.
-            t_s = (t_ns - ns_from_stamp(ref.header.stamp)) / NS_PER_S
-            res = self.core.step(x, z, u_m, ref.z_reset, t_s)
+            res = self.core.step(x, z, u_m, z_reset, (t_ns - plan_t_ns) / NS_PER_S)
         status = STALE_REFERENCE if stale else res.status
-        dist = math.sqrt(sum((a - b) ** 2 for a, b in zip(x, z)))
-        self._publish(state, ref.period, res.u, res.u_l, res.u_m, res.h, res.slack, status, res.solve_time_s, dist)
+        d0, d1, d2, d3 = p - z[0], v - z[1], th - z[2], om - z[3]
+        dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3)
+        self._publish(state, period, res.u, res.u_l, res.u_m, res.h, res.slack, status, res.solve_time_s, dist)
 
     def _publish(
         self, state: StateSample, period: int, u: float, u_l: float, u_m: float, h: float,
@@ -240,13 +246,12 @@ class ControllerNode(ManagedComponent):
         self._status_pub.publish_sample(_new(StatusSample, (
             t_ns, step, period, self._mode_code, float(h), float(dist), float(slack), float(u_l), u_m, float(u),
             status, float(solve_s), frame)))
-        d = self.diag
-        d.published[topics.VOLTAGE] += 1
-        d.published[topics.CONTROLLER_STATUS] += 1
-        key = f"status_{NAMES[status].lower()}"
-        d.counters[key] = int(d.counters[key]) + 1
-        if solve_s * 1e6 > float(d.counters["max_solve_us"]):
-            d.counters["max_solve_us"] = round(solve_s * 1e6, 1)
+        counters = self.diag.counters
+        key = _STATUS_KEYS[status]
+        counters[key] += 1  # type: ignore[operator]
+        if solve_s > self._max_solve_s:
+            self._max_solve_s = solve_s
+            counters["max_solve_us"] = round(solve_s * 1e6, 1)
 
     def _status(self) -> tuple[int, str]:
         c = self.diag.counters

@@ -52,7 +52,7 @@ class PlannerNode(ManagedComponent):
         self.stream_subscription(SegwayState, topics.BOUNDARY_STATE, self._on_state, qos.REFERENCE, samples=True,
                                  while_inactive="latest")
         self.diag = diagnostics.Diagnostics(self, status=self._status)
-        self.diag.published[topics.REFERENCE] = 0
+        self.diag.track(self._pub)
         self.diag.counters.update(
             plans=0, optimal=0, shifted=0, infeasible=0, max_solve_ms=0.0, late_periods=0, ignored_states=0,
             max_latency_ms=0.0,
@@ -198,7 +198,6 @@ class PlannerNode(ManagedComponent):
         out.plan_v = plan.v.tolist()
         self._pub.publish(out)
         d = self.diag
-        d.published[topics.REFERENCE] += 1
         d.count("plans")
         d.count({OPTIMAL: "optimal", SHIFTED: "shifted"}.get(plan.status, "infeasible"))
         d.counters["max_solve_ms"] = max(float(d.counters["max_solve_ms"]), round(solve_s * 1e3, 3))

@@ -118,6 +118,7 @@ class Container:
         self._watch_foreign()
         for node in self.components:
             node.on_wired()
+        self.bus.refresh()
 
     def local_dds_subscription(self, topic: str, n: int = 1) -> None:
         self.bus.local_dds[topic] = self.bus.local_dds.get(topic, 0) + n
@@ -183,6 +184,8 @@ class Container:
         look for publishers outside the process on in-process topics."""
         self.services.serve()
         self._watch_foreign()
+        if self.outside_are_tools:
+            self.bus.refresh()
 
     def bring_up(self, *, autostart_only: bool = False) -> str | None:
         """Configure, then activate, the managed nodes (``autostart_only``: those whose

@@ -38,11 +38,23 @@ class Diagnostics:
         self._node = node
         self._status = status
         self.counters: dict[str, int | float | str] = {}
-        self.published: dict[str, int] = {}
         self.publisher = node.stream_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS, keep_history=True)
+        self._tracked: list[Outlet] = []
         self._name = node.full_name
         self._final = False
         self._timer = node.create_timer(period_s, self.publish)
+
+    def track(self, *outlets: Outlet) -> None:
+        """Report how many messages each of ``outlets`` published (``published:<topic>``)."""
+        self._tracked.extend(outlets)
+
+    @property
+    def published(self) -> dict[str, int]:
+        """``{topic: messages published}`` of the tracked outlets and of /diagnostics, by their
+        resolved names (the last diagnostics message counted: it is the one that says so)."""
+        out = {o.topic: o.count for o in self._tracked}
+        out[self.publisher.topic] = self.publisher.count
+        return out
 
     def count(self, key: str, n: int = 1) -> None:
         """Add ``n`` to counter ``key``."""
@@ -55,10 +67,10 @@ class Diagnostics:
         it publishes nothing more until activated again).
         """
         level, message = self._status()
-        self.published[topics.DIAGNOSTICS] = self.published.get(topics.DIAGNOSTICS, 0) + 1
         values = [KeyValue(key=k, value=str(v)) for k, v in self.counters.items()]
-        resolve = self._node.resolve_topic_name  # the topics as recorded (under the node's namespace)
-        values += [KeyValue(key=published_key(resolve(t)), value=str(n)) for t, n in self.published.items()]
+        published = self.published
+        published[self.publisher.topic] += 1  # this message
+        values += [KeyValue(key=published_key(t), value=str(n)) for t, n in published.items()]
         lifecycle = getattr(self._node, "lifecycle_state", None)
         if lifecycle is not None:
             values.append(KeyValue(key="lifecycle_state", value=lifecycle))

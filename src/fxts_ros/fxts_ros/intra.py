@@ -194,6 +194,12 @@ class Bus:
     def outlets(self, topic: str) -> list[Outlet]:
         return self._outlets.get(topic, [])
 
+    def refresh(self) -> None:
+        """Every outlet looks again whether outside tools listen (see :meth:`Outlet.refresh`)."""
+        for outlets in self._outlets.values():
+            for outlet in outlets:
+                outlet.refresh()
+
     # -- delivery ----------------------------------------------------------------------------
     def enqueue(self, callback: Callable[[Any], None], item: Any, owner: str) -> None:
         self._queue.append((callback, item, owner))
@@ -270,11 +276,19 @@ class Outlet:
         self._pack = self.layout.pack if self.layout is not None else self._serialize
         self._keep_history = keep_history
         self._to_tools = outside_are_tools
+        self._tools = False
+        """Whether outside tools listen (``outside_are_tools``): looked up by :meth:`refresh`, not on
+        every message (the lookup costs more than packing one)."""
         bus.add_outlet(self)
 
     def outside_subscribers(self) -> int:
         """Matched DDS subscriptions that are not this process's own."""
         return self._handle.get_subscription_count() - self._bus.local_dds.get(self.topic, 0)
+
+    def refresh(self) -> None:
+        """Look again whether outside tools listen (the host does it with its services: a tool that
+        comes loses at most its first tenth of a second, which it may)."""
+        self._tools = self.outside_subscribers() > 0
 
     def local_reader_names(self) -> list[str]:
         """Full names of the in-process readers (subscribers and the recorder)."""
@@ -321,7 +335,7 @@ class Outlet:
         """The recorder's copy, and DDS's when someone outside listens (or nobody inside does)."""
         taps = self._taps
         local = bool(taps or self._routes or self._direct)
-        outside = self._keep_history or not local or self.outside_subscribers() > 0
+        outside = self._keep_history or not local or (self._tools if self._to_tools else self.outside_subscribers() > 0)
         if not (taps or outside):
             return
         data = serialize(value)

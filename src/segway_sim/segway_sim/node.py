@@ -36,7 +36,6 @@ from fxts_ros.host import Host
 from fxts_ros.managed import ManagedComponent
 from fxts_ros.protocol import CommandWait
 from fxts_ros.samples import FRAME_ID, ClockSample, CommandSample, StateSample
-from fxts_ros.timebase import NS_PER_S
 from segway_sim.integrator import rk4_step
 from segway_sim.parameters import PARAMS
 from segway_sim.settings import PlantSettings
@@ -62,7 +61,7 @@ class SegwaySimNode(ManagedComponent):
         self.stream_subscription(VoltageCommand, topics.VOLTAGE, self._on_command, qos.STREAM_SUB_LATE,
                                  samples=True, while_inactive="keep")
         self.diag = diagnostics.Diagnostics(self, status=self._status)
-        self.diag.published.update({topics.STATE: 0, topics.CLOCK: 0, topics.BOUNDARY_STATE: 0})
+        self.diag.track(self._state_pub, self._clock_pub, self._boundary_pub)
         self.diag.counters.update(
             steps=0, rejected_nonfinite=0, rejected_wrong_step=0, saturated=0, stale_steps=0, lag_s=0.0,
             max_lag_s=0.0, missed_steps=0, missed_commands=0, finished=0,
@@ -116,14 +115,10 @@ class SegwaySimNode(ManagedComponent):
         state = _new(StateSample, (t_ns, self._k, p, v, theta, omega, self._u_applied, self._lockstep, FRAME_ID))
         self._state_pub.publish_sample(state)
         self._clock_pub.publish_sample(_new(ClockSample, (t_ns,)))
-        pub = self.diag.published
-        pub[topics.STATE] += 1
-        pub[topics.CLOCK] += 1
         period_ns = self._period_ns
         if period_ns and t_ns >= self._next_boundary_ns:  # the first state at or after i T
             self._next_boundary_ns = (t_ns // period_ns + 1) * period_ns
             self._boundary_pub.publish_sample(state)
-            pub[topics.BOUNDARY_STATE] += 1
 
     def _on_command(self, cmd: CommandSample) -> None:
         u = cmd.u
