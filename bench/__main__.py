@@ -88,22 +88,27 @@ def table(r: dict) -> str:
                                               f"{r['sweep']['sweep']['runs_per_s']:.1f} runs/s, start-up included"),
         ("recorder", f"{rec['recorded_per_s']:,.0f} msg/s ({rec['recorded']}/{rec['published']} kept)"),
         ("lockstep composed, recorded", f"{co['exchanges_per_s']:,.0f} exchanges/s, real-time factor "
-                                        f"{co['real_time_factor']:.2f} (goal 1.0), all recorded: {co['all_recorded']}"),
+                                        f"{co['real_time_factor']:.2f} (goal 3.0), all recorded: {co['all_recorded']}"),
         ("lockstep isolated, recorded", f"{iso['exchanges_per_s']:,.0f} exchanges/s, real-time factor "
                                         f"{iso['real_time_factor']:.3f}, all recorded: {iso['all_recorded']}"),
         ("bare ping-pong, 2 processes", f"{ls['pingpong_round_trips_per_s']:,.0f} round trips/s; isolated graph "
                                         f"{100 * ls['isolated_over_pingpong']:.0f} % of it; composed "
                                         f"{ls['composed_over_isolated']:.1f}x isolated"),
-        ("realtime 10 kHz composed: plant", f"{rt['plant_states_per_s']:,.0f} states/s, controller "
-                                            f"{rt['controller_commands_per_s']:,.0f} commands/s"),
-        ("realtime composed latency", f"p50 {rt['latency_p50_us']:,.0f} us, p99 {rt['latency_p99_us']:,.0f} us"
-                                      " (goal p99 <= 200 us)"),
-        ("realtime composed deadline misses", f"{rt['deadline_misses']} of {rt['plant_states'] - 1} steps "
-                                              f"({100 * rt['deadline_miss_share']:.2f} %, goal <= 1 %)"),
+        ("realtime 10 kHz composed: plant", f"{rt['plant_states_per_s']:,.0f} states/s (goal >= 9,990), controller "
+                                            f"{rt['controller_commands_per_s']:,.0f} commands/s; behind the wall clock "
+                                            f"{rt['lag_at_end_ms']:.2f} ms at the end (goal <= 1 ms), "
+                                            f"{rt['max_lag_ms']:.2f} ms at worst"),
+        ("realtime composed latency", f"p50 {rt['latency_p50_us']:,.0f} us, p99 {rt['latency_p99_us']:,.0f} us, "
+                                      f"p99.9 {rt['latency_p999_us']:,.0f} us (goals 100 / 250 us), boundary steps "
+                                      f"at most {rt['boundary_latency_max_us']:,.0f} us"),
+        ("realtime composed step work", work_text(rt["work"])),
+        ("realtime composed deadline misses", f"{rt['missed_steps']} steps taken after their period and "
+                                              f"{rt['missed_commands']} without their command, of "
+                                              f"{rt['plant_states'] - 1} ({100 * rt['deadline_miss_share']:.2f} %)"),
         ("realtime 10 kHz isolated", f"{rti['plant_states_per_s']:,.0f} states/s, p99 latency "
                                      f"{rti['latency_p99_us']:,.0f} us, misses {100 * rti['deadline_miss_share']:.1f} %"),
         ("make demo's command", f"{r['demo']['wall_s']:.1f} s of wall time for {r['demo']['sim_time_s']:g} s "
-                                "simulated, plots included (goal <= 20 s)"),
+                                "simulated, plots included (goal <= 8 s)"),
         *live_rows(r["live"]),
     ]
     mach = r["machine"]
@@ -111,6 +116,14 @@ def table(r: dict) -> str:
             f"{mach['loadavg_start'][0]:.2f} -> {mach['loadavg_end'][0]:.2f}")
     w = max(len(a) for a, _ in rows)
     return "\n".join([head, *(f"  {a:<{w}}  {b}" for a, b in rows)])
+
+
+def work_text(work: dict | None) -> str:
+    """The step loop's work per step (its own log line), or why there is none."""
+    if not work:
+        return "not reported (the plant's process has no step loop)"
+    return (f"p50 {work['p50_us']} us, p99 {work['p99_us']} us (goal <= 40 us), p99.9 {work['p999_us']} us, "
+            f"max {work['max_us']} us over {work['steps']:,} steps")
 
 
 def live_rows(live: dict) -> list[tuple[str, str]]:

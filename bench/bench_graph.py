@@ -8,10 +8,14 @@ state exchanges over its wall time from state 0 to the last state (start-up excl
 also checks ``messages_recorded == messages_published`` per topic.
 
 Realtime: the same with ``--mode realtime``; from the MCAP, using each message's publish time
-(one clock for all nodes): the controller's achieved command rate, the state -> command latency
-(publish time of the command for step k minus that of state k), and deadline misses: steps whose
-command was not published before the plant's next state (the plant then held the previous
-command over that step).
+(one clock for all nodes): the controller's achieved command rate and the state -> command latency
+(publish time of the command for step k minus that of state k, every step, the boundary steps,
+where the plan is made, included and also shown alone); from the plant's final diagnostics, how far
+its simulated time was behind the wall clock at the end and at worst, and the deadline misses as a
+control engineer counts them: steps taken after their period had ended, and steps that went ahead
+without the command answering the state before them; from the step loop's own line in the
+container's log, the work of each step (the plant's step to the controller's command, waits
+excluded).
 
 Demo: the wall time of ``make demo``'s command (paper1, 5 s simulated, plots included) on a
 set-up checkout, from start to the last line.
@@ -20,6 +24,7 @@ set-up checkout, from start to the last line.
 from __future__ import annotations
 
 import json
+import re
 import statistics
 import subprocess
 import sys
@@ -95,15 +100,32 @@ def demo() -> dict:
 
 
 def step_of_cdr(data: bytes) -> int:
-    """``step`` of a SegwayState or VoltageCommand in little-endian CDR (both begin with a Header)."""
-    n = int.from_bytes(data[12:16], "little")  # frame_id length (with its NUL), after the 8-byte stamp
-    off = 4 + ((8 + 4 + n + 7) // 8) * 8  # uint64 step aligned to 8 after the encapsulation header
-    return int.from_bytes(data[off:off + 8], "little")
+    """``step`` of a SegwayState or VoltageCommand in CDR (both begin with a Header, then the step)."""
+    from fxts_ros.cdr import LAYOUTS  # noqa: PLC0415
+    from fxts_msgs.msg import VoltageCommand  # noqa: PLC0415
+
+    return LAYOUTS[VoltageCommand].unpack(data).step
+
+
+_WORK = re.compile(r"fxts step loop: (\d+) steps; work per step .*? p50 (\d+) us, p99 (\d+) us, p99\.9 (\d+) us, "
+                   r"max (\d+) us")
+
+
+def step_loop_work(log_dir: Path) -> dict | None:
+    """The step loop's own account of its steps' work, from the log of the process that hosted the plant."""
+    for log in sorted(log_dir.glob("*.log")):
+        m = _WORK.search(log.read_text(errors="replace"))
+        if m:
+            n, p50, p99, p999, top = (int(v) for v in m.groups())
+            return {"steps": n, "p50_us": p50, "p99_us": p99, "p999_us": p999, "max_us": top}
+    return None
 
 
 def realtime(*, duration_s: float = 5.0, dt: float = 1e-4, options: tuple[str, ...] = ()) -> dict:
-    """Achieved rate, latency p50/p99 and deadline misses of one realtime run at ``dt``."""
+    """Achieved rate, wall-clock tracking, latency, deadline misses and step work of one realtime run at ``dt``."""
     from mcap.reader import make_reader  # noqa: PLC0415
+
+    from fxts_analysis.summary import load_run  # noqa: PLC0415
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
@@ -115,23 +137,40 @@ def realtime(*, duration_s: float = 5.0, dt: float = 1e-4, options: tuple[str, .
             for _s, channel, msg in make_reader(f).iter_messages(topics=["/segway/state", "/segway/voltage"]):
                 target = state_pub if channel.topic == "/segway/state" else cmd_pub
                 target.setdefault(step_of_cdr(msg.data), msg.publish_time)
+        plant = load_run(out / "run.mcap").diagnostics.get("/segway_sim", {})
+        work = step_loop_work(out / "logs")
     steps = sorted(state_pub)
-    lat = np.array([cmd_pub[k] - state_pub[k] for k in steps if k in cmd_pub], dtype=np.float64) / 1e3
-    misses = sum(1 for k in steps[:-1] if k not in cmd_pub or cmd_pub[k] > state_pub.get(k + 1, cmd_pub[k]))
+    period_steps = round(0.2 / dt)
+    answered = [k for k in steps if k in cmd_pub]
+    lat = np.array([cmd_pub[k] - state_pub[k] for k in answered], dtype=np.float64) / 1e3
+    boundary = np.array([cmd_pub[k] - state_pub[k] for k in answered if k % period_steps == 0], dtype=np.float64) / 1e3
     cmd_times = sorted(cmd_pub.values())
     span = (cmd_times[-1] - cmd_times[0]) / 1e9 if len(cmd_times) > 1 else float("nan")
     plant_span = (state_pub[steps[-1]] - state_pub[steps[0]]) / 1e9 if len(steps) > 1 else float("nan")
+    missed_steps, missed_commands = int(plant.get("missed_steps", 0)), int(plant.get("missed_commands", 0))
+
+    def pct(a: np.ndarray, q: float) -> float | None:
+        return float(np.percentile(a, q)) if a.size else None
+
     return {
         "nominal_hz": 1.0 / dt,
         "plant_states": len(steps),
         "plant_states_per_s": (len(steps) - 1) / plant_span,
+        "lag_at_end_ms": float(plant.get("lag_s", "nan")) * 1e3,
+        "max_lag_ms": float(plant.get("max_lag_s", "nan")) * 1e3,
         "commands": len(cmd_pub),
         "controller_commands_per_s": (len(cmd_times) - 1) / span if len(cmd_times) > 1 else 0.0,
         "answered_share": len(cmd_pub) / max(1, len(steps)),
-        "latency_p50_us": float(np.percentile(lat, 50)) if lat.size else None,
-        "latency_p99_us": float(np.percentile(lat, 99)) if lat.size else None,
-        "deadline_misses": misses,
-        "deadline_miss_share": misses / max(1, len(steps) - 1),
+        "latency_p50_us": pct(lat, 50),
+        "latency_p99_us": pct(lat, 99),
+        "latency_p999_us": pct(lat, 99.9),
+        "latency_max_us": float(lat.max()) if lat.size else None,
+        "boundary_latency_max_us": float(boundary.max()) if boundary.size else None,
+        "missed_steps": missed_steps,
+        "missed_commands": missed_commands,
+        "deadline_misses": missed_steps + missed_commands,
+        "deadline_miss_share": (missed_steps + missed_commands) / max(1, len(steps) - 1),
+        "work": work,
         "all_recorded": _all_recorded(summary),
         "duration_s": duration_s,
     }

@@ -59,3 +59,11 @@ def test_core_status_codes_equal_the_message_constants() -> None:
         assert getattr(ctl, name) == getattr(m.ControllerStatus, f"QP_{name}"), name
     for name in ("OPTIMAL", "SHIFTED", "INFEASIBLE"):
         assert getattr(plan, name) == getattr(m.PlannerReference, f"STATUS_{name}"), name
+
+
+def test_the_controllers_mode_codes_are_the_message_constants() -> None:
+    """ControllerStatus.mode carries the ROS-free core's code as it is."""
+    from fxts_controller.controller import MODE_CODES
+
+    assert MODE_CODES == {"fxt": m.ControllerStatus.MODE_FXT, "exponential": m.ControllerStatus.MODE_EXPONENTIAL,
+                          "off": m.ControllerStatus.MODE_OFF}

@@ -295,13 +295,17 @@ def load(
     # (a node killed early would take its history along): every stream waits for its readers, as
     # the graph names them (by name too for the plant's: the controller and planner read VOLATILE,
     # so one that matched after the first state would never see it, and an outside subscriber must
-    # not be counted in its place). A user may ask the plant for more (a tool of their own).
-    asked = int(params["segway_sim"].get("expected_subscribers", 0))
+    # not be counted in its place). What the scenario or --set says itself is kept (a count at
+    # least the graph's: a tool of your own may be waited for too).
     for node, gate in graph.start_gates().items():
         if node not in params:
             continue  # a node of your own without a scenario section
-        params[node].update(gate)
-    params["segway_sim"]["expected_subscribers"] = max(asked, int(params["segway_sim"]["expected_subscribers"]))
+        for key, value in gate.items():
+            asked = params[node].get(key)
+            if asked is None:
+                params[node][key] = value
+            elif isinstance(value, int) and isinstance(asked, int):
+                params[node][key] = max(asked, value)
     # The plant publishes the state of every planning instant for the planner.
     params["segway_sim"]["period_s"] = params["fxts_planner"].get("period_s", tables["fxts_planner"]["period_s"])
     params["fxts_controller"]["lockstep"] = sim_mode == "lockstep"

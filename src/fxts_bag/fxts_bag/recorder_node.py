@@ -55,7 +55,7 @@ from fxts_bag import bagqos, foxglove_bridge, msgdefs
 from fxts_bag.final_counts import FinalCounts
 from fxts_bag.own_messages import in_namespace, owner_filter, publishers_in
 from fxts_bag.recorded_topics import DdsTopic, LocalTopic, import_type, known_topics
-from fxts_ros import diagnostics, process, topics
+from fxts_ros import cdr, diagnostics, process, topics
 from fxts_ros.component import Component
 from fxts_ros.host import Host
 from fxts_ros.intra import Outlet, Tap
@@ -360,9 +360,7 @@ class Recorder(Component):
 
     def _note(self, kind: str, data: bytes, cls: Any) -> None:
         if kind == "clock":
-            # rosgraph_msgs/Clock in CDR: 4-byte encapsulation header, int32 sec, uint32 nanosec.
-            self._latest_clock_ns = (int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000
-                                     + int.from_bytes(data[8:12], "little"))
+            self._latest_clock_ns = cdr.clock_ns(data)
         else:
             self._promised.note(data, cls)
 

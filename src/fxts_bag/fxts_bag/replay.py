@@ -27,12 +27,6 @@ CLOCKS = ("log", "sim")
 CLOCK_TOPIC = "/clock"
 
 
-def clock_ns(data: bytes) -> int:
-    """The time of a CDR ``rosgraph_msgs/Clock``: 4-byte encapsulation, int32 sec, uint32 nanosec."""
-    sec = int.from_bytes(data[4:8], "little", signed=True)
-    return sec * 1_000_000_000 + int.from_bytes(data[8:12], "little")
-
-
 def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = None,
          wait_subscribers: int = 0, wait_timeout_s: float = 30.0, clock: str = "log") -> int:
     """Replay ``bag`` on ``domain_id``; returns the exit code (0, 1 failed, 2 bad arguments, 130 stopped)."""
@@ -105,6 +99,8 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
                               f"within {wait_timeout_s:g} s", file=sys.stderr)
                         return 1
                     time.sleep(0.02)
+            from fxts_ros.cdr import clock_ns  # noqa: PLC0415 - imports the message types
+
             sent = 0
             first = bag_ns = None
             start = time.monotonic()

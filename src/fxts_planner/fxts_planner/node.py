@@ -55,7 +55,7 @@ class PlannerNode(ManagedComponent):
         self.diag.track(self._pub)
         self.diag.counters.update(
             plans=0, optimal=0, shifted=0, infeasible=0, max_solve_ms=0.0, late_periods=0, ignored_states=0,
-            max_latency_ms=0.0,
+            max_latency_ms=0.0, states_in=0,
         )
         self.planner: MpcPlanner | None = None
         self._worker: PlanWorker | None = None
@@ -112,6 +112,7 @@ class PlannerNode(ManagedComponent):
     def _on_state(self, state: StateSample) -> None:
         # Only the boundary states matter (all of them on segway/boundary_state; one in T/dt of a
         # full-rate stream remapped onto it).
+        self.diag.counters["states_in"] += 1  # type: ignore[operator]
         i, on_boundary = boundary(state.t_ns, self._period_ns)
         if i <= self._last_period or (self._lockstep and not on_boundary):
             return
