@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/VoltageCommand.msg"
   "msg/PlannerReference.msg"
   "msg/ControllerStatus.msg"
+  "msg/RecorderStatus.msg"
   DEPENDENCIES std_msgs
 )
 

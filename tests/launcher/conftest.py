@@ -14,6 +14,7 @@ import pytest
 from fxts_ros.workspace import node_executable
 
 from fxts_bringup.processes import ros_env
+from fxts_bringup.recorder_watch import RecorderWatch
 from fxts_ros.domain import reserve_domain_id
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -58,6 +59,15 @@ def procs() -> Iterator[Procs]:
         p.kill_all()
 
 
-def recorder_argv(out: Path, status: Path) -> list[str]:
-    return [node_executable("fxts_bag", "fxts_recorder"), "--ros-args",
-            "-p", f"out:={out}", "-p", f"status_file:={status}"]
+def recorder_argv(out: Path) -> list[str]:
+    return [node_executable("fxts_bag", "fxts_recorder"), "--ros-args", "-p", f"out:={out}"]
+
+
+@pytest.fixture
+def recorder_status(domain_id: int) -> Iterator[RecorderWatch]:
+    """The status of the recorder on the test's domain (``fxts/recorder_status``)."""
+    watch = RecorderWatch().connect(domain_id, env=ros_env(domain_id))
+    try:
+        yield watch
+    finally:
+        watch.close()

@@ -9,7 +9,6 @@ endpoints once discovery has settled, with counts that match the lines and no ``
 
 from __future__ import annotations
 
-import json
 import re
 import signal
 import subprocess
@@ -20,6 +19,7 @@ import pytest
 from conftest import HERE, LAUNCH, PY, ROOT
 
 from fxts_bringup.processes import ros_env
+from fxts_bringup.recorder_watch import RecorderWatch
 
 STORED = 5000  # states published before any tool joins (the plant's TRANSIENT_LOCAL history)
 RATE = 200.0  # live states a second afterwards
@@ -98,23 +98,26 @@ def test_topics_list_during_a_run_finds_it_and_is_complete_and_consistent(tmp_pa
     run = subprocess.Popen([PY, LAUNCH, "run", "--scenario", "paper1", "--out", out, "--duration", "600",
                             "--no-plots", "--quiet"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                            text=True, start_new_session=True)
+    status = None
     try:
         deadline = time.monotonic() + 120
-        while True:  # running: the recorder has seen the plant's clock
+        head = ""
+        while not (m := re.search(r"ROS domain id (\d+)", head)):  # the launcher's first lines say it
             assert run.poll() is None and time.monotonic() < deadline, run.communicate()
-            try:
-                if json.loads((out / ".recorder_status.json").read_text()).get("clock_ns"):
-                    break
-            except (OSError, ValueError):
-                pass
-            time.sleep(0.1)
+            head += run.stdout.readline()
+        status = RecorderWatch().connect(int(m.group(1)), env=ros_env(int(m.group(1))))
+        # Running: the recorder has seen the plant's clock.
+        assert status.wait_for(lambda st: st.clock_ns, max(1.0, deadline - time.monotonic())), run.communicate()
         # No --domain-id: the tool finds the run by its directory (the newest live run is another
         # test's, when tests run side by side).
         cp = subprocess.run([PY, LAUNCH, "topics", "list", "-v", "--run", out], cwd=ROOT, capture_output=True,
                             text=True, timeout=120)
     finally:
+        if status is not None:
+            status.close()
         run.send_signal(signal.SIGINT)
         stdout, stderr = run.communicate(timeout=120)
+    stdout = head + stdout
     assert cp.returncode == 0, cp.stderr
     domain = re.search(r"ROS domain id (\d+)", stdout).group(1)
     assert re.match(rf"\[topics\] ROS domain {domain}: the live run of paper1 writing {out.resolve()} ",

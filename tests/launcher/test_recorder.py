@@ -18,25 +18,21 @@ STEPS = 15000  # 4 messages per step: 60k messages
 RESUB_STEPS = 60000
 
 
-def _wait_ready(status: Path, proc, timeout_s: float = 20.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        assert proc.poll() is None, proc.stderr.read()
-        try:
-            if json.loads(status.read_text())["state"] in ("ready", "recording"):
-                return
-        except (OSError, ValueError, KeyError):
-            pass
-        time.sleep(0.05)
-    raise AssertionError("recorder not ready")
+def _wait_ready(status, proc, timeout_s: float = 20.0) -> None:
+    """Until the recorder says READY on its status topic."""
+    st = status.wait_for(lambda st: st.state in ("ready", "recording"), timeout_s,
+                         alive=lambda: None if proc.poll() is None else "exited")
+    assert proc.poll() is None, proc.stderr.read()
+    assert st is not None, "recorder not ready"
 
 
 @pytest.mark.parametrize("publishers", [1, 2])
-def test_recorder_records_every_message(tmp_path: Path, domain_id: int, procs, publishers: int) -> None:
+def test_recorder_records_every_message(tmp_path: Path, domain_id: int, procs, recorder_status,
+                                        publishers: int) -> None:
     """Two publisher processes offer about twice the rate one can (each about 20k messages/s)."""
-    bag, status = tmp_path / "run.mcap", tmp_path / "status.json"
-    rec = procs.start(recorder_argv(bag, status), domain_id=domain_id)
-    _wait_ready(status, rec)
+    bag = tmp_path / "run.mcap"
+    rec = procs.start(recorder_argv(bag), domain_id=domain_id)
+    _wait_ready(recorder_status, rec)
     pubs = [procs.start([PY, HERE / "synthetic_pub.py", str(STEPS)], domain_id=domain_id)
             for _ in range(publishers)]
     published = {"published": {}, "seconds": 0.0}
@@ -76,17 +72,23 @@ def test_recorder_records_every_message(tmp_path: Path, domain_id: int, procs, p
     assert "\n" + "=" * 80 + "\nMSG: std_msgs/Header\n" in text
     assert "MSG: builtin_interfaces/Time\n" in text
 
+    # The status the recorder published last: DONE, with the counts of the bag.
+    done = recorder_status.latest()
+    assert done is not None and done.state == "done", done
+    assert done.counts == recorded and done.messages == sum(recorded.values())
+    assert done.bag == str(bag) and done.live_view is None
 
-def test_resubscription_records_each_message_once(tmp_path: Path, domain_id: int, procs) -> None:
+
+def test_resubscription_records_each_message_once(tmp_path: Path, domain_id: int, procs, recorder_status) -> None:
     """A best-effort publisher joins a reliable stream: the recorder re-subscribes compatibly; while
     the old and the new subscription both receive, every message is still written exactly once."""
     from rclpy.serialization import deserialize_message
 
     from fxts_msgs.msg import SegwayState
 
-    bag, status = tmp_path / "run.mcap", tmp_path / "status.json"
-    rec = procs.start(recorder_argv(bag, status), domain_id=domain_id)
-    _wait_ready(status, rec)
+    bag = tmp_path / "run.mcap"
+    rec = procs.start(recorder_argv(bag), domain_id=domain_id)
+    _wait_ready(recorder_status, rec)
     # Unpaced, so the recorder has a backlog while it re-subscribes. The steady stream publishes
     # half its states, then holds until the recorder's second subscription has matched it: the
     # other half goes out while the old and the new subscription both receive.
@@ -108,33 +110,35 @@ def test_resubscription_records_each_message_once(tmp_path: Path, domain_id: int
 
     steps: dict[float, list[int]] = {1.0: [], 2.0: []}
     with open(bag, "rb") as f:
-        # In publication order: while both subscriptions receive, the copy written is the one
-        # taken first, and its log (receive) time may be later than a newer message's.
-        records = sorted((message.publish_time, message.data)
-                         for _schema, _channel, message in make_reader(f).iter_messages(topics=["/segway/state"]))
+        # In the order written (log time is when the recorder took a message): while both
+        # subscriptions receive, the copy written is the one taken first, so one publisher's
+        # messages need not follow their publication order there.
+        records = [(message.log_time, message.data)
+                   for _schema, _channel, message in make_reader(f).iter_messages(topics=["/segway/state"],
+                                                                                  log_time_order=False)]
     for _t, data in records:
         msg = deserialize_message(data, SegwayState)
         steps[msg.p].append(msg.step)
-    got = steps[1.0]
+    got = sorted(steps[1.0])
     # The overlap the test is about: the reliable stream was recorded before and after the
-    # re-subscription (publish times are the writer's wall clock, like the log line's stamp).
+    # re-subscription (log times are the recorder's wall clock, like the log line's stamp).
     steady_times = [t for t, data in records if deserialize_message(data, SegwayState).p == 1.0]
     assert steady_times[0] < t_resub_ns < steady_times[-1]
     assert sum(t > t_resub_ns for t in steady_times) >= RESUB_STEPS // 2
-    missing, duplicated = RESUB_STEPS - len(set(got)), len(got) - len(set(got))
+    missing, duplicated = RESUB_STEPS - len(set(got)), len(got) - len(set(got))  # each step exactly once
     assert got == list(range(RESUB_STEPS)), f"the reliable stream: {missing} missing, {duplicated} duplicated"
     assert len(set(steps[2.0])) == len(steps[2.0]) > 0, "the best-effort stream: each message at most once"
 
 
 @pytest.mark.parametrize("publisher_alive", [True, False], ids=["publisher_alive", "publisher_gone"])
 def test_stopping_recorder_waits_for_what_final_diagnostics_promise(
-    tmp_path: Path, domain_id: int, procs, publisher_alive: bool
+    tmp_path: Path, domain_id: int, procs, recorder_status, publisher_alive: bool
 ) -> None:
     # 10 states sent, 15 promised: 5 can never come. While their publisher lives the recorder
     # waits for them (up to owed_wait_s) and then names them; once it is gone, it does not wait.
-    bag, status = tmp_path / "run.mcap", tmp_path / "status.json"
-    rec = procs.start([*recorder_argv(bag, status), "-p", "owed_wait_s:=2.0"], domain_id=domain_id)
-    _wait_ready(status, rec)
+    bag = tmp_path / "run.mcap"
+    rec = procs.start([*recorder_argv(bag), "-p", "owed_wait_s:=2.0"], domain_id=domain_id)
+    _wait_ready(recorder_status, rec)
     pub = procs.start([PY, HERE / "promise_pub.py", "10", "15", "60" if publisher_alive else "0"],
                       domain_id=domain_id)
     assert pub.stdout.readline().strip() == "sent"

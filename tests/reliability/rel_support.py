@@ -16,6 +16,8 @@ from pathlib import Path
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from fxts_bringup.processes import ros_env
+from fxts_bringup.recorder_watch import RecorderState, RecorderWatch
 from fxts_ros.domain import reserve_domain_id
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -48,6 +50,7 @@ class LauncherRun:
                                      start_new_session=True, env=env)
         self.lines: list[tuple[float, str]] = []
         self.stderr = ""
+        self._status: RecorderWatch | None = None
         self._t = threading.Thread(target=self._read, daemon=True)
         self._t.start()
         self._e = threading.Thread(target=self._read_err, daemon=True)
@@ -69,12 +72,18 @@ class LauncherRun:
         assert m, self.stdout
         return int(m.group(1))
 
+    def recorder_status(self) -> RecorderState | None:
+        """The recorder's newest status (``fxts/recorder_status`` on the run's domain), once the
+        launcher has said which domain that is."""
+        if self._status is None:
+            if not re.search(r"ROS domain id (\d+)", self.stdout):
+                return None
+            self._status = RecorderWatch().connect(self.domain_id(), env=ros_env(self.domain_id()))
+        return self._status.latest()
+
     def sim_time(self) -> float:
-        try:
-            st = json.loads((self.out / ".recorder_status.json").read_text())
-        except (OSError, ValueError):
-            return 0.0
-        return (st.get("clock_ns") or 0) / 1e9
+        st = self.recorder_status()
+        return (st.clock_ns or 0) / 1e9 if st is not None else 0.0
 
     def wait_sim(self, t: float, timeout_s: float = 60.0) -> None:
         deadline = time.monotonic() + timeout_s
@@ -121,6 +130,8 @@ class LauncherRun:
         if self.proc.poll() is None:
             os.killpg(self.proc.pid, signal.SIGKILL)
             self.proc.wait()
+        if self._status is not None:
+            self._status.close()
 
 
 def bag_messages(path: Path, topics: list[str] | None = None):

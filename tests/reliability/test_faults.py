@@ -9,7 +9,6 @@ about ten times faster, so its runs are longer in simulated time to leave room f
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import random
@@ -226,9 +225,9 @@ def test_sigkill_of_the_recorder_is_repaired_and_summarised(tmp_path: Path, comp
     run = LauncherRun(tmp_path, "--duration", str(duration), *options)
     try:
         run.wait_sim(0.15)
-        # What the recorder had written by now (its status file): a lower bound of what it holds
-        # when it dies a moment later.
-        written = json.loads((tmp_path / ".recorder_status.json").read_text())["messages"]
+        # What the recorder had written by now (its status): a lower bound of what it holds when
+        # it dies a moment later.
+        written = run.recorder_status().messages
         os.kill(run.children()["fxts_recorder"], signal.SIGKILL)
         t_kill = time.monotonic()
         code = run.wait(120)

@@ -8,13 +8,14 @@ a dependency out. ROS-free: the ``.msg`` files are read from ``<prefix>/share/<p
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import sys
 from collections.abc import Iterable
 from pathlib import Path
 
-__all__ = ["MsgDefError", "dependencies", "prefixes", "schema_text"]
+__all__ = ["MsgDefError", "dependencies", "prefixes", "schema_text", "type_hash"]
 
 PRIMITIVES = frozenset(
     "bool byte char float32 float64 int8 uint8 int16 uint16 int32 uint32 int64 uint64 string wstring".split()
@@ -105,3 +106,16 @@ def schema_text(type_name: str, search: Iterable[Path] | None = None) -> str:
         dep_pkg, dep_name = _split_type(dep)
         parts.append(f"{SEPARATOR}\nMSG: {dep}\n" + msg_file(dep_pkg, dep_name, search).read_text().rstrip("\n"))
     return "\n".join(parts) + "\n"
+
+
+def type_hash(type_name: str, search: Iterable[Path] | None = None) -> str:
+    """The type's RIHS01 hash as rosidl generated it (``share/<pkg>/msg/<Type>.json``), which
+    rosbag2 writes into a channel's ``topic_type_hash``; empty when it cannot be found."""
+    try:
+        pkg, name = _split_type(type_name)
+        path = msg_file(pkg, name, search).with_suffix(".json")
+        hashes = json.loads(path.read_text())["type_hashes"]
+    except (MsgDefError, OSError, ValueError, KeyError, TypeError):
+        return ""
+    wanted = f"{pkg}/msg/{name}"
+    return next((h["hash_string"] for h in hashes if h.get("type_name") == wanted), "")

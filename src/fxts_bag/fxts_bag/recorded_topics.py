@@ -1,17 +1,17 @@
-"""The topics a recording holds: the known ones subscribed up front, the ROS-wide ones every graph
-shares, and what the recorder keeps about each (from DDS or from the in-process bus)."""
+"""The topics a recording holds: the known ones subscribed up front and the ROS-wide ones every
+graph shares (what the recorder keeps about each: :mod:`fxts_bag.subscriptions`,
+:mod:`fxts_bag.bag_writer`)."""
 
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, field
 from typing import Any
 
-from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy
 
 from fxts_ros import qos, topics
 
-__all__ = ["SHARED_TOPICS", "DdsTopic", "LocalTopic", "import_type", "known_topics"]
+__all__ = ["SHARED_TOPICS", "import_type", "known_topics"]
 
 
 def known_topics(namespace: str = "/") -> dict[str, tuple[str, DurabilityPolicy]]:
@@ -43,39 +43,3 @@ def import_type(type_name: str) -> Any:
     """The Python class of ``pkg/msg/Type``."""
     pkg, _, name = type_name.split("/")
     return getattr(importlib.import_module(f"{pkg}.msg"), name)
-
-
-@dataclass
-class DdsTopic:
-    """A topic taken from DDS: its subscription (and the ones it replaces), and what was written."""
-
-    name: str
-    type_name: str
-    sub: Any
-    reliability: ReliabilityPolicy
-    durability: DurabilityPolicy
-    count: int = 0
-    retired: list[Any] = field(default_factory=list)
-    """Subscriptions replaced by ``sub`` that still receive until the new one has matched."""
-    written: set[tuple[int, int]] | None = None
-    """(source timestamp, publication sequence number) of what was written since a re-subscription;
-    None when there is nothing to de-duplicate."""
-    resubscribed_at: float = 0.0
-    matched_at: float | None = None
-    retired_newest_ns: int | None = None
-    """Once the retired subscriptions are gone: the newest source timestamp written while more than
-    one subscription received (set until then: None)."""
-
-    def subscriptions(self) -> list[Any]:
-        return [*self.retired, self.sub]
-
-
-@dataclass
-class LocalTopic:
-    """A topic published in this process: its messages come from the bus, serialised once."""
-
-    name: str
-    type_name: str
-    count: int = 0
-    kind: str = ""
-    """``diagnostics``, ``clock`` or empty: what else the recorder reads from it."""
