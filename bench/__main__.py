@@ -45,7 +45,8 @@ def main() -> int:
         ("mpc", "MPC solve: parametrised vs naive rebuild", bench_mpc.run),
         ("sim", "plant RK4 integration", lambda: {"rk4_steps_per_s": bench_sim.core_steps_per_s()}),
         ("sweep", "single-process loop compiled / Python (paper1, 5 s), and launch.py sweep --n 50", bench_sweep.run),
-        ("recorder", "recorder throughput", bench_recorder.run),
+        ("recorder", "recorder throughput, and its bag writers per message (old and new, interleaved)",
+         bench_recorder.run),
         ("lockstep", "lockstep through the launcher, composed (5 s sim) / isolated (1 s) / bare ping-pong, "
                      "3 interleaved repeats, recording on", bench_graph.compositions),
         ("realtime", "realtime at 10 kHz through the launcher, composed (5 s)", bench_graph.realtime),
@@ -68,6 +69,13 @@ def main() -> int:
     return 0
 
 
+def _writers_row(w: dict) -> str:
+    """The old and the new bag writer side by side (bench.bench_recorder.writers)."""
+    old, new = w["python_mcap"], w["foxglove_sdk_inline"]
+    return (f"pure-Python mcap {old['wall_us']:.2f} us, foxglove-sdk {new['wall_us']:.2f} us "
+            f"({new['python_over_this']:.1f}x); zstd thread: {w['foxglove_sdk_1_thread']['wall_us']:.2f} us")
+
+
 def table(r: dict) -> str:
     """The readable summary of a results mapping."""
     q, m, ls, rt, rec = r["qp"], r["mpc"], r["lockstep"], r["realtime"], r["recorder"]
@@ -87,6 +95,7 @@ def table(r: dict) -> str:
         ("launch.py sweep --n 50 (100 runs)", f"{r['sweep']['sweep']['wall_s']:.1f} s, "
                                               f"{r['sweep']['sweep']['runs_per_s']:.1f} runs/s, start-up included"),
         ("recorder", f"{rec['recorded_per_s']:,.0f} msg/s ({rec['recorded']}/{rec['published']} kept)"),
+        ("recorder's bag writer, per message", _writers_row(rec["writers"])),
         ("lockstep composed, recorded", f"{co['exchanges_per_s']:,.0f} exchanges/s, real-time factor "
                                         f"{co['real_time_factor']:.2f} (goal 1.0), all recorded: {co['all_recorded']}"),
         ("lockstep isolated, recorded", f"{iso['exchanges_per_s']:,.0f} exchanges/s, real-time factor "

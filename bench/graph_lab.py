@@ -72,13 +72,14 @@ def run_variant(v: Variant, *, duration_s: float, scenario: str = "paper1") -> d
 
         try:
             if v.recorder:
-                status = tmpd / "rec.json"
+                from fxts_bringup.recorder_watch import RecorderWatch  # noqa: PLC0415
+
+                status = RecorderWatch().connect(domain_id, env=env)
                 start("fxts_recorder", [str(executable("fxts_bag", "fxts_recorder")), "--ros-args",
-                                        "-p", f"out:={tmpd / 'run.mcap'}", "-p", f"status_file:={status}",
+                                        "-p", f"out:={tmpd / 'run.mcap'}",
                                         *(a for p in v.recorder_params for a in ("-p", p))])
-                deadline = time.monotonic() + 20
-                while not status.exists() and time.monotonic() < deadline:
-                    time.sleep(0.05)
+                status.wait_for(lambda st: st.state == "ready", 20.0)  # its subscriptions exist
+                status.close()
             nodes = ["segway_sim", "fxts_controller"] + (["fxts_planner"] if v.planner else [])
             for n in nodes:
                 start(n, [str(executable(n, n)), "--ros-args", "-p", "autostart:=true", "--params-file", str(params)])

@@ -44,6 +44,10 @@ def filled(msg_type: type, seed: int) -> object:
             setattr(msg, name, [v + 0.5 * j for j in range(size)])
         elif kind == "sequence<double>":
             setattr(msg, name, [v - 0.25 * j for j in range(3 + seed % 5)])
+        elif kind == "sequence<string>":
+            setattr(msg, name, [f"item {v} {j}" for j in range(1 + seed % 4)])
+        elif kind == "sequence<uint64>":
+            setattr(msg, name, [v * 1000 + j for j in range(1 + seed % 4)])
         else:
             raise TypeError(f"no filler for {name}: {kind}")
     return msg

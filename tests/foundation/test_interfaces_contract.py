@@ -6,7 +6,8 @@ import pytest
 
 import fxts_msgs.msg as m
 
-# docs/interfaces.md, "Minimum fields" (the contract users' scripts and recorded bags rely on).
+# docs/interfaces.md, "Minimum fields" and the recorder's status (the contract users' scripts and
+# recorded bags rely on).
 CONTRACT = {
     "SegwayState": {
         "header": "std_msgs/Header", "step": "uint64", "p": "double", "v": "double",
@@ -26,6 +27,12 @@ CONTRACT = {
         "slack": "double", "u_l": "double", "u_m": "double", "u": "double", "qp_status": "uint8",
         "solve_time_s": "double",
     },
+    "RecorderStatus": {
+        "header": "std_msgs/Header", "state": "uint8", "elapsed_s": "double", "clock_ns": "int64",
+        "messages": "uint64", "topics": "sequence<string>", "counts": "sequence<uint64>",
+        "final_nodes": "sequence<string>", "complete_nodes": "sequence<string>", "live_view": "string",
+        "bag": "string",
+    },
 }
 
 CONSTANTS = {
@@ -33,6 +40,7 @@ CONSTANTS = {
     "ControllerStatus": [
         "QP_SOLVED", "QP_RELAXED", "QP_FALLBACK", "QP_STALE_REFERENCE", "QP_BAD_INPUT", "QP_NO_REFERENCE",
     ],
+    "RecorderStatus": ["STATE_READY", "STATE_RECORDING", "STATE_DRAINING", "STATE_DONE"],
 }
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 PEER = Path(__file__).with_name("roundtrip_peer.py")
-TYPES = ["SegwayState", "VoltageCommand", "PlannerReference", "ControllerStatus"]
+TYPES = ["SegwayState", "VoltageCommand", "PlannerReference", "ControllerStatus", "RecorderStatus"]
 
 
 @pytest.mark.parametrize("type_name", TYPES)

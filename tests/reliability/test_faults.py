@@ -249,12 +249,16 @@ def test_sigkill_of_the_recorder_is_repaired_and_summarised(tmp_path: Path, comp
     # What was recovered is a gap-free prefix of the plant's states (whole chunks only).
     states = _steps(bag, "/segway/state")
     assert len(states) > 1000 and states == list(range(len(states)))
-    # The loss bound (docs/reliability.md): only the chunk in memory is lost, so of what the
-    # recorder had written before the kill at most one chunk's worth is missing.
+    # The loss bound (docs/reliability.md): the writer streams the chunk it fills as zstd
+    # compresses it, so of what the recorder had written before the kill at most the block zstd
+    # was filling (128 KiB of records) and the file buffer (8 KiB) are missing: well under a chunk.
     recovered = sum(s["messages_recorded"].values())
     per_chunk = _max_chunk_messages(tmp_path / "run.mcap.damaged")
     assert 0 < per_chunk <= 4000, per_chunk  # 256 KiB chunks: about 2,500 messages
-    assert written - recovered <= per_chunk, (written, recovered, per_chunk)
+    with open(bag, "rb") as f:
+        sizes = [len(m.data) + 31 for _s, _c, m in make_reader(f).iter_messages(log_time_order=False)]
+    in_memory = (136 << 10) // (sum(sizes) // len(sizes))  # messages of average size in 136 KiB
+    assert written - recovered <= in_memory < per_chunk, (written, recovered, in_memory, per_chunk)
 
 
 @pytest.mark.parametrize("composition", list(COMPOSITIONS))

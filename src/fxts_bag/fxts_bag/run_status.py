@@ -18,6 +18,7 @@ import time
 from collections.abc import Iterable
 from typing import Any
 
+from fxts_msgs.msg import RecorderStatus
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -33,9 +34,10 @@ PERIOD_S = 0.1
 DELIVERY_TIMEOUT_S = 2.0
 """The last status waits this long for its subscribers' acknowledgements before the recorder exits."""
 
-READY, RECORDING, DRAINING, DONE = 1, 2, 3, 4
+READY, RECORDING, DRAINING, DONE = (RecorderStatus.STATE_READY, RecorderStatus.STATE_RECORDING,
+                                    RecorderStatus.STATE_DRAINING, RecorderStatus.STATE_DONE)
 STATES = {READY: "ready", RECORDING: "recording", DRAINING: "draining", DONE: "done"}
-"""The values of ``RecorderStatus.state`` (its STATE_* constants) and their names."""
+"""The values of ``RecorderStatus.state`` and their names (as the launcher says them)."""
 
 
 def clock_ns_of(data: bytes) -> int:
@@ -47,8 +49,6 @@ class RunStatus:
     """The recorder's publisher of its status (``node``: the recorder)."""
 
     def __init__(self, node: Any, *, bag: str) -> None:
-        from fxts_msgs.msg import RecorderStatus  # noqa: PLC0415
-
         self._cls = RecorderStatus
         self._pub = node.create_publisher(RecorderStatus, TOPIC, QOS)
         self.topic: str = self._pub.topic_name
