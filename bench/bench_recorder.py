@@ -179,7 +179,7 @@ def throughput(*, count: int = 40_000) -> dict[str, float]:
         tmpd = Path(tmp)
         env = ros_env(domain_id)
         bag = tmpd / "run.mcap"
-        status = RecorderWatch().connect(domain_id, env=env)
+        status = RecorderWatch(name="bench_recorder_status").connect(domain_id, env=env)
         with open(tmpd / "recorder.log", "wb") as log:
             rec = subprocess.Popen(
                 [str(executable("fxts_bag", "fxts_recorder")), "--ros-args", "-p", f"out:={bag}"],

@@ -74,7 +74,7 @@ def run_variant(v: Variant, *, duration_s: float, scenario: str = "paper1") -> d
             if v.recorder:
                 from fxts_bringup.recorder_watch import RecorderWatch  # noqa: PLC0415
 
-                status = RecorderWatch().connect(domain_id, env=env)
+                status = RecorderWatch(name="bench_recorder_status").connect(domain_id, env=env)
                 start("fxts_recorder", [str(executable("fxts_bag", "fxts_recorder")), "--ros-args",
                                         "-p", f"out:={tmpd / 'run.mcap'}",
                                         *(a for p in v.recorder_params for a in ("-p", p))])

@@ -66,7 +66,7 @@ def recorder_argv(out: Path) -> list[str]:
 @pytest.fixture
 def recorder_status(domain_id: int) -> Iterator[RecorderWatch]:
     """The status of the recorder on the test's domain (``fxts/recorder_status``)."""
-    watch = RecorderWatch().connect(domain_id, env=ros_env(domain_id))
+    watch = RecorderWatch(name="test_recorder_status").connect(domain_id, env=ros_env(domain_id))
     try:
         yield watch
     finally:

@@ -105,7 +105,8 @@ def test_topics_list_during_a_run_finds_it_and_is_complete_and_consistent(tmp_pa
         while not (m := re.search(r"ROS domain id (\d+)", head)):  # the launcher's first lines say it
             assert run.poll() is None and time.monotonic() < deadline, run.communicate()
             head += run.stdout.readline()
-        status = RecorderWatch().connect(int(m.group(1)), env=ros_env(int(m.group(1))))
+        domain = int(m.group(1))
+        status = RecorderWatch(name="test_recorder_status").connect(domain, env=ros_env(domain))
         # Running: the recorder has seen the plant's clock.
         assert status.wait_for(lambda st: st.clock_ns, max(1.0, deadline - time.monotonic())), run.communicate()
         # No --domain-id: the tool finds the run by its directory (the newest live run is another

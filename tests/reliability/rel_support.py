@@ -78,7 +78,8 @@ class LauncherRun:
         if self._status is None:
             if not re.search(r"ROS domain id (\d+)", self.stdout):
                 return None
-            self._status = RecorderWatch().connect(self.domain_id(), env=ros_env(self.domain_id()))
+            domain = self.domain_id()
+            self._status = RecorderWatch(name="test_recorder_status").connect(domain, env=ros_env(domain))
         return self._status.latest()
 
     def sim_time(self) -> float:

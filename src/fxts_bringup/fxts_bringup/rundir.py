@@ -9,7 +9,9 @@ __all__ = ["RUN_FILES", "prepare_output_dir"]
 
 RUN_FILES = ("run.mcap", "run.mcap.damaged", "summary.json", "summary.json.tmp", "params.yaml", "node_params.yaml",
              "recorder.yaml", "report.md", "fig2.png", "fig3.png", "states.png", "periods.png", ".recorder_status.json", ".recorder_status.json.tmp", "logs")
-"""What a run writes into its directory (``--force`` removes exactly these)."""
+"""What a run writes into its directory (``--force`` removes exactly these; the two
+``.recorder_status.json`` names are what runs of earlier versions left, before the recorder's
+status went over ROS)."""
 
 
 def prepare_output_dir(out: Path, *, force: bool) -> None:
