@@ -34,7 +34,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -63,12 +63,10 @@ class BagTopic:
     type_hash: str = ""
     count: int = 0
     """Messages written (the writers of the recorder count them as they log)."""
-    last: bytes = b""
-    """The newest message written, kept by the writers of the recorder where it reads it
-    (/clock: the run's simulated time)."""
     after: Callable[[BagTopic, bytes, int], None] | None = None
     """Called with every message after it was written (the live view, the final diagnostics)."""
-    first_ns: int = field(default=0)
+    first_ns: int = 0
+    """Log time of the first message (the rosbag2 record's start)."""
 
 
 class BagWriter:
