@@ -61,6 +61,12 @@ def test_runs_complete_on_distinct_domains(runs) -> None:
         for f in ("run.mcap", "summary.json", "fig2.png", "fig3.png", "report.md", "params.yaml"):
             assert (d / f).is_file(), f
         assert "bag:" in cp.stdout and "summary:" in cp.stdout
+        # The recorder's status came over ROS: the end-of-run line has its counts, and nothing
+        # hidden is left beside the run's files.
+        s = json.loads((d / "summary.json").read_text())
+        counts = s["messages_recorded"]
+        assert f"recorded {sum(counts.values())} messages on {len(counts)} topics" in cp.stdout, cp.stdout
+        assert not [p.name for p in d.iterdir() if p.name.startswith(".")]
     assert len(ids) == 2
 
 
