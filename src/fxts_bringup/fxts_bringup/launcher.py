@@ -222,8 +222,8 @@ def _prepare(opts: Options) -> Plan:
                       "--params-file", str(recorder_params)]
     timeout_s = opts.timeout_s if opts.timeout_s is not None else 60.0 + 60.0 * scenario.duration_s
     return Plan(scenario=scenario, numbers=scenario.numbers(), processes=processes, argv=argv, out=out, bag=bag,
-                 params=params, status=RecorderWatch(namespace=opts.namespace), timeout_s=timeout_s, namespace=opts.namespace,
-                 remote=tuple(opts.remote))
+                 params=params, status=RecorderWatch(namespace=opts.namespace), timeout_s=timeout_s,
+                 namespace=opts.namespace, remote=tuple(opts.remote))
 
 
 def _check_component(role: str, target: str, *, remote: list[str]) -> None:
