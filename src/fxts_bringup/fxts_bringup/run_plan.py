@@ -11,6 +11,7 @@ from typing import Any
 
 from fxts_analysis import scenarios
 from fxts_bringup.processes import Child
+from fxts_bringup.recorder_watch import RecorderWatch
 from fxts_ros.graph import GRAPH, Graph
 
 __all__ = ["Plan", "Processes"]
@@ -29,7 +30,8 @@ class Plan:
     out: Path
     bag: Path
     params: Path
-    status_path: Path
+    status: RecorderWatch
+    """The recorder's status (``fxts/recorder_status``), followed once the run's domain is known."""
     timeout_s: float
     namespace: str = "/"
     remote: tuple[str, ...] = ()
