@@ -72,8 +72,9 @@ def test_lone_controller_answers_bad_states_safely_ignores_out_of_sequence_and_v
 INJECTED = {
     # The composed graph runs at about real time, so its run is longer for the injector (a Python
     # process that reads the newest states and lags by milliseconds) to trigger while it goes; the
-    # plant also waits for the injector's subscription (a fourth reader of the state).
-    "composed": (["--set", "segway_sim.expected_subscribers=4"], 3.0, 25_000),
+    # plant also waits for the injector's subscription (a third reader of the state, beside the
+    # controller and the recorder).
+    "composed": (["--set", "segway_sim.expected_subscribers=3"], 3.0, 25_000),
     # The isolated graph runs at about 0.15 real time: 0.25 s are enough.
     "isolated": (["--isolated"], 0.25, 2_000),
 }

@@ -10,10 +10,8 @@ host of its domain: the manager only sees services.
 
 from __future__ import annotations
 
-import os
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import rclpy
@@ -28,7 +26,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from fxts_ros import lifecycle_sequence
-from fxts_ros.domain import discovery_env
+from fxts_ros.domain import discovery_env, discovery_of
 from fxts_ros.graph import GRAPH, Graph
 
 __all__ = ["LifecycleError", "LifecycleManager"]
@@ -45,26 +43,6 @@ class LifecycleError(RuntimeError):
     """A node did not come up; the message is one line for the user."""
 
 
-@contextmanager
-def _discovery_env(env: dict[str, str]) -> Iterator[None]:
-    """rcl reads the discovery settings from the environment at init: this process's, for once."""
-    keys = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY", "ROS_DOMAIN_ID")
-    saved = {k: os.environ.get(k) for k in keys}
-    try:
-        for k in keys:
-            if k in env:
-                os.environ[k] = env[k]
-            else:
-                os.environ.pop(k, None)
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 class LifecycleManager:
     """A node ``fxts_lifecycle_manager`` on the run's domain, driving its managed nodes."""
 
@@ -72,7 +50,7 @@ class LifecycleManager:
                  graph: Graph = GRAPH) -> None:
         self._ctx = Context()
         self._graph = graph
-        with _discovery_env(env if env is not None else discovery_env(domain_id)):
+        with discovery_of(env if env is not None else discovery_env(domain_id)):
             rclpy.init(context=self._ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self._node = rclpy.create_node("fxts_lifecycle_manager", namespace=namespace, context=self._ctx,
                                        start_parameter_services=False)

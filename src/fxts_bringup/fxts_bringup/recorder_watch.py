@@ -14,17 +14,12 @@ with the run's discovery settings.
 
 from __future__ import annotations
 
-import os
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 __all__ = ["RecorderState", "RecorderWatch"]
-
-_DISCOVERY_KEYS = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY", "ROS_DOMAIN_ID")
-
 
 @dataclass(frozen=True)
 class RecorderState:
@@ -60,26 +55,6 @@ def _state_of(msg: Any) -> RecorderState:
         live_view=msg.live_view or None, bag=msg.bag)
 
 
-@contextmanager
-def _discovery_env(env: dict[str, str]) -> Iterator[None]:
-    """rcl reads the discovery settings from the environment at init: this process's, for once
-    (as the lifecycle manager does)."""
-    saved = {k: os.environ.get(k) for k in _DISCOVERY_KEYS}
-    try:
-        for k in _DISCOVERY_KEYS:
-            if k in env:
-                os.environ[k] = env[k]
-            else:
-                os.environ.pop(k, None)
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 class RecorderWatch:
     """Follows the status of the recorder of the run in ``namespace`` once :meth:`connect` put it
     on the run's domain (before that, and after :meth:`close`, :meth:`latest` takes nothing)."""
@@ -102,13 +77,13 @@ class RecorderWatch:
         from rclpy.signals import SignalHandlerOptions  # noqa: PLC0415
 
         from fxts_bag.run_status import QOS, TOPIC  # noqa: PLC0415
-        from fxts_ros.domain import isolated_env  # noqa: PLC0415
+        from fxts_ros.domain import discovery_env, discovery_of  # noqa: PLC0415
 
         if self._node is not None:
             return self
         self._rclpy = rclpy
         self._ctx = Context()
-        with _discovery_env(env if env is not None else isolated_env(domain_id)):
+        with discovery_of(env if env is not None else discovery_env(domain_id)):
             rclpy.init(context=self._ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self._node = rclpy.create_node(self._name, namespace=self.namespace, context=self._ctx,
                                        start_parameter_services=False)

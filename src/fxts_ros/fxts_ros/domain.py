@@ -70,6 +70,29 @@ def discovery_env(domain_id: int, base: dict[str, str] | None = None, *, discove
     return env
 
 
+_DISCOVERY_KEYS = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY", "ROS_DOMAIN_ID")
+
+
+@contextlib.contextmanager
+def discovery_of(env: dict[str, str]) -> Iterator[None]:
+    """This process's environment with the discovery settings of ``env``, for one ``rclpy.init``
+    (rcl reads them from the environment at init); restored afterwards."""
+    saved = {k: os.environ.get(k) for k in _DISCOVERY_KEYS}
+    try:
+        for k in _DISCOVERY_KEYS:
+            if k in env:
+                os.environ[k] = env[k]
+            else:
+                os.environ.pop(k, None)
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _port_free(domain_id: int) -> bool:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)

@@ -318,6 +318,8 @@ class Outlet:
 
     def _publish_sample(self, sample: Any, msg: Any) -> None:
         self.count += 1
+        # The recorder's copy first: what a reader then does (raising included) cannot lose it.
+        self._out(self._pack, sample)
         for route in self._direct:
             try:
                 route.callback(sample)
@@ -329,7 +331,6 @@ class Outlet:
             bus = self._bus
             for route in self._routes:
                 bus.enqueue(route.callback, msg, route.owner)
-        self._out(self._pack, sample)
 
     def _out(self, serialize: Callable[[Any], bytes], value: Any) -> None:
         """The recorder's copy, and DDS's when someone outside listens (or nobody inside does)."""
