@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """fxts launcher: run the graph and record it, compare runs, replay a bag, inspect a live graph.
 
-    launch.py run --scenario paper1|paper2|FILE.yaml --out DIR [--set NODE.PARAM=VALUE]...
+    launch.py run --scenario paper1|paper2|FILE.yaml --out DIR [--set [NODE.]PARAM=VALUE]...
                   [--duration S] [--mode lockstep|realtime] [--domain-id N] [--namespace NS]
                   [--isolated | --group NODE,NODE... ...] [--component NODE=MODULE:CLASS]
                   [--remote NODE]... [--discovery localhost|subnet] [--peer HOST]...
@@ -29,6 +29,12 @@ from pathlib import Path
 
 from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
 from fxts_analysis.helpfmt import DefaultsHelp
+
+
+def _shared_values() -> str:
+    from fxts_analysis.scenarios import SHARED  # noqa: PLC0415
+
+    return ", ".join(SHARED)
 
 
 def _domain_default() -> int:
@@ -80,8 +86,10 @@ def parser() -> argparse.ArgumentParser:
     run = command("run", "run a scenario, record it to DIR/run.mcap, summarise and plot")
     run.add_argument("--scenario", required=True, help="paper1, paper2 or a ROS 2 parameter-file YAML")
     run.add_argument("--out", required=True, type=Path, help="output directory")
-    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE",
-                     help="override a node parameter (VALUE parsed as YAML); repeatable")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="[NODE.]PARAM=VALUE",
+                     help="override a node parameter; without NODE, a value the nodes share "
+                          f"({_shared_values()}: set on every node holding it) or a parameter of one node "
+                          "only (VALUE parsed as YAML, numbers as written: 1e-4, .5); repeatable")
     run.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     run.add_argument("--mode", choices=["lockstep", "realtime"], default=None,
                      help="lockstep: the plant waits for each command (deterministic); realtime: it follows "

@@ -41,7 +41,7 @@ BAD = [
     (["fxts_controller.nope=1"], ["unknown parameter fxts_controller.nope"]),
     (["nonode.mode=fxt"], ["unknown node 'nonode'"]),
     (["fxts_controller.mode"], ["malformed --set", "NODE.PARAM=VALUE"]),
-    (["mode=fxt"], ["malformed --set"]),
+    (["mode=fxt"], ["mode is a parameter of segway_sim and fxts_controller", "fxts_controller.mode="]),
     (["fxts_controller.mode="], ["malformed --set"]),
     (["segway_sim.x0=[1,"], ["malformed --set", "not valid YAML"]),
     (["fxts_controller.mu=abc"], ["fxts_controller.mu", "a number"]),

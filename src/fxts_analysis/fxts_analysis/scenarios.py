@@ -23,7 +23,9 @@ from typing import Any
 
 import yaml
 
-__all__ = ["NODES", "Scenario", "ScenarioError", "Numbers", "builtin_names", "load", "nearest"]
+from fxts_ros.numbers import as_number, is_number, load_yaml, number_text
+
+__all__ = ["NODES", "SHARED", "Scenario", "ScenarioError", "Numbers", "builtin_names", "coerce", "load", "nearest"]
 
 NODES = ("segway_sim", "fxts_planner", "fxts_controller")
 LAUNCH_KEY = "fxts_launch"
@@ -148,7 +150,7 @@ def _read(name_or_path: str) -> tuple[dict[str, Any], str]:
         msg = f"scenario file {str(path)!r} does not exist"
         raise ScenarioError(msg)
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = load_yaml(path.read_text())
     except yaml.YAMLError as exc:
         first = str(exc).splitlines()[0]
         msg = f"scenario file {str(path)!r} is not valid YAML: {first}"
@@ -181,41 +183,88 @@ def _with_base(doc: dict[str, Any], launch: dict[str, Any], source: str) -> tupl
     return base_doc, {**base_launch, **{k: v for k, v in launch.items() if k != "base"}}
 
 
-def parse_set(item: str) -> tuple[str, str, Any]:
-    """``NODE.PARAM=VALUE`` with VALUE parsed as YAML (``[1, 2]``, ``true``, ``0.5``, ``fxt``)."""
+SHARED = {
+    "period_s": ("fxts_planner", "fxts_controller"),
+    "c": ("fxts_planner", "fxts_controller"),
+    "d": ("fxts_planner", "fxts_controller"),
+    "u_max": ("segway_sim", "fxts_controller"),
+}
+"""Values several nodes hold and must agree on: ``--set NAME=VALUE`` (no node) sets every one."""
+
+
+def parse_set(item: str) -> tuple[str | None, str, Any]:
+    """``NODE.PARAM=VALUE`` or ``PARAM=VALUE`` (node None: a value the nodes share, or a parameter
+    only one node has), with VALUE parsed as YAML (``[1, 2]``, ``true``, ``0.5``, ``1e-4``, ``fxt``)."""
     key, sep, raw = item.partition("=")
     node, dot, param = key.strip().partition(".")
-    if not sep or not dot or not node or not param or not raw.strip():
-        msg = f"malformed --set {item!r}: expected NODE.PARAM=VALUE, e.g. fxts_controller.mode=exponential"
+    if not dot:
+        node, param = "", node
+    if not sep or (dot and not node) or not param or not raw.strip():
+        msg = (f"malformed --set {item!r}: expected NODE.PARAM=VALUE (e.g. fxts_controller.mode=exponential) "
+               "or PARAM=VALUE for a value the nodes share (e.g. c=0.01)")
         raise ScenarioError(msg)
     try:
-        value = yaml.safe_load(raw)
+        value = load_yaml(raw)
     except yaml.YAMLError:
         msg = f"malformed --set {item!r}: the value is not valid YAML"
         raise ScenarioError(msg) from None
-    return node, param, value
+    return node or None, param, value
 
 
-def _coerce(node: str, param: str, value: Any, default: Any) -> Any:
-    """Make ``value`` the type ROS will demand (ints where doubles are declared are fine)."""
+def _owners(node: str | None, param: str, tables: dict[str, dict[str, Any]], item: str) -> tuple[str, ...]:
+    """The nodes ``--set item`` sets ``param`` on (raises ScenarioError when that is unclear)."""
+    if node is not None:
+        if node not in NODES:
+            msg = f"unknown node {node!r} in --set {item!r}{nearest(node, NODES)}: the nodes are {', '.join(NODES)}"
+            raise ScenarioError(msg)
+        return (node,)
+    if param in SHARED:
+        return SHARED[param]
+    owners = tuple(n for n in NODES if param in tables[n])
+    if len(owners) == 1:
+        return owners
+    if owners:
+        msg = (f"--set {item!r}: {param} is a parameter of {' and '.join(owners)}, not one shared value: "
+               f"name the node, e.g. --set {owners[-1]}.{param}=...")
+        raise ScenarioError(msg)
+    every = sorted({p for n in NODES for p in tables[n]})
+    msg = (f"unknown parameter {param!r} in --set {item!r}{nearest(param, every)}: give NODE.PARAM=VALUE, or "
+           f"PARAM=VALUE for a value the nodes share ({', '.join(SHARED)}) or a parameter of one node only")
+    raise ScenarioError(msg)
+
+
+def coerce(node: str, param: str, value: Any, default: Any) -> Any:
+    """Make ``value`` the type ROS will demand (ints where doubles are declared are fine, numbers
+    in any written form, never a non-finite one)."""
     where = f"{node}.{param}"
 
     def fail(want: str) -> ScenarioError:
         return ScenarioError(f"{where} must be {want}, got {value!r}")
+
+    def finite(x: float) -> float:
+        if not math.isfinite(x):
+            raise ScenarioError(f"{where} must be finite, got {number_text(x)}")
+        return x
 
     if isinstance(default, bool):
         if not isinstance(value, bool):
             raise fail("true or false")
         return value
     if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
+        number = as_number(value)
+        if isinstance(number, float) and math.isfinite(number) and number.is_integer():
+            number = int(number)
+        if not isinstance(number, int):
             raise fail("an integer")
-        return value
+        return number
     if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        number = as_number(value)
+        if number is None:
             raise fail("a number")
-        return float(value)
+        return finite(float(number))
     if isinstance(default, str):
+        if is_number(value):
+            return str(value)  # e.g. exp_rate_rule: a rule's name or a number
         if not isinstance(value, str):
             raise fail("a string")
         return value
@@ -223,9 +272,12 @@ def _coerce(node: str, param: str, value: Any, default: Any) -> Any:
         if not isinstance(value, list):
             raise fail("a list, e.g. [1.0, 0.0]")
         if default and all(isinstance(x, float) for x in default):
-            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
+            numbers = [as_number(x) for x in value]
+            if any(x is None for x in numbers):
                 raise fail("a list of numbers")
-            return [float(x) for x in value]
+            if not all(math.isfinite(x) for x in numbers):  # type: ignore[arg-type]
+                raise ScenarioError(f"{where} must be finite numbers, got [{', '.join(map(number_text, map(float, numbers)))}]")
+            return [float(x) for x in numbers]  # type: ignore[arg-type]
         return value
     return value
 
@@ -261,10 +313,8 @@ def load(
         params[node].update(_body(node, body, source))
     for item in overrides:
         node, param, value = parse_set(item)
-        if node not in NODES:
-            msg = f"unknown node {node!r} in --set {item!r}: the nodes are {', '.join(NODES)}"
-            raise ScenarioError(msg)
-        params[node][param] = value
+        for owner in _owners(node, param, tables, item):
+            params[owner][param] = value
     for node in NODES:
         known = tables[node]
         for param, value in list(params[node].items()):
@@ -272,7 +322,7 @@ def load(
                 names = ", ".join(sorted(known))
                 msg = f"unknown parameter {node}.{param}{nearest(param, known)} (known: {names})"
                 raise ScenarioError(msg)
-            params[node][param] = _coerce(node, param, value, known[param])
+            params[node][param] = coerce(node, param, value, known[param])
     # Launcher-owned settings.
     if mode is not None:
         params["segway_sim"]["mode"] = mode
@@ -318,23 +368,14 @@ def _check_numbers(s: Scenario) -> None:
     if dt <= 0 or abs(dt_ns - dt * NS_PER_S) > 1e-3:
         msg = f"segway_sim.dt must be a positive whole number of nanoseconds, got {dt!r}"
         raise ScenarioError(msg)
-    periods = {n: _get(n, "period_s") for n in ("fxts_planner", "fxts_controller")}
-    if periods["fxts_planner"] != periods["fxts_controller"]:
-        msg = (f"fxts_planner.period_s ({periods['fxts_planner']}) and fxts_controller.period_s "
-               f"({periods['fxts_controller']}) must be the same T")
-        raise ScenarioError(msg)
-    period = periods["fxts_planner"]
+    _check_shared(s)
+    period = _get("fxts_planner", "period_s")
     if not (math.isfinite(period) and period > 0):
         msg = f"the period T (fxts_planner.period_s, fxts_controller.period_s) must be > 0 s, got {period}"
         raise ScenarioError(msg)
     if round(period * NS_PER_S) % dt_ns:
         msg = f"the period T = {period} s is not a multiple of segway_sim.dt = {dt} s"
         raise ScenarioError(msg)
-    for name in ("c", "d"):
-        a, b = _get("fxts_planner", name), _get("fxts_controller", name)
-        if a != b:
-            msg = f"fxts_planner.{name} ({a}) and fxts_controller.{name} ({b}) must be equal"
-            raise ScenarioError(msg)
     c, d = _get("fxts_planner", "c"), _get("fxts_planner", "d")
     if not 0 < c < d:
         msg = f"need 0 < c < d (radii of C and D), got c = {c}, d = {d}"
@@ -348,12 +389,8 @@ def _check_numbers(s: Scenario) -> None:
         msg = f"fxts_planner.x_t_bounds must be 4 positive half-widths, got {bounds!r}"
         raise ScenarioError(msg)
     u_max, um_max = _get("segway_sim", "u_max"), _get("fxts_planner", "um_max")
-    ctl_u_max = _get("fxts_controller", "u_max")
     if not 0 < um_max <= u_max:
         msg = f"need 0 < fxts_planner.um_max <= segway_sim.u_max, got {um_max} and {u_max}"
-        raise ScenarioError(msg)
-    if ctl_u_max != u_max:
-        msg = f"fxts_controller.u_max ({ctl_u_max}) and segway_sim.u_max ({u_max}) must be equal"
         raise ScenarioError(msg)
     mode = _get("fxts_controller", "mode")
     if mode not in ("fxt", "exponential", "off"):
@@ -367,6 +404,17 @@ def _check_numbers(s: Scenario) -> None:
                f"{which}")
         raise ScenarioError(msg)
     _check_with_nodes(s)
+
+
+def _check_shared(s: Scenario) -> None:
+    """Every value of :data:`SHARED` the same on each node that holds it."""
+    for name, nodes in SHARED.items():
+        values = [s.value(n, name) for n in nodes]
+        if any(v != values[0] for v in values[1:]):
+            held = " and ".join(f"{n}.{name} ({v})" for n, v in zip(nodes, values, strict=True))
+            rule = "must be the same T" if name == "period_s" else "must be equal"
+            msg = f"{held} {rule}: --set {name}=VALUE sets it on {' and '.join(nodes)} at once"
+            raise ScenarioError(msg)
 
 
 def _validators() -> dict[str, Any]:

@@ -30,6 +30,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -45,6 +46,7 @@ from fxts_analysis.engine import RESULTS_FILE, EngineError, Progress, add_option
 from fxts_analysis.helpfmt import DefaultsHelp
 from fxts_analysis.scenarios import nearest
 from fxts_analysis.sweep import judge, loop_settings, outcome, planner_for
+from fxts_ros.numbers import is_number, load_yaml, number_text
 
 __all__ = ["METRICS", "Study", "StudyError", "load", "main", "run_case"]
 
@@ -108,6 +110,14 @@ def _mapping(value: Any, where: str, known: Sequence[str], source: str, *, known
     return value
 
 
+def _finite(value: Any, where: str, source: str) -> None:
+    """Refuse a non-finite number (alone or in a list) with its name."""
+    for x in value if isinstance(value, list) else [value]:
+        if is_number(x) and not math.isfinite(x):
+            msg = f"{where} in {source!r} must be finite, got {number_text(float(x))}"
+            raise StudyError(msg)
+
+
 def _sets(doc: dict[str, Any], source: str) -> list[dict[str, Any]]:
     if ("sets" in doc) == ("grid" in doc):
         msg = f"{source!r} needs either sets (a list of parameter sets) or grid (values to combine), not both"
@@ -139,7 +149,7 @@ def load(path: Path) -> Study:
     """Read and validate a study file; every run's settings are built (and checked) here. Raises StudyError."""
     source = str(path)
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = load_yaml(path.read_text())  # numbers in every written form: 1e-4 is one
     except OSError as exc:
         msg = f"cannot read the study file {source!r}: {exc.strerror}"
         raise StudyError(msg) from None
@@ -154,7 +164,8 @@ def load(path: Path) -> Study:
     sets = _sets(doc, source)
     for i, s in enumerate(sets):
         for sec in SECTIONS:
-            _mapping(s.get(sec, {}), f"sets[{i}].{sec}", SECTIONS[sec], source)
+            for key, value in _mapping(s.get(sec, {}), f"sets[{i}].{sec}", SECTIONS[sec], source).items():
+                _finite(value, f"{sec}.{key} of set {s['label']!r}", source)
     labels = [str(s["label"]) for s in sets]
     cases: list[Case] = []
     settings: dict[tuple[str, str], LoopSettings] = {}

@@ -25,9 +25,10 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from fxts_ros.numbers import as_number, finite_or_error, is_number
 from fxts_ros.param_table import Param, configure_time_names
 
-__all__ = ["CONFIGURE_TIME", "Param", "configure_time_names", "declare", "install_validator"]
+__all__ = ["CONFIGURE_TIME", "Param", "configure_time_names", "declare", "install_validator", "typed_override"]
 
 
 CONFIGURE_TIME = "read at configure: may change only while the node is unconfigured"
@@ -57,7 +58,10 @@ def declare(node: Node, table: Sequence[Param], *, managed: bool = False) -> dic
     Raises ValueError naming the parameter when an override is out of range or of the wrong type.
     """
     values: dict[str, Any] = {}
+    overrides = getattr(node, "_parameter_overrides", None)  # rclpy's {name: Parameter} of -p and files
     for p in table:
+        if isinstance(overrides, dict) and p.name in overrides:
+            overrides[p.name] = typed_override(node.get_name(), p, overrides[p.name])
         try:
             initial = Parameter.Type[p.type.upper()] if p.default is None and p.type is not None else p.default
             param = node.declare_parameter(p.name, initial, _descriptor(p, managed=managed))
@@ -68,6 +72,38 @@ def declare(node: Node, table: Sequence[Param], *, managed: bool = False) -> dic
             raise ValueError(msg) from exc
         values[p.name] = _plain(param.value)
     return values
+
+
+def typed_override(node_name: str, p: Param, given: Parameter) -> Parameter:
+    """``given`` (an override from ``-p`` or a parameter file) as the type ``p`` declares.
+
+    rcl hands ``-p dt:=1e-4`` over as it parsed it; a number written as text, or an integer where
+    a double is declared, becomes the double it means, as in a scenario file
+    (:mod:`fxts_ros.numbers`). Raises ValueError, naming the parameter, for a text that is no
+    number where one is declared and for a non-finite double.
+    """
+    where = f"{node_name}.{p.name}"
+    value = given.value
+    if isinstance(p.default, bool) or p.default is None:
+        return given
+    if isinstance(p.default, float):
+        number = as_number(value)
+        if number is None:
+            msg = f"{where} must be a number, got {value!r}"
+            raise ValueError(msg)
+        return Parameter(p.name, Parameter.Type.DOUBLE, finite_or_error(where, float(number)))
+    if isinstance(p.default, str) and is_number(value):
+        return Parameter(p.name, Parameter.Type.STRING, str(value))  # e.g. exp_rate_rule: 10.57
+    if isinstance(p.default, (list, tuple)) and p.default and all(isinstance(x, float) for x in p.default):
+        items = list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else None
+        numbers = None if items is None else [as_number(x) for x in items]
+        if numbers is None or any(x is None for x in numbers):
+            msg = f"{where} must be a list of numbers, got {_plain(value)!r}"
+            raise ValueError(msg)
+        for x in numbers:
+            finite_or_error(where, float(x))  # type: ignore[arg-type]
+        return Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in numbers])  # type: ignore[arg-type]
+    return given
 
 
 def _plain(value: Any) -> Any:
