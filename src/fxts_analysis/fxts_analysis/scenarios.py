@@ -23,6 +23,7 @@ from typing import Any
 
 import yaml
 
+from fxts_analysis.yamlfile import read_yaml
 from fxts_ros.numbers import as_number, is_number, load_yaml, number_text
 
 __all__ = ["NODES", "SHARED", "Scenario", "ScenarioError", "Numbers", "builtin_names", "coerce", "load", "nearest"]
@@ -146,15 +147,10 @@ def _read(name_or_path: str) -> tuple[dict[str, Any], str]:
             msg = (f"unknown scenario {name_or_path!r}: built in are {', '.join(builtin_names())}, "
                    "or give a path to a .yaml parameter file")
             raise ScenarioError(msg)
-    if not path.is_file():
+    if not path.exists():
         msg = f"scenario file {str(path)!r} does not exist"
         raise ScenarioError(msg)
-    try:
-        doc = load_yaml(path.read_text())
-    except yaml.YAMLError as exc:
-        first = str(exc).splitlines()[0]
-        msg = f"scenario file {str(path)!r} is not valid YAML: {first}"
-        raise ScenarioError(msg) from None
+    doc = read_yaml(path, "scenario", ScenarioError)
     if not isinstance(doc, dict):
         msg = f"scenario file {str(path)!r} must be a mapping of node names to {{ros__parameters: ...}}"
         raise ScenarioError(msg)

@@ -36,7 +36,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
 from fxts_controller.controller import ControllerSettings
 from fxts_controller.fxt_params import FxtParams
 from fxts_planner.mpc import MpcSettings
@@ -46,7 +45,8 @@ from fxts_analysis.engine import RESULTS_FILE, EngineError, Progress, add_option
 from fxts_analysis.helpfmt import DefaultsHelp
 from fxts_analysis.scenarios import nearest
 from fxts_analysis.sweep import judge, loop_settings, outcome, planner_for
-from fxts_ros.numbers import is_number, load_yaml, number_text
+from fxts_analysis.yamlfile import read_yaml
+from fxts_ros.numbers import is_number, number_text
 
 __all__ = ["METRICS", "Study", "StudyError", "load", "main", "run_case"]
 
@@ -148,14 +148,7 @@ def _sets(doc: dict[str, Any], source: str) -> list[dict[str, Any]]:
 def load(path: Path) -> Study:
     """Read and validate a study file; every run's settings are built (and checked) here. Raises StudyError."""
     source = str(path)
-    try:
-        doc = load_yaml(path.read_text())  # numbers in every written form: 1e-4 is one
-    except OSError as exc:
-        msg = f"cannot read the study file {source!r}: {exc.strerror}"
-        raise StudyError(msg) from None
-    except yaml.YAMLError as exc:
-        msg = f"study file {source!r} is not valid YAML: {str(exc).splitlines()[0]}"
-        raise StudyError(msg) from None
+    doc = read_yaml(path, "study", StudyError)  # numbers in every written form: 1e-4 is one
     doc = _mapping(doc, "", TOP_KEYS, source)
     cases_doc = doc.get("cases")
     if not isinstance(cases_doc, list) or not cases_doc:
