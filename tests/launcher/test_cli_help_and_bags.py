@@ -66,7 +66,7 @@ def test_a_file_that_is_no_bag_and_a_topic_it_does_not_have_are_one_line_each(ru
         not_bag = _cli("replay", ROOT / "README.md", "--domain-id", str(domain), env=env)
         missing = _cli("replay", run_dir, "--topics", "/nope", "/clock", "--domain-id", str(domain), env=env)
     assert not_bag.returncode == 2 and "Traceback" not in not_bag.stderr, not_bag.stderr
-    assert "is not a readable MCAP file" in not_bag.stderr and len(not_bag.stderr.strip().splitlines()) == 1
+    assert not_bag.stderr == f"launch.py replay: {ROOT / 'README.md'} is not an MCAP file (it is text)\n"
     assert missing.returncode == 2 and "not in" in missing.stderr and "/nope" in missing.stderr, missing.stderr
     assert "/clock" not in missing.stderr.split("(it has")[0]  # only the absent one is named
 
@@ -101,3 +101,22 @@ def test_output_into_a_closed_pipe_ends_quietly(run_dir: Path) -> None:
     err = proc.stderr.read().decode()  # type: ignore[union-attr]
     proc.wait(timeout=60)
     assert "Traceback" not in err and "BrokenPipeError" not in err, err
+
+
+def test_one_mistake_one_exit_code_and_a_truncated_bag_points_at_repair(run_dir: Path, tmp_path: Path) -> None:
+    trunc = tmp_path / "trunc.mcap"
+    data = (run_dir / "run.mcap").read_bytes()
+    trunc.write_bytes(data[: len(data) // 2])
+    with reserve_domain_id() as domain:
+        env = ros_env(domain)
+        replayed = _cli("replay", trunc, "--domain-id", str(domain), env=env)
+        not_bag = [_cli(cmd, ROOT / "README.md", env=env) for cmd in ("replay", "repair")]
+    assert replayed.returncode == 2, replayed.stderr
+    assert replayed.stderr == (f"launch.py replay: {trunc} is truncated or was not finalised: run "
+                               f"`launch.py repair {trunc}`\n")
+    # A file that is no MCAP is invalid input to both, with the same words.
+    assert [cp.returncode for cp in not_bag] == [2, 2], [cp.stderr for cp in not_bag]
+    for cmd, cp in zip(("replay", "repair"), not_bag, strict=True):
+        assert cp.stderr == f"launch.py {cmd}: {ROOT / 'README.md'} is not an MCAP file (it is text)\n"
+    fixed = _cli("repair", trunc)  # and repair does make it whole
+    assert fixed.returncode == 0, fixed.stderr

@@ -337,5 +337,5 @@ def test_repair_of_a_real_bag_truncated_at_arbitrary_bytes(interrupted, tmp_path
     (tmp_path / "head.mcap").write_bytes(data[:12])
     cp = subprocess.run([PY, str(LAUNCH), "repair", str(tmp_path / "head.mcap")], cwd=ROOT,
                         capture_output=True, text=True, timeout=60)
-    assert cp.returncode == 1 and "not a readable MCAP" in cp.stderr
+    assert cp.returncode == 2 and "not a readable MCAP" in cp.stderr  # invalid input, as replay says
     assert (tmp_path / "head.mcap").read_bytes() == data[:12]  # left as it was

@@ -140,6 +140,13 @@ def main(bag: Path, *, out: Path | None = None) -> int:
     if not bag.is_file():
         print(f"launch.py repair: {bag} does not exist", file=sys.stderr)
         return 2
+    from fxts_ros.filekind import MCAP_MAGIC, describe  # noqa: PLC0415
+
+    with open(bag, "rb") as f:
+        if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            # The same mistake as `replay report.md`, and the same exit code: invalid input.
+            print(f"launch.py repair: {bag} is not an MCAP file ({describe(bag)})", file=sys.stderr)
+            return 2
     if out is None and is_finalised(bag):
         print(f"[repair] {bag} is already a finalised MCAP (summary section present); nothing to do")
         target = bag
@@ -155,7 +162,7 @@ def main(bag: Path, *, out: Path | None = None) -> int:
             if out is None:
                 os.replace(src, bag)
             print(f"launch.py repair: {str(exc).replace(str(src), str(bag))}", file=sys.stderr)
-            return 1
+            return 2  # nothing to recover: not an MCAP past its magic (cut inside the header)
         lost = "nothing lost" if result.complete else f"stopped at the truncation ({result.stopped_at})"
         print(f"[repair] {target}: {result.messages} messages on {result.channels} channels from "
               f"{result.chunks} complete chunks ({result.damaged_chunks} damaged); {lost}")

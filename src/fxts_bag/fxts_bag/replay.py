@@ -33,9 +33,35 @@ def clock_ns(data: bytes) -> int:
     return sec * 1_000_000_000 + int.from_bytes(data[8:12], "little")
 
 
+def unreadable(bag: Path) -> str | None:
+    """Why ``bag`` cannot be replayed as it is (one line, saying what to do), or None.
+
+    Not an MCAP at all is named with what the file looks like; an MCAP that a seeking reader
+    cannot open (no summary section, or cut in the middle of a record: a recorder that was
+    killed) is pointed at ``launch.py repair``, which makes it whole.
+    """
+    from fxts_ros.filekind import MCAP_MAGIC, describe  # noqa: PLC0415
+
+    try:
+        with open(bag, "rb") as f:
+            head = f.read(len(MCAP_MAGIC))
+            if head != MCAP_MAGIC:
+                return f"{bag} is not an MCAP file ({describe(bag)})"
+            f.seek(0)
+            summary = make_reader(f).get_summary()
+    except OSError as exc:
+        return f"cannot read {bag}: {exc.strerror or exc}"
+    except Exception:  # noqa: BLE001 - a cut file raises any of several mcap and struct errors
+        summary = None
+    if summary is None:
+        return f"{bag} is truncated or was not finalised: run `launch.py repair {bag}`"
+    return None
+
+
 def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = None,
          wait_subscribers: int = 0, wait_timeout_s: float = 30.0, clock: str = "log") -> int:
-    """Replay ``bag`` on ``domain_id``; returns the exit code (0, 1 failed, 2 bad arguments, 130 stopped)."""
+    """Replay ``bag`` on ``domain_id``; returns the exit code (0, 1 failed, 2 bad arguments or a bag that is no
+    MCAP or needs ``launch.py repair``, 130 stopped)."""
     if clock not in CLOCKS:
         print(f"launch.py replay: --clock must be one of {', '.join(CLOCKS)}, got {clock!r}", file=sys.stderr)
         return 2
@@ -44,6 +70,10 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
         return 2
     if rate < 0:
         print("launch.py replay: --rate must be >= 0", file=sys.stderr)
+        return 2
+    problem = unreadable(bag)
+    if problem is not None:
+        print(f"launch.py replay: {problem}", file=sys.stderr)
         return 2
     use_domain(domain_id)
     import rclpy  # noqa: PLC0415 - after the domain is set
@@ -58,17 +88,9 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
     node = rclpy.create_node("fxts_replay", enable_rosout=False, start_parameter_services=False)
     try:
         with open(bag, "rb") as f:
-            try:
-                reader = make_reader(f)
-                summary = reader.get_summary()
-            except Exception as exc:  # noqa: BLE001 - mcap raises several kinds for a foreign file
-                print(f"launch.py replay: {bag} is not a readable MCAP file ({type(exc).__name__}: {exc})",
-                      file=sys.stderr)
-                return 2
-            if summary is None:
-                print(f"launch.py replay: {bag} has no summary section (repair it with launch.py repair)",
-                      file=sys.stderr)
-                return 1
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            assert summary is not None  # unreadable() said so
             absent = sorted(set(topics or ()) - {ch.topic for ch in summary.channels.values()})
             if absent:
                 have = ", ".join(sorted({ch.topic for ch in summary.channels.values()}))
