@@ -108,3 +108,13 @@ def test_a_node_that_this_run_cannot_drive_is_refused_up_front(tmp_path: Path, a
     assert "Traceback" not in cp.stderr and "[launch]" not in cp.stdout, cp.stderr
     for needle in needles:
         assert needle in cp.stderr, cp.stderr
+
+
+def test_a_domain_id_in_use_is_the_users_input_and_names_the_run_that_holds_it(tmp_path: Path) -> None:
+    from fxts_ros.domain import reserve_domain_id
+
+    other = tmp_path / "other-run"
+    with reserve_domain_id(note={"out": str(other), "scenario": "paper2", "started": 0, "namespace": "/"}) as d:
+        cp = _run("--scenario", "paper1", "--out", tmp_path / "o", "--domain-id", str(d), "--duration", "0.2")
+    _refused(cp, f"ROS domain id {d} is in use", f"the run of paper2 writing {other}", "--namespace")
+    assert not (tmp_path / "o" / "logs").exists()

@@ -46,7 +46,7 @@ from fxts_bringup.run_options import (
     COMPOSED, CONTAINER_EXE, NODE_EXES, NODES, STOP_ORDER, Options, check_namespace, composition,
 )
 from fxts_bringup.rundir import prepare_output_dir
-from fxts_ros.domain import EPHEMERAL_PORT_IDS, check_domain_id, reserve_domain_id
+from fxts_ros.domain import EPHEMERAL_PORT_IDS, DomainInUse, check_domain_id, reserve_domain_id
 
 RECORDER_READY_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 15.0
@@ -140,7 +140,10 @@ def run(opts: Options) -> int:
             note = {"out": str(plan.out.resolve()), "scenario": plan.scenario.name, "pid": os.getpid(),
                     "started": time.time(), "namespace": opts.namespace}
             domain_id = stack.enter_context(reserve_domain_id(opts.domain_id, note=note, namespace=opts.namespace))
-        except (RuntimeError, ValueError) as exc:
+        except (DomainInUse, ValueError) as exc:  # the id asked for: the user's input
+            print(f"launch.py: {exc}", file=sys.stderr)
+            return 2
+        except RuntimeError as exc:  # no free id at all
             print(f"launch.py: {exc}", file=sys.stderr)
             return 1
         stop = stack.enter_context(StopSignals())

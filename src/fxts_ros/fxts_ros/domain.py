@@ -31,6 +31,10 @@ EPHEMERAL_PORT_IDS = range(102, 215)
 but another program's outgoing connection can hold one of their ports."""
 
 
+class DomainInUse(RuntimeError):
+    """The domain id asked for is held by another run (the user's choice: invalid input)."""
+
+
 def check_domain_id(domain_id: int, option: str = "--domain-id") -> int:
     """``domain_id`` if DDS can use it (0..232); else ValueError naming ``option``, in one line."""
     if not 0 <= domain_id <= 232:
@@ -131,9 +135,9 @@ def reserve_domain_id(preferred: int | None = None, *, note: dict[str, Any] | No
         if own is not None and shared and (nested := _nested_holder(domain_id, namespace)):
             os.close(own)
             os.close(base)
-            msg = (f"ROS domain id {domain_id} is in use by an fxts run under {nested}, which nests with {namespace}: "
-                   "runs sharing an id need namespaces that do not contain one another")
-            raise RuntimeError(msg)
+            msg = (f"ROS domain id {domain_id} is in use by an fxts run under {nested}{_holders_text(domain_id, nested)}, "
+                   f"which nests with {namespace}: runs sharing an id need namespaces that do not contain one another")
+            raise DomainInUse(msg)
         if own is None or (preferred is None and not _port_free(domain_id)):
             os.close(base)
             continue
@@ -150,11 +154,33 @@ def reserve_domain_id(preferred: int | None = None, *, note: dict[str, Any] | No
             os.close(base)
         return
     if preferred is not None:
-        under = "" if namespace == "/" else f" under {namespace} (or in the root namespace)"
-        msg = f"ROS domain id {preferred} is in use by another fxts run{under} on this machine"
-        raise RuntimeError(msg)
+        raise DomainInUse(in_use_text(preferred, namespace))
     msg = "no free ROS domain id in 1..101 on this machine"
     raise RuntimeError(msg)
+
+
+def _holders_text(domain_id: int, namespace: str | None = None) -> str:
+    """`` (the run of paper1 writing /abs/runs/s1)`` for the live runs on ``domain_id`` (under
+    ``namespace`` only, when given) that left a note; empty when none did."""
+    runs = [note for d, note in live_notes() if d == domain_id
+            and (namespace is None or note.get("namespace", "/") == namespace)]
+    if not runs:
+        return ""
+    said = [f"the run of {n.get('scenario', '?')} writing {n.get('out', '?')}"
+            + ("" if n.get("namespace", "/") == "/" else f" under {n['namespace']}") for n in runs]
+    return f" ({'; '.join(said)})"
+
+
+def in_use_text(domain_id: int, namespace: str = "/") -> str:
+    """Why ``--domain-id domain_id`` cannot be had now, naming the runs that hold it and the way out."""
+    holders = _holders_text(domain_id) or " (it left no note: a test's or another tool's reservation)"
+    if namespace == "/":
+        way = ("leave --domain-id out for a free one, or give each run sharing an id its own --namespace "
+               "(runs under different namespaces may share one)")
+    else:
+        way = (f"leave --domain-id out for a free one; runs under different namespaces may share an id, "
+               f"but not with a run in the root namespace or another run under {namespace}")
+    return f"ROS domain id {domain_id} is in use by another fxts run on this machine{holders}: {way}"
 
 
 def _held(path: Path) -> bool:
