@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """fxts launcher: run the graph and record it, compare runs, replay a bag, inspect a live graph.
 
-    launch.py run --scenario paper1|paper2|FILE.yaml --out DIR [--set [NODE.]PARAM=VALUE]...
+    launch.py run --scenario NAME|FILE.yaml --out DIR [--set [NODE.]PARAM=VALUE]...
                   [--duration S] [--mode lockstep|realtime] [--domain-id N] [--namespace NS]
                   [--isolated | --group NODE,NODE... ...] [--component NODE=MODULE:CLASS]
                   [--remote NODE]... [--discovery localhost|subnet] [--peer HOST]...
@@ -29,6 +29,14 @@ from pathlib import Path
 
 from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
 from fxts_analysis.helpfmt import DefaultsHelp
+
+
+def _builtin_scenarios() -> str:
+    """``paper1, paper2, robust1 or robust2``: the scenario files that are built in."""
+    from fxts_analysis.scenarios import builtin_names  # noqa: PLC0415
+
+    names = builtin_names()
+    return ", ".join(names[:-1]) + f" or {names[-1]}" if len(names) > 1 else "".join(names)
 
 
 def _shared_values() -> str:
@@ -84,7 +92,9 @@ def parser() -> argparse.ArgumentParser:
 
 
     run = command("run", "run a scenario, record it to DIR/run.mcap, summarise and plot")
-    run.add_argument("--scenario", required=True, help="paper1, paper2 or a ROS 2 parameter-file YAML")
+    run.add_argument("--scenario", required=True, metavar="NAME|FILE.yaml",
+                     help=f"a built-in scenario ({_builtin_scenarios()}) or a ROS 2 parameter-file YAML "
+                          "(fxts_launch.base: NAME starts from a built-in one)")
     run.add_argument("--out", required=True, type=Path, help="output directory")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="[NODE.]PARAM=VALUE",
                      help="override a node parameter; without NODE, a value the nodes share "

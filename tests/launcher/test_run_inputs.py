@@ -118,3 +118,17 @@ def test_a_domain_id_in_use_is_the_users_input_and_names_the_run_that_holds_it(t
         cp = _run("--scenario", "paper1", "--out", tmp_path / "o", "--domain-id", str(d), "--duration", "0.2")
     _refused(cp, f"ROS domain id {d} is in use", f"the run of paper2 writing {other}", "--namespace")
     assert not (tmp_path / "o" / "logs").exists()
+
+
+def test_run_help_and_the_synopsis_list_every_built_in_scenario() -> None:
+    from fxts_analysis.scenarios import builtin_names
+
+    names = builtin_names()
+    assert {"paper1", "paper2", "robust1", "robust2"} <= set(names)
+    cp = subprocess.run([sys.executable, str(LAUNCH), "run", "--help"], cwd=ROOT, capture_output=True, text=True,
+                        timeout=60)
+    flat = " ".join(cp.stdout.split())
+    assert all(name in flat for name in names), cp.stdout
+    text = (ROOT / "docs" / "interfaces.md").read_text()
+    synopsis = next(part.split()[0] for part in text.split(".venv/bin/python launch.py run --scenario ")[1:])
+    assert synopsis.split("|") == [*names, "FILE.yaml"], synopsis
