@@ -10,6 +10,9 @@ from __future__ import annotations
 import json
 import math
 import signal
+import subprocess
+
+import pytest
 
 from conftest import HERE, LAUNCH, PY
 
@@ -33,4 +36,43 @@ def test_the_controller_alone_remapped_answers_another_plant(procs, domain_id, t
     ctl.send_signal(signal.SIGINT)
     stdout, stderr = ctl.communicate(timeout=30)
     assert ctl.returncode == 0, stdout + stderr
-    assert f"fxts_controller on ROS domain {domain_id}" in stdout and "active once configured" in stdout
+    assert f"fxts_controller on ROS domain {domain_id}" in stdout, stdout
+    assert "configures and activates itself; its start gate waits for no reader, then answers the newest state" \
+        in stdout, stdout
+
+
+@pytest.mark.parametrize(("args", "text"), [
+    (["fxts_controller", "--ros-args", "-p", "mdoe:=fxt"],
+     "launch.py node: unknown parameter fxts_controller.mdoe in -p mdoe:=fxt (did you mean 'mode'?)"),
+    (["segway_sim", "--ros-args", "-p", "dt:=fast"], "launch.py node: segway_sim.dt must be a number, got 'fast'"),
+    (["fxts_planner", "--ros-args", "-p", "c:=.nan"], "launch.py node: fxts_planner.c must be finite, got nan"),
+    (["fxts_recorder", "--ros-args", "-p", "chunk_sise:=1024"],
+     "launch.py node: unknown parameter fxts_recorder.chunk_sise in -p chunk_sise:=1024 (did you mean 'chunk_size'?)"),
+])
+def test_a_misspelt_or_mistyped_parameter_is_refused_before_the_node_starts(args, text) -> None:
+    cp = subprocess.run([PY, LAUNCH, "node", *args], capture_output=True, text=True, timeout=60)
+    assert cp.returncode == 2, (cp.stdout, cp.stderr)
+    assert cp.stderr.startswith(text) and len(cp.stderr.splitlines()) == 1, cp.stderr
+    assert cp.stdout == ""  # nothing started
+
+
+def test_a_params_file_is_checked_the_same_way(tmp_path) -> None:
+    f = tmp_path / "p.yaml"
+    f.write_text("fxts_controller:\n  ros__parameters:\n    w_detla: 1e-2\n")
+    cp = subprocess.run([PY, LAUNCH, "node", "fxts_controller", "--ros-args", "--params-file", f],
+                        capture_output=True, text=True, timeout=60)
+    assert cp.returncode == 2 and "unknown parameter fxts_controller.w_detla" in cp.stderr, cp.stderr
+    assert "did you mean 'w_delta'" in cp.stderr
+
+
+def test_what_a_node_waits_for_is_said() -> None:
+    from fxts_bringup.node_args import waits_for
+
+    assert waits_for("fxts_controller", {}, manual=True).startswith(
+        "waits unconfigured for a lifecycle manager (e.g. `ros2 lifecycle set /fxts_controller configure`")
+    assert "its start gate waits for 2 subscriber(s) of segway/voltage and 1 of fxts/controller_status (up to 30 s)" \
+        in waits_for("fxts_controller", {"expected_subscribers": [2, 1]}, manual=False)
+    plant = waits_for("segway_sim", {"expected_subscribers": 3, "expected_readers": ["fxts_controller"]},
+                      manual=False, namespace="/r1")
+    assert "its start gate waits for 3 subscriber(s) of segway/state among them fxts_controller" in plant, plant
+    assert waits_for("fxts_recorder", {}, manual=False).startswith("records from its start")

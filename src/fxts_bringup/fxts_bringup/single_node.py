@@ -19,6 +19,7 @@ import os
 import sys
 from collections.abc import Sequence
 
+from fxts_bringup.node_args import check_parameters, waits_for
 from fxts_bringup.processes import executable
 from fxts_ros.domain import discovery_env
 from fxts_ros.workspace import ament_env
@@ -56,15 +57,15 @@ def main(name: str, *, domain_id: int, namespace: str = "/", manual: bool = Fals
             raise ValueError(msg)
         check_namespace(namespace)
         argv = command(name, namespace=namespace, manual=manual, ros_args=ros_args)
+        # A node ignores an override it does not declare: refuse a misspelt one here, as run --set does.
+        waits = waits_for(name, check_parameters(name, ros_args, namespace), manual=manual, namespace=namespace)
         env = discovery_env(domain_id, ament_env(), discovery=discovery, peers=peers)
     except (ValueError, FileNotFoundError) as exc:
         print(f"launch.py node: {exc}", file=sys.stderr)
         return 2
     where = f"namespace {namespace}, " if namespace != "/" else ""
-    state = "left unconfigured for a lifecycle manager" if manual and name in MANAGED else "active once configured"
     print(f"[launch] {name} on ROS domain {domain_id} ({where}discovery {env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}"
-          f"{', peers ' + env['ROS_STATIC_PEERS'] if env.get('ROS_STATIC_PEERS') else ''}); {state}; Ctrl-C stops it",
-          flush=True)
+          f"{', peers ' + env['ROS_STATIC_PEERS'] if env.get('ROS_STATIC_PEERS') else ''}); {waits}", flush=True)
     env["PYTHONUNBUFFERED"] = "1"
     os.execve(argv[0], argv, env)
     return 0  # not reached
