@@ -14,6 +14,7 @@
     launch.py hz TOPIC [--run DIR | --domain-id N]
     launch.py node NAME [--domain-id N] [--namespace NS] [--manual] [--ros-args ...]
     launch.py repair DIR/run.mcap [--out FILE]
+    launch.py report DIR
     launch.py sweep [--scenario paper1] [--n 200] [--modes fxt exponential] [--out DIR] [--scheduler ADDRESS] ...
     launch.py study FILE.yaml [--out DIR] [--scheduler ADDRESS] ...
 
@@ -200,6 +201,10 @@ def parser() -> argparse.ArgumentParser:
     one.epilog = ("Everything after --ros-args goes to the node as is: -r FROM:=TO remaps a topic, "
                   "-p NAME:=VALUE sets a parameter, --params-file FILE reads a parameter file.")
 
+    rpt = command("report", "make the figures and report.md of a run directory again (a run that was interrupted, "
+                  "repaired or run with --no-plots), from its run.mcap, params.yaml and summary.json")
+    rpt.add_argument("dir", type=Path, metavar="DIR", help="the run's directory (run --out DIR)")
+
     fix = command("repair", "rebuild a valid MCAP from a truncated one (recorder or launcher killed)")
     fix.add_argument("bag", type=Path, help="the MCAP file, or a run directory (its run.mcap)")
     fix.add_argument("--out", type=Path, default=None,
@@ -281,6 +286,10 @@ def main(argv: list[str] | None = None) -> int:
 
         return node_main(args.name, domain_id=args.domain_id, namespace=args.namespace, manual=args.manual,
                          ros_args=ros_args, discovery=args.discovery, peers=args.peers or ())
+    if args.command == "report":
+        from fxts_bringup.run_outputs import remake_report
+
+        return remake_report(args.dir)
     if args.command == "repair":
         from fxts_bag.repair import main as repair_main
         from fxts_bringup.run_outputs import summary_after_repair

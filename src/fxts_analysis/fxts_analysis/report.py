@@ -9,7 +9,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-__all__ = ["counts_text", "first_infeasible_text", "mode_text", "number", "verdict_text", "write_report", "yes_no"]
+__all__ = ["counts_text", "first_infeasible_text", "mode_text", "number", "partial_text", "verdict_text", "write_report",
+           "yes_no"]
 
 
 def yes_no(value: bool | None) -> str:
@@ -29,8 +30,38 @@ def first_infeasible_text(period: int | None) -> str:
     return "MPC feasible at every period" if period is None else f"MPC first infeasible at {period}T"
 
 
-def verdict_text(safe: bool) -> str:
+def verdict_text(safe: bool | None) -> str:
+    """The verdict in words; None (a run that stopped early: ``summary.json`` ``partial``) is none."""
+    if safe is None:
+        return "no verdict (partial run)"
     return "periodically safe" if safe else "NOT periodically safe"
+
+
+def partial_text(summary: dict[str, Any]) -> str | None:
+    """``interrupted at t = 1.234 s of 5 s simulated (6 of 25 periods)`` for a run that stopped
+    early, None for a complete one."""
+    if not summary.get("partial"):
+        return None
+    why = summary.get("aborted") or "stopped early"
+    at = summary.get("stopped_at_s")
+    at_text = "" if at is None else f" at t = {at:.4g} s"
+    of = summary.get("duration_s")
+    params = summary.get("parameters") or {}
+    period = params.get("period_s")
+    planned = f" of {round(of / period)}" if of and period else ""
+    of_text = "" if not of else f" of {of:g} s simulated"
+    head = f"interrupted{at_text}{of_text}" if why == "interrupted" else f"stopped{at_text}{of_text} ({why})"
+    return f"{head}; {summary.get('periods_completed', 0)}{planned} periods completed"
+
+
+def _partial_lines(summary: dict[str, Any]) -> list[str]:
+    text = partial_text(summary)
+    if text is None:
+        return []
+    so_far = summary.get("periodic_safety_so_far")
+    judged = ("every completed period ended within c of its target, in X_T, with x in X and |u| <= u_max"
+              if so_far else "not every completed period was safe")
+    return [f"> **Partial run: {text}.** There is no verdict on a run that did not finish; so far, {judged}.", ""]
 
 
 def mode_text(mode: str | None) -> str:
@@ -56,9 +87,11 @@ def write_report(out: Path, summary: dict[str, Any], files: list[Path]) -> Path:
     params = summary["parameters"]
     u = summary["max_abs_u"]
     lines = [
-        f"# Run report: {summary['scenario']} ({summary['controller_mode']}, {summary.get('mode') or 'unknown mode'})",
+        f"# Run report: {summary['scenario']} ({summary['controller_mode']}, {summary.get('mode') or 'unknown mode'})"
+        + (", partial" if summary.get("partial") else ""),
         "",
-        f"**Verdict: {verdict_text(summary['periodic_safety'])}** — max ‖x(iT) − z_i‖ / c = {number(ratio, 3)}, "
+        *_partial_lines(summary),
+        f"**Verdict: {verdict_text(summary['periodic_safety'])}** — {'so far: ' if summary.get('partial') else ''}max ‖x(iT) − z_i‖ / c = {number(ratio, 3)}, "
         f"max |u| = {number(u)} V (bound {params['u_max']:g} V), left the safe set X: "
         f"{yes_no(summary['left_safe_set'])}, {first_infeasible_text(summary['first_mpc_infeasible_period'])}.",
         "",

@@ -329,7 +329,9 @@ def load(
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
         msg = f"--duration must be a positive, finite number of simulated seconds, got {duration_s:g}"
         raise ScenarioError(msg)
-    duration = duration_s if duration_s is not None else launch.get("duration_s", 5.0)
+    # A run's params.yaml has no fxts_launch section, and its plant's duration_s is the run's.
+    own = params["segway_sim"].get("duration_s")
+    duration = duration_s if duration_s is not None else launch.get("duration_s", own if own else 5.0)
     if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not duration > 0:
         msg = f"duration must be a positive number of simulated seconds, got {duration!r}"
         raise ScenarioError(msg)

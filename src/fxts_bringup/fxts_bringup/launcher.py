@@ -395,8 +395,13 @@ def _report(plan: Plan, *, failure: str | None, interrupted: bool, wall_time_s: 
             say(f"recorded {rec_status.get('messages', 0)} messages on "
                 f"{len(rec_status.get('counts', {}))} topics")
         try:
-            write_outputs(bag, plan.out, plan.numbers, wall_time_s=wall_time_s, plots=plots and aborted is None,
+            # A run that stopped early gets its figures and report too, for what it has (marked partial).
+            write_outputs(bag, plan.out, plan.numbers, wall_time_s=wall_time_s, plots=plots,
                           aborted=aborted, composition=plan.processes, namespace=plan.namespace)
+        except KeyboardInterrupt:  # Ctrl-C again while the figures were drawn
+            print(f"launch.py: interrupted again while writing the outputs: `launch.py report {plan.out}` makes "
+                  "the report and figures", file=sys.stderr)
+            return 130
         except Exception as exc:  # noqa: BLE001 - a broken summary must not hide the run's outcome
             if failure is None:
                 failure = aborted = f"the summary of {bag} failed: {type(exc).__name__}: {exc}"
@@ -406,6 +411,17 @@ def _report(plan: Plan, *, failure: str | None, interrupted: bool, wall_time_s: 
             failure = aborted = f"the recorder did not finalise {bag}"
         write_summary(plan.out, {"aborted": aborted, "summary_error": f"no readable recording at {bag}"})
     if failure is not None:
-        print(f"launch.py: run failed: {failure}", file=sys.stderr)
+        if interrupted:
+            print(f"launch.py: run {_stopped_text(plan)} (SIGINT/SIGTERM); what {plan.out} holds covers the "
+                  "partial run", file=sys.stderr)
+        else:
+            print(f"launch.py: run failed: {failure}", file=sys.stderr)
         return 130 if interrupted else 1
     return 0
+
+
+def _stopped_text(plan: Plan) -> str:
+    """``interrupted at t = 1.2 s of 5 s simulated`` from the summary just written."""
+    summary = _read_status(plan.out / "summary.json") or {}
+    at = summary.get("stopped_at_s")
+    return "interrupted" + ("" if at is None else f" at t = {at:.4g} s of {plan.scenario.duration_s:g} s simulated")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -9,7 +10,8 @@ from typing import Any
 
 from fxts_analysis.scenarios import Numbers
 
-__all__ = ["repair_in_place", "say", "summary_after_repair", "write_outputs", "write_summary"]
+__all__ = ["mark_partial", "remake_report", "repair_in_place", "say", "summary_after_repair", "verdict_line",
+           "write_outputs", "write_summary"]
 
 
 def say(text: str) -> None:
@@ -43,10 +45,38 @@ def summary_after_repair(bag: Path) -> None:
     from fxts_analysis import scenarios, summary  # noqa: PLC0415
 
     numbers = scenarios.load(str(params)).numbers()
-    result = summary.summarize(bag, numbers, aborted="the run did not finish; summary written from the recording "
-                               "by launch.py repair", namespace=run_namespace(run_dir))
-    write_summary(run_dir, result)
-    print(f"[repair] summary: {summary_path}")
+    result = summary.summarize(bag, numbers, aborted=NOT_FINISHED, namespace=run_namespace(run_dir))
+    write_summary(run_dir, mark_partial(result, numbers))
+    print(f"[repair] summary: {summary_path}; `launch.py report {run_dir}` makes its report and figures")
+
+
+NOT_FINISHED = "the run did not finish; summary written from the recording by launch.py repair"
+
+
+def mark_partial(result: dict[str, Any], numbers: Numbers) -> dict[str, Any]:
+    """``result`` (a summary) saying whether the run is partial: one that stopped early
+    (``aborted``) gets no verdict (``periodic_safety`` null; what its completed periods showed is
+    ``periodic_safety_so_far``) and says where it stopped (``stopped_at_s``, of ``duration_s``)."""
+    partial = result.get("aborted") is not None
+    out = dict(result)
+    out["partial"] = partial
+    out["duration_s"] = numbers.duration_s
+    out["stopped_at_s"] = result.get("sim_time_s") if partial else None
+    if partial and "periodic_safety_so_far" not in result:
+        out["periodic_safety_so_far"] = result.get("periodic_safety")
+        out["periodic_safety"] = None
+    return out
+
+
+def verdict_line(result: dict[str, Any]) -> str:
+    """The verdict as the launcher prints it (for a partial run: where it stopped, and no verdict)."""
+    from fxts_analysis import report  # noqa: PLC0415
+
+    partial = report.partial_text(result)
+    head = f"none (partial run: {partial}); so far," if partial else report.verdict_text(result["periodic_safety"]) + ";"
+    return (f"verdict: {head} max ‖x(iT) − z_i‖/c {report.number(result['max_dist_ratio'])}, max |u| "
+            f"{report.number(result['max_abs_u'])} V, left X: {report.yes_no(result['left_safe_set'])}, "
+            f"{report.first_infeasible_text(result['first_mpc_infeasible_period'])}")
 
 
 def run_namespace(run_dir: Path) -> str:
@@ -77,24 +107,74 @@ def write_outputs(bag: Path, out: Path, numbers: Numbers, *, wall_time_s: float,
     run_data = summary.load_run(bag, namespace)
     result = summary.summarize(bag, numbers, wall_time_s=wall_time_s, run=run_data, aborted=aborted,
                                composition=composition, namespace=namespace)
+    result = mark_partial(result, numbers)
     write_summary(out, result)
     say(f"bag:     {bag}")
     say(f"summary: {out / 'summary.json'}")
-    say(f"verdict: {report.verdict_text(result['periodic_safety'])}; max ‖x(iT) − z_i‖/c "
-        f"{report.number(result['max_dist_ratio'])}, max |u| {report.number(result['max_abs_u'])} V, "
-        f"left X: {report.yes_no(result['left_safe_set'])}, "
-        f"{report.first_infeasible_text(result['first_mpc_infeasible_period'])}")
+    say(verdict_line(result))
     if result["commands_without_reference"]:
         say(f"WARNING: {result['commands_without_reference']:,} commands were sent with u = 0 before the first "
             "plan arrived (see report.md)")
     if result["messages_missing"]:
         say(f"WARNING: published but not recorded: {result['messages_missing']}")
     if plots:
-        from fxts_analysis import plots as plotting  # noqa: PLC0415 - matplotlib is slow to import
+        try:
+            _figures_and_report(run_data, numbers, out, result)
+        except Exception as exc:  # a partial run's figures must not cost its summary
+            if not result["partial"]:
+                raise
+            say(f"no figures or report for this partial run ({type(exc).__name__}: {exc})")
 
-        files = plotting.run_plots(run_data, numbers, out, result)
-        written = report.write_report(out, result, files)
-        for f in files:
-            say(f"plot:    {f}")
-        say(f"report:  {written}")
 
+def _figures_and_report(run_data: Any, numbers: Numbers, out: Path, result: dict[str, Any]) -> None:
+    from fxts_analysis import plots as plotting  # noqa: PLC0415 - matplotlib is slow to import
+    from fxts_analysis import report  # noqa: PLC0415
+
+    files = plotting.run_plots(run_data, numbers, out, result)
+    written = report.write_report(out, result, files)
+    for f in files:
+        say(f"plot:    {f}")
+    say(f"report:  {written}")
+
+
+def remake_report(run_dir: Path) -> int:
+    """``launch.py report DIR``: the figures and ``report.md`` of the run in ``run_dir`` again,
+    from its ``run.mcap``, ``params.yaml`` and ``summary.json`` (written when it has none, or only
+    the error of a failed summary). Returns the exit code (2: not a run directory it can read)."""
+    import sys  # noqa: PLC0415
+
+    from fxts_analysis import scenarios, summary  # noqa: PLC0415
+    from fxts_bag.repair import is_finalised  # noqa: PLC0415
+
+    def refuse(text: str) -> int:
+        print(f"launch.py report: {text}", file=sys.stderr)
+        return 2
+
+    if not run_dir.is_dir():
+        return refuse(f"{run_dir} is not a directory (give the --out DIR of a run)")
+    bag, params = run_dir / "run.mcap", run_dir / "params.yaml"
+    for need in (bag, params):
+        if not need.is_file():
+            return refuse(f"{run_dir} is not a run directory: it has no {need.name}")
+    if not is_finalised(bag):
+        return refuse(f"{bag} is truncated or was not finalised: run `launch.py repair {run_dir}` first")
+    try:
+        numbers = scenarios.load(str(params)).numbers()
+    except scenarios.ScenarioError as exc:
+        return refuse(str(exc))
+    try:
+        kept = json.loads((run_dir / "summary.json").read_text())
+    except (OSError, ValueError):
+        kept = None
+    namespace = run_namespace(run_dir)
+    if not isinstance(kept, dict) or "periods" not in kept:
+        aborted = kept.get("aborted") if isinstance(kept, dict) else None
+        kept = summary.summarize(bag, numbers, aborted=aborted or NOT_FINISHED, namespace=namespace)
+        write_summary(run_dir, mark_partial(kept, numbers))
+        say(f"summary: {run_dir / 'summary.json'} (written from the recording)")
+    if kept.get("scenario"):  # params.yaml is named params; the run knew its scenario's name
+        numbers = dataclasses.replace(numbers, name=str(kept["scenario"]))
+    result = mark_partial(kept, numbers)
+    say(verdict_line(result))
+    _figures_and_report(summary.load_run(bag, kept.get("namespace") or namespace), numbers, run_dir, result)
+    return 0

@@ -12,6 +12,21 @@ RUN_FILES = ("run.mcap", "run.mcap.damaged", "summary.json", "summary.json.tmp",
 """What a run writes into its directory (``--force`` removes exactly these)."""
 
 
+def _earlier_text(out: Path) -> str:
+    """``; interrupted at t = 1.2 s`` when the earlier run in ``out`` stopped early."""
+    import json  # noqa: PLC0415
+
+    try:
+        summary = json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        return ""
+    if not isinstance(summary, dict) or not summary.get("aborted"):
+        return ""
+    at = summary.get("stopped_at_s")
+    where = "" if at is None else f" at t = {at:.4g} s"
+    return f"; it was interrupted{where}" if summary["aborted"] == "interrupted" else f"; it stopped early{where}"
+
+
 def prepare_output_dir(out: Path, *, force: bool) -> None:
     """Create ``out`` or check it can take this run; raises ValueError with one line."""
     if out.exists() and not out.is_dir():
@@ -24,8 +39,9 @@ def prepare_output_dir(out: Path, *, force: bool) -> None:
         raise ValueError(msg) from None
     earlier = [name for name in RUN_FILES if (out / name).exists()]
     if earlier and not force:
-        msg = (f"--out {out} holds an earlier run ({', '.join(earlier[:3])}{', ...' if len(earlier) > 3 else ''}): "
-               "choose another directory, or --force to replace that run's files")
+        msg = (f"--out {out} holds an earlier run ({', '.join(earlier[:3])}{', ...' if len(earlier) > 3 else ''}"
+               f"{_earlier_text(out)}): choose another directory, or --force to replace that run's files "
+               f"(`launch.py report {out}` remakes its report and figures without running it again)")
         raise ValueError(msg)
     try:
         for name in earlier:
