@@ -11,7 +11,7 @@
     launch.py replay DIR/run.mcap [--rate X] [--clock log|sim] [--domain-id N]
     launch.py topics list [-v] [--run DIR | --domain-id N]
     launch.py echo TOPIC [--run DIR | --domain-id N] [--count N] [--history]
-    launch.py hz TOPIC [--run DIR | --domain-id N]
+    launch.py hz TOPIC [--run DIR | --domain-id N] [--window S] [--duration S]
     launch.py node NAME [--domain-id N] [--namespace NS] [--manual] [--ros-args ...]
     launch.py repair DIR/run.mcap [--out FILE]
     launch.py report DIR
@@ -26,7 +26,11 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from pathlib import Path
+
+STARTED = time.monotonic()
+"""When this command began: ``hz --duration`` counts from here."""
 
 from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
 from fxts_analysis.helpfmt import DefaultsHelp
@@ -184,7 +188,8 @@ def parser() -> argparse.ArgumentParser:
     hz.add_argument("topic", help="the topic's name, e.g. /segway/voltage")
     hz.add_argument("--window", type=float, default=1.0, help="averaging window [s]")
     hz.add_argument("--duration", type=float, default=0.0,
-                    help="stop after S seconds, waiting for a publisher included (0: never)")
+                    help="stop S seconds after the command started, start-up and the wait for a publisher "
+                         "included (0: never)")
     _add_live_domain(hz)
 
     one = command("node", "start one node on its own, joining a running graph (remap it with --ros-args)")
@@ -317,7 +322,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "echo":
         return inspect_cli.echo(args.topic, domain_id=domain_id, count=args.count, timeout_s=args.timeout,
                                 history=args.history)
-    return inspect_cli.hz(args.topic, domain_id=domain_id, window_s=args.window, duration_s=args.duration)
+    return inspect_cli.hz(args.topic, domain_id=domain_id, window_s=args.window, duration_s=args.duration,
+                          started=STARTED)
 
 
 if __name__ == "__main__":

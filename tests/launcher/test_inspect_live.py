@@ -53,7 +53,8 @@ def test_echo_shows_live_data_and_the_stored_history_only_on_request(history_pub
 
 
 def test_hz_measures_the_live_rate_from_its_first_second(history_pub, domain_id) -> None:
-    cp = _tool(domain_id, "hz", "/segway/state", "--duration", "3.5", "--domain-id", domain_id)
+    # --duration counts from the command's start: room for start-up and discovery on a busy machine.
+    cp = _tool(domain_id, "hz", "/segway/state", "--duration", "6", "--domain-id", domain_id)
     assert cp.returncode == 0, cp.stderr
     rates = [float(r) for r in re.findall(r"average rate: ([\d.]+) Hz", cp.stdout)]
     assert len(rates) >= 2, cp.stdout
@@ -133,3 +134,44 @@ def test_topics_list_during_a_run_finds_it_and_is_complete_and_consistent(tmp_pa
     assert all(f"pub {n}:" in rosout for n in GRAPH_NODES), cp.stdout  # every node, the recorder included
     assert "unknown" not in cp.stdout and "not named" not in cp.stdout, cp.stdout
     assert "fxts_topics" not in cp.stdout  # the tool itself is not part of the graph it lists
+
+
+def test_hz_says_what_it_lost_shows_the_periods_spread_and_keeps_to_its_duration(procs, domain_id) -> None:
+    # Every 10th live state is left out by the publisher itself: lost, whatever the tool's speed.
+    pub = procs.start([PY, HERE / "history_pub.py", "0", str(RATE), "10"], domain_id=domain_id)
+    assert pub.stdout.readline().strip() == "live"
+    t0 = time.monotonic()
+    cp = _tool(domain_id, "hz", "/segway/state", "--duration", "5", "--domain-id", domain_id)
+    took = time.monotonic() - t0
+    assert cp.returncode == 0, cp.stderr
+    periods = re.findall(r"^\tmin: ([\d.]+)ms max: ([\d.]+)ms std dev: ([\d.]+)ms  window: (\d+)$", cp.stdout, re.M)
+    assert periods, cp.stdout
+    lo, hi, _std, window = (float(x) for x in periods[-1])
+    assert lo <= 1000 / RATE <= hi and window > 0.5 * RATE, cp.stdout  # 5 ms apart, with a gap of 10 ms
+    lost = re.search(r"^\[hz\] lost (\d+) of (\d+) messages", cp.stdout, re.M)
+    assert lost, cp.stdout
+    n_lost, n_all = int(lost.group(1)), int(lost.group(2))
+    assert abs(n_lost / n_all - 0.1) < 0.03, cp.stdout
+    # --duration counts from the command's start (start-up and discovery included).
+    assert took < 5 + 1.5, (took, cp.stdout)
+
+
+def test_loss_counting_by_the_numbers_messages_carry() -> None:
+    from fxts_msgs.msg import PlannerReference, SegwayState
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from fxts_bag.inspect_cli import Losses, _step_reader
+
+    read = _step_reader(SegwayState)
+    for frame in ("", "b", "base_link", "a_longer_frame_name"):
+        m = SegwayState(step=123456789012)
+        m.header.frame_id = frame
+        assert read(serialize_message(m), {}) == (None, 123456789012), frame
+    plan = PlannerReference(period=7, step=14000)
+    assert _step_reader(PlannerReference)(serialize_message(plan), {}) == (None, 7)
+    assert _step_reader(Clock)(b"", {"publication_sequence_number": 5, "publisher_gid": b"x"})[1] == 5
+    losses = Losses()
+    for n in (0, 1, 2, 5, 6, 6, 4, 10):  # 3, 4 then 7, 8, 9 missing; a repeat and a late one are no loss
+        losses.add(None, n)
+    assert (losses.received, losses.lost) == (8, 5)

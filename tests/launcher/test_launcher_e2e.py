@@ -160,7 +160,8 @@ def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
     tools = {
         "echo": procs.start([PY, LAUNCH, "echo", "/segway/state", "--count", "3", "--timeout", "60",
                              "--domain-id", dom], domain_id=domain_id),
-        "hz": procs.start([PY, LAUNCH, "hz", "/clock", "--duration", "4", "--domain-id", dom],
+        # --duration counts from hz's own start: start-up and discovery included.
+        "hz": procs.start([PY, LAUNCH, "hz", "/clock", "--duration", "6", "--domain-id", dom],
                           domain_id=domain_id),
     }
     out = {}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections import deque
@@ -122,10 +123,11 @@ def _yaml(msg: Any) -> str:
 
 
 def _wait_for_topic(node: Any, topic: str, stop: Stop, timeout_s: float, tool: str,
-                    domain_id: int) -> tuple[str, list[Any]] | None:
+                    domain_id: int, *, started: float | None = None) -> tuple[str, list[Any]] | None:
     """The topic's type and publishers once it has one; says once on stderr that it waits (as
-    ``ros2 topic echo`` does), and gives up after ``timeout_s`` (0: never)."""
-    start = time.monotonic()
+    ``ros2 topic echo`` does), and gives up ``timeout_s`` (0: never) after ``started`` (default: now)."""
+    waiting_since = time.monotonic()
+    start = waiting_since if started is None else started
     said = False
     while not stop.requested:
         infos = node.get_publishers_info_by_topic(topic)
@@ -134,12 +136,15 @@ def _wait_for_topic(node: Any, topic: str, stop: Stop, timeout_s: float, tool: s
             if types:
                 return types[0], infos
         now = time.monotonic()
-        if not said and now - start >= 1.0:
+        if not said and now - waiting_since >= 1.0:
             bound = f"up to {timeout_s:g} s" if timeout_s else "Ctrl-C to stop"
             print(f"[{tool}] waiting for a publisher on {topic} (domain {domain_id}; {bound}) ...",
                   file=sys.stderr, flush=True)
             said = True
         if timeout_s and now - start > timeout_s:
+            if not said:
+                print(f"[{tool}] waiting for a publisher on {topic} (domain {domain_id}; up to {timeout_s:g} s) ...",
+                      file=sys.stderr)
             print(f"launch.py {tool}: no publisher of {topic} on domain {domain_id} within {timeout_s:g} s",
                   file=sys.stderr)
             return None
@@ -204,13 +209,95 @@ def echo(topic: str, *, domain_id: int, count: int = 0, timeout_s: float = 0.0, 
         rclpy.try_shutdown()
 
 
-def hz(topic: str, *, domain_id: int, window_s: float = 1.0, duration_s: float = 0.0) -> int:
+class Losses:
+    """Messages lost between those received, counted from the numbers they carry.
+
+    A stream's own counter tells what never arrived, wherever it was lost (the publisher's
+    outside-delivery queue, DDS, this tool): ``step`` right after the header (every state,
+    command and status), else ``period`` (plans), else ``step``, else DDS's publication sequence
+    number, one count per publisher.
+    """
+
+    def __init__(self) -> None:
+        self.last: dict[Any, int] = {}
+        self.lost = 0
+        self.received = 0
+
+    def add(self, key: Any, number: int | None) -> int:
+        """Count one message numbered ``number`` of stream ``key``; returns how many it shows lost."""
+        self.received += 1
+        if number is None:
+            return 0
+        last = self.last.get(key)
+        gap = 0
+        if last is None or number > last:
+            if last is not None:
+                gap = number - last - 1
+            self.last[key] = number
+        self.lost += gap
+        return gap
+
+
+def _step_reader(cls: Any) -> Any:
+    """``f(raw CDR, info) -> (stream, number)`` for the messages of ``cls`` (see :class:`Losses`)."""
+    from rclpy.serialization import deserialize_message  # noqa: PLC0415
+
+    fields = list(cls.get_fields_and_field_types().items())
+    names = [f for f, _t in fields]
+    if len(fields) >= 2 and fields[0] == ("header", "std_msgs/Header") and fields[1] == ("step", "uint64"):
+        def header_then_step(data: bytes, _info: dict) -> tuple[Any, int]:
+            # CDR after the 4-byte encapsulation: stamp (8 bytes), frame_id (uint32 length with
+            # its NUL, then the bytes), then the uint64 step, aligned to 8 from the body's start.
+            at = 12 + int.from_bytes(data[12:16], "little")
+            at += -at % 8
+            return None, int.from_bytes(data[4 + at:12 + at], "little")
+
+        return header_then_step
+    # A plan carries the step it was made from (a period's worth apart): its own counter is the period.
+    for name in ("period", "step"):
+        if name in names:
+            def by_field(data: bytes, _info: dict, name: str = name) -> tuple[Any, int]:
+                return None, int(getattr(deserialize_message(data, cls), name))
+
+            return by_field
+
+    def by_sequence(_data: bytes, info: dict) -> tuple[Any, int | None]:
+        number = info.get("publication_sequence_number")
+        key = bytes(info.get("publisher_gid", b"")) if "publisher_gid" in info else None
+        return key, (int(number) if number else None)
+
+    return by_sequence
+
+
+def _periods_text(stamps: deque[int]) -> str:
+    """min, max and standard deviation of the periods between ``stamps`` (ns), as ``ros2 topic hz``."""
+    import numpy as np  # noqa: PLC0415
+
+    if len(stamps) < 3:
+        return f"\tmin: - max: - std dev: -  window: {len(stamps)}"
+    dt = np.diff(np.fromiter(stamps, dtype=np.int64, count=len(stamps))) / 1e9
+    return (f"\tmin: {_s(dt.min())} max: {_s(dt.max())} std dev: {_s(dt.std())}  window: {len(stamps)}")
+
+
+def _s(seconds: float) -> str:
+    return f"{seconds * 1e3:.3f}ms"  # 10 kHz streams: 0.100ms, where ros2 topic hz's seconds show 0.000s
+
+
+def _lost_text(lost: int, received: int) -> str:
+    return f"{lost} lost ({lost / (lost + received):.1%})" if lost else "none lost"
+
+
+def hz(topic: str, *, domain_id: int, window_s: float = 1.0, duration_s: float = 0.0,
+       started: float | None = None) -> int:
+    """Print the rate of ``topic`` once a second; ``duration_s`` (0: never) counts from ``started``
+    (``time.monotonic()`` when the command began: start-up and the wait for a publisher included)."""
     from fxts_bag.recorded_topics import import_type  # noqa: PLC0415
 
+    start = time.monotonic() if started is None else started
     topic = _resolve(topic)
     rclpy, node, stop = _start(domain_id, "fxts_hz")
     try:
-        found = _wait_for_topic(node, topic, stop, duration_s, "hz", domain_id)
+        found = _wait_for_topic(node, topic, stop, duration_s, "hz", domain_id, started=start)
         if found is None:
             return 1 if not stop.requested else 0
         type_name, infos = found
@@ -220,30 +307,46 @@ def hz(topic: str, *, domain_id: int, window_s: float = 1.0, duration_s: float =
         sub = node.create_subscription(cls, topic, lambda _m: None, _subscription_qos(infos, history=False),
                                        raw=True)
         take = sub.handle.take_message
+        number_of = _step_reader(cls)
         stamps: deque[int] = deque()
-        total = 0
-        start = time.monotonic()
-        next_print = start + 1.0
+        gaps: deque[tuple[int, int]] = deque()  # (received ns, messages lost just before it)
+        losses = Losses()
+        deadline = start + duration_s if duration_s else math.inf
+        next_print = time.monotonic() + 1.0
         print(f"[hz] {topic} [{type_name}] on domain {domain_id}", flush=True)
         while not stop.requested:
             got = take(cls, True)
             now = time.monotonic()
             if got is not None:
-                stamps.append(got[1]["received_timestamp"])
-                total += 1
+                received = got[1]["received_timestamp"]
+                stamps.append(received)
+                key, number = number_of(got[0], got[1])
+                gap = losses.add(key, number)
+                if gap:
+                    gaps.append((received, gap))
             else:
                 time.sleep(0.0005)
             if now >= next_print:
                 cut = time.time_ns() - int(window_s * 1e9)
                 while stamps and stamps[0] < cut:
                     stamps.popleft()
+                while gaps and gaps[0][0] < cut:
+                    gaps.popleft()
                 n = len(stamps)
                 rate = (n - 1) / ((stamps[-1] - stamps[0]) / 1e9) if n > 1 and stamps[-1] > stamps[0] else 0.0
-                print(f"average rate: {rate:.1f} Hz   ({n} messages in the last {window_s:g} s, {total} in all)",
+                lost = sum(g for _t, g in gaps)
+                print(f"average rate: {rate:.1f} Hz   ({n} messages in the last {window_s:g} s, "
+                      f"{_lost_text(lost, n)}; {losses.received} in all, {_lost_text(losses.lost, losses.received)})",
                       flush=True)
+                print(_periods_text(stamps), flush=True)
                 next_print = now + 1.0
-            if duration_s and now - start > duration_s:
+            if now >= deadline:
                 break
+        if losses.lost:
+            print(f"[hz] lost {losses.lost} of {losses.lost + losses.received} messages "
+                  f"({losses.lost / (losses.lost + losses.received):.1%}), by the numbers they carry: not published, "
+                  "or dropped on the way to this tool (a lagging outside subscriber of a 10 kHz stream is; a run's "
+                  "bag records every message)", flush=True)
         return 0
     finally:
         node.destroy_node()
