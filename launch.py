@@ -10,8 +10,9 @@
     launch.py compare DIR1 DIR2 [--out DIR]
     launch.py replay DIR/run.mcap [--rate X] [--clock log|sim] [--domain-id N]
     launch.py topics list [-v] [--run DIR | --domain-id N]
-    launch.py echo TOPIC [--run DIR | --domain-id N] [--count N] [--history]
+    launch.py echo TOPIC [--run DIR | --domain-id N] [--count N] [--history] [--field F] [--full-length]
     launch.py hz TOPIC [--run DIR | --domain-id N] [--window S] [--duration S]
+    launch.py param list|get|describe NODE [PARAM] [--run DIR | --domain-id N]
     launch.py node NAME [--domain-id N] [--namespace NS] [--manual] [--ros-args ...]
     launch.py repair DIR/run.mcap [--out FILE]
     launch.py report DIR
@@ -30,10 +31,11 @@ import time
 from pathlib import Path
 
 STARTED = time.monotonic()
-"""When this command began: ``hz --duration`` counts from here."""
+"""When this command began: ``hz --duration`` and ``echo --timeout`` count from here."""
 
 from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
 from fxts_analysis.helpfmt import DefaultsHelp
+from fxts_bag.inspect_cli import TRUNCATE_LENGTH
 
 
 def _builtin_scenarios() -> str:
@@ -180,8 +182,16 @@ def parser() -> argparse.ArgumentParser:
     echo.add_argument("--timeout", type=float, default=0.0,
                       help="give up after S seconds, waiting for a publisher included (0: never)")
     echo.add_argument("--history", action="store_true",
-                      help="also print what TRANSIENT_LOCAL publishers have stored from before echo joined "
-                           "(default: live messages only, as ros2 topic echo)")
+                      help="first print what TRANSIENT_LOCAL publishers have stored from before echo joined, "
+                           "oldest first; with --count N only the newest N of it (--count 1: the newest stored "
+                           "message) (default: live messages only, as ros2 topic echo)")
+    echo.add_argument("--field", default=None, metavar="FIELD",
+                      help="print only this field of each message, e.g. z_target or header.stamp "
+                           "(default: the whole message)")
+    echo.add_argument("-l", "--truncate-length", type=int, default=TRUNCATE_LENGTH, metavar="N",
+                      help="show at most N items of an array (and N characters of a string), then '...'")
+    echo.add_argument("-f", "--full-length", action="store_true",
+                      help="show arrays and strings whole (default: shortened to --truncate-length)")
     _add_live_domain(echo)
 
     hz = command("hz", "print a topic's message rate once a second")
@@ -191,6 +201,18 @@ def parser() -> argparse.ArgumentParser:
                     help="stop S seconds after the command started, start-up and the wait for a publisher "
                          "included (0: never)")
     _add_live_domain(hz)
+
+    par = command("param", "list, get or describe a live node's parameters (its ROS 2 parameter services, as "
+                  "ros2 param does)")
+    par.add_argument("action", choices=["list", "get", "describe"],
+                     help="list: the node's parameter names; get: one value; describe: its type, description "
+                          "and constraints (read at configure, ranges)")
+    par.add_argument("node", metavar="NODE",
+                     help="the node, e.g. fxts_controller (under the run's namespace) or /robot1/fxts_controller")
+    par.add_argument("param", nargs="?", default=None, metavar="PARAM", help="the parameter (get, describe)")
+    par.add_argument("--timeout", type=float, default=10.0,
+                     help="how long to wait for the node and its answers [s]")
+    _add_live_domain(par)
 
     one = command("node", "start one node on its own, joining a running graph (remap it with --ros-args)")
     one.add_argument("name", metavar="NAME", choices=["segway_sim", "fxts_controller", "fxts_planner", "fxts_recorder"],
@@ -309,10 +331,13 @@ def main(argv: list[str] | None = None) -> int:
         return replay.main(_bag(args.bag), rate=args.rate, domain_id=args.domain_id, topics=args.topics,
                            wait_subscribers=args.wait_subscribers, wait_timeout_s=args.wait_timeout,
                            clock=args.clock)
-    from fxts_bag.live import NoLiveRun, resolve_domain
+    from fxts_bag.live import NoLiveRun, resolve_run
 
+    if args.command == "echo" and args.truncate_length < 1:
+        print(f"launch.py echo: --truncate-length must be >= 1, got {args.truncate_length}", file=sys.stderr)
+        return 2
     try:
-        domain_id, why = resolve_domain(args.domain_id, args.run)
+        domain_id, why, namespace = resolve_run(args.domain_id, args.run)
     except NoLiveRun as exc:
         print(f"launch.py: {exc}", file=sys.stderr)
         return 2
@@ -321,7 +346,13 @@ def main(argv: list[str] | None = None) -> int:
         return inspect_cli.topics_list(domain_id=domain_id, verbose=args.verbose, wait_s=args.wait)
     if args.command == "echo":
         return inspect_cli.echo(args.topic, domain_id=domain_id, count=args.count, timeout_s=args.timeout,
-                                history=args.history)
+                                history=args.history, field=args.field, full_length=args.full_length,
+                                truncate_length=args.truncate_length, started=STARTED)
+    if args.command == "param":
+        from fxts_bag import param_cli  # noqa: PLC0415
+
+        return param_cli.main(args.action, args.node, args.param, domain_id=domain_id, namespace=namespace,
+                              timeout_s=args.timeout)
     return inspect_cli.hz(args.topic, domain_id=domain_id, window_s=args.window, duration_s=args.duration,
                           started=STARTED)
 

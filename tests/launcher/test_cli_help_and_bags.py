@@ -17,7 +17,7 @@ from fxts_ros.domain import reserve_domain_id
 
 ROOT = Path(__file__).resolve().parents[2]
 LAUNCH = ROOT / "launch.py"
-COMMANDS = ("run", "compare", "replay", "topics", "echo", "hz", "node", "report", "repair", "sweep", "study")
+COMMANDS = ("run", "compare", "replay", "topics", "echo", "hz", "param", "node", "report", "repair", "sweep", "study")
 
 
 def _cli(*args: str | Path, **kw: object) -> subprocess.CompletedProcess[str]:

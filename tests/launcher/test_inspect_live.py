@@ -46,10 +46,16 @@ def test_echo_shows_live_data_and_the_stored_history_only_on_request(history_pub
     assert live.returncode == 0, live.stderr
     steps = _steps(live.stdout)
     assert len(steps) == 3 and min(steps) >= STORED, live.stdout  # published after echo joined
-    stored = _tool(domain_id, "echo", "/segway/state", "--count", "3", "--timeout", "60", "--history",
-                   "--domain-id", domain_id)
+    stored = _tool(domain_id, "echo", "/segway/state", "--timeout", "20", "--history", "--domain-id", domain_id)
     assert stored.returncode == 0, stored.stderr
-    assert _steps(stored.stdout) == [0, 1, 2], stored.stdout  # the history, from its start
+    steps = _steps(stored.stdout)
+    assert steps[:3] == [0, 1, 2] and steps == list(range(len(steps))), stored.stdout  # the history, from its start
+    # --count N: the newest N stored messages (--count 1: the newest one), not the oldest.
+    newest = _tool(domain_id, "echo", "/segway/state", "--count", "3", "--timeout", "60", "--history",
+                   "--domain-id", domain_id)
+    assert newest.returncode == 0, newest.stderr
+    steps = _steps(newest.stdout)
+    assert len(steps) == 3 and steps[0] >= STORED - 1 and steps == list(range(steps[0], steps[0] + 3)), newest.stdout
 
 
 def test_hz_measures_the_live_rate_from_its_first_second(history_pub, domain_id) -> None:
@@ -175,3 +181,59 @@ def test_loss_counting_by_the_numbers_messages_carry() -> None:
     for n in (0, 1, 2, 5, 6, 6, 4, 10):  # 3, 4 then 7, 8, 9 missing; a repeat and a late one are no loss
         losses.add(None, n)
     assert (losses.received, losses.lost) == (8, 5)
+
+
+def test_echo_shortens_long_arrays_unless_asked_and_picks_fields() -> None:
+    import yaml
+    from fxts_msgs.msg import PlannerReference
+
+    from fxts_bag.inspect_cli import TRUNCATE_LENGTH, _yaml, field_path
+
+    plan = PlannerReference(period=3, plan_z=[float(k) for k in range(44)], reason="x" * 40)
+    plan.z_target = [1.0, 2.0, 3.0, 4.0]
+    short = yaml.safe_load(_yaml(plan))
+    assert short["plan_z"] == [float(k) for k in range(TRUNCATE_LENGTH)] + ["..."]  # as ros2 topic echo cuts
+    assert short["reason"] == "x" * TRUNCATE_LENGTH + "..." and short["z_target"] == [1.0, 2.0, 3.0, 4.0]
+    assert yaml.safe_load(_yaml(plan, length=None))["plan_z"] == [float(k) for k in range(44)]
+    assert yaml.safe_load(_yaml(plan, field=field_path(PlannerReference, "z_target"))) == [1.0, 2.0, 3.0, 4.0]
+    assert _yaml(plan, field=field_path(PlannerReference, "header.stamp.sec")) == "0"
+    assert _yaml(plan, field=field_path(PlannerReference, "period")) == "3"
+    with pytest.raises(ValueError, match=r"PlannerReference has no field 'z_targt' \(did you mean 'z_target'\?\)"):
+        field_path(PlannerReference, "z_targt")
+    with pytest.raises(ValueError, match=r"header.stamp has no field 'secs' \(did you mean 'sec'\?\)"):
+        field_path(PlannerReference, "header.stamp.secs")
+
+
+def test_echo_field_on_a_live_topic_and_an_unknown_field_is_exit_2(history_pub, domain_id) -> None:
+    cp = _tool(domain_id, "echo", "/segway/state", "--field", "step", "--count", "2", "--timeout", "60",
+               "--domain-id", domain_id)
+    assert cp.returncode == 0, cp.stderr
+    values = [line for line in cp.stdout.splitlines() if line != "---"]
+    assert len(values) == 2 and all(v.isdigit() and int(v) >= STORED for v in values), cp.stdout
+    bad = _tool(domain_id, "echo", "/segway/state", "--field", "stpe", "--timeout", "60", "--domain-id", domain_id)
+    assert bad.returncode == 2, (bad.stdout, bad.stderr)
+    assert bad.stderr.strip().splitlines()[-1].startswith(
+        "launch.py echo: --field 'stpe': SegwayState has no field 'stpe' (did you mean 'step'?)"), bad.stderr
+
+
+def test_param_list_get_describe_of_a_live_node(procs, domain_id) -> None:
+    node = procs.start([PY, LAUNCH, "node", "fxts_controller", "--manual", "--domain-id", domain_id, "--ros-args",
+                        "-p", "c:=1e-2", "-p", "d:=0.5"], domain_id=domain_id)
+    first = node.stdout.readline()
+    assert "waits unconfigured for a lifecycle manager" in first, first
+    listed = _tool(domain_id, "param", "list", "fxts_controller", "--timeout", "60", "--domain-id", domain_id)
+    assert listed.returncode == 0, listed.stderr
+    names = [line.strip() for line in listed.stdout.splitlines()[1:]]
+    assert listed.stdout.startswith("/fxts_controller:\n") and {"c", "d", "mode", "w_delta", "autostart"} <= set(names)
+    got = _tool(domain_id, "param", "get", "/fxts_controller", "c", "--domain-id", domain_id)
+    assert (got.returncode, got.stdout) == (0, "Double value is: 0.01\n"), got.stderr
+    desc = _tool(domain_id, "param", "describe", "fxts_controller", "c", "--domain-id", domain_id)
+    assert desc.returncode == 0, desc.stderr
+    assert desc.stdout.splitlines()[:3] == ["Parameter name: c", "  Type: double",
+                                            "  Description: Radius of C_i: the target set around z_i."], desc.stdout
+    assert "    Additional constraints: read at configure" in desc.stdout
+    typo = _tool(domain_id, "param", "get", "fxts_controller", "mdoe", "--domain-id", domain_id)
+    assert typo.returncode == 2 and "has no parameter 'mdoe' (did you mean 'mode'?)" in typo.stderr, typo.stderr
+    gone = _tool(domain_id, "param", "list", "fxts_controler", "--timeout", "3", "--domain-id", domain_id)
+    assert gone.returncode == 1, gone.stderr
+    assert "no node /fxts_controler" in gone.stderr and "did you mean /fxts_controller?" in gone.stderr, gone.stderr

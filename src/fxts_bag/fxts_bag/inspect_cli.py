@@ -116,10 +116,68 @@ def to_plain(msg: Any) -> Any:
     return msg
 
 
-def _yaml(msg: Any) -> str:
+TRUNCATE_LENGTH = 16
+"""Arrays, strings and bytes longer than this are shortened by ``echo`` unless ``--full-length``
+(``ros2 topic echo``'s default is 128: a plan's ``plan_z`` of 44 numbers would still fill the screen)."""
+
+
+def shorten(value: Any, length: int | None) -> Any:
+    """``value`` (plain data) with every list longer than ``length`` cut to its first ``length``
+    items and ``'...'``, every longer string cut to ``length`` characters and ``'...'`` (as
+    ``ros2 topic echo`` does); ``length`` None keeps everything."""
+    if length is None:
+        return value
+    if isinstance(value, dict):
+        return {k: shorten(v, length) for k, v in value.items()}
+    if isinstance(value, list):
+        head = [shorten(v, length) for v in value[:length]]
+        return [*head, "..."] if len(value) > length else head
+    if isinstance(value, str) and len(value) > length:
+        return value[:length] + "..."
+    return value
+
+
+def field_path(cls: Any, path: str) -> list[str]:
+    """``path`` (``z_target``, ``header.stamp.sec``) as field names of ``cls``; ValueError naming
+    the first one that is not there, with the nearest and the fields there are."""
+    import difflib  # noqa: PLC0415
+
+    from fxts_bag.recorded_topics import import_type  # noqa: PLC0415
+
+    names = [p for p in path.split(".") if p]
+    if not names:
+        msg = f"--field {path!r}: give a field name, e.g. header.stamp"
+        raise ValueError(msg)
+    here, kind = cls, cls.__name__
+    for depth, name in enumerate(names):
+        fields = here.get_fields_and_field_types() if here is not None else {}
+        if name not in fields:
+            close = difflib.get_close_matches(name, list(fields), n=1, cutoff=0.6)
+            near = f" (did you mean {close[0]!r}?)" if close else ""
+            where = ".".join(names[:depth]) or kind
+            have = f": its fields are {', '.join(fields)}" if fields else " (it has no fields)"
+            msg = f"--field {path!r}: {where} has no field {name!r}{near}{have}"
+            raise ValueError(msg)
+        type_text = fields[name]
+        here = None
+        if "/" in type_text and not type_text.startswith(("sequence<", "string")) and "[" not in type_text:
+            pkg, _, typ = type_text.partition("/")
+            try:
+                here = import_type(f"{pkg}/msg/{typ}")
+            except (ImportError, AttributeError, ValueError):
+                here = None
+    return names
+
+
+def _yaml(msg: Any, *, field: list[str] | None = None, length: int | None = TRUNCATE_LENGTH) -> str:
     import yaml  # noqa: PLC0415
 
-    return yaml.safe_dump(to_plain(msg), sort_keys=False, default_flow_style=None, width=100).rstrip()
+    for name in field or ():
+        msg = getattr(msg, name)
+    # libyaml's dumper when there is one: the same text, at a quarter of the pure-Python cost.
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+    return yaml.dump(shorten(to_plain(msg), length), Dumper=dumper, sort_keys=False, default_flow_style=None,
+                     width=100).rstrip().removesuffix("\n...")
 
 
 def _wait_for_topic(node: Any, topic: str, stop: Stop, timeout_s: float, tool: str,
@@ -176,33 +234,81 @@ def _resolve(topic: str) -> str:
     return topic if topic.startswith("/") else "/" + topic
 
 
-def echo(topic: str, *, domain_id: int, count: int = 0, timeout_s: float = 0.0, history: bool = False) -> int:
+HISTORY_SETTLE_S = 0.5
+"""With ``--history``: the stored messages have all come once none came for this long (or a live one came)."""
+HISTORY_FIRST_S = 5.0
+"""With ``--history``: how long the first stored message may take (the publisher must match echo first)."""
+
+
+def echo(topic: str, *, domain_id: int, count: int = 0, timeout_s: float = 0.0, history: bool = False,
+         field: str | None = None, full_length: bool = False, truncate_length: int = TRUNCATE_LENGTH,
+         started: float | None = None) -> int:
+    """Print ``topic``'s messages as YAML (``field``: one field, dotted; arrays and strings longer
+    than ``truncate_length`` shortened unless ``full_length``). ``history``: first what the
+    TRANSIENT_LOCAL publishers stored before echo joined, oldest first; with ``count`` N, only the
+    newest N of them (``count`` 1: the newest stored message), then live ones up to N in all."""
     from fxts_bag.recorded_topics import import_type  # noqa: PLC0415
 
+    start = time.monotonic() if started is None else started
     topic = _resolve(topic)
     rclpy, node, stop = _start(domain_id, "fxts_echo")
     try:
-        found = _wait_for_topic(node, topic, stop, timeout_s, "echo", domain_id)
+        found = _wait_for_topic(node, topic, stop, timeout_s, "echo", domain_id, started=start)
         if found is None:
             return 1 if not stop.requested else 0
         type_name, infos = found
         cls = import_type(type_name)
-        # The subscription's callback keeps every message: spin_once dispatches what it takes, so
-        # a no-op callback would silently drop each message that arrives while it waits.
-        received: deque[Any] = deque()
-        node.create_subscription(cls, topic, lambda m: received.append(m),
-                                 _subscription_qos(infos, history=history))
+        try:
+            path = field_path(cls, field) if field else None
+        except ValueError as exc:
+            print(f"launch.py echo: {exc} ({type_name})", file=sys.stderr)
+            return 2
+        length = None if full_length else truncate_length
+        sub = node.create_subscription(cls, topic, lambda _m: None, _subscription_qos(infos, history=history))
+        take = sub.handle.take_message
+        joined_ns = time.time_ns()
         seen = 0
-        start = time.monotonic()
-        while not stop.requested and (not count or seen < count):
-            if not received:
-                if timeout_s and time.monotonic() - start > timeout_s:
-                    break
-                rclpy.spin_once(node, timeout_sec=0.05)
-                continue
-            print(_yaml(received.popleft()))
+
+        def show(msg: Any) -> None:
+            nonlocal seen
+            print(_yaml(msg, field=path, length=length))
             print("---", flush=True)
             seen += 1
+
+        def timed_out() -> bool:
+            return bool(timeout_s) and time.monotonic() - start > timeout_s
+
+        pending: Any = None
+        if history:
+            # The stored messages come first, oldest first: each was published before echo joined.
+            stored: deque[Any] = deque(maxlen=count or None)
+            quiet_since, quiet_s = time.monotonic(), HISTORY_FIRST_S
+            while not stop.requested and not timed_out():
+                got = take(cls, False)
+                if got is None:
+                    if time.monotonic() - quiet_since > quiet_s:
+                        break
+                    time.sleep(0.001)
+                    continue
+                quiet_since, quiet_s = time.monotonic(), HISTORY_SETTLE_S
+                msg, info = got
+                if info.get("source_timestamp", 0) >= joined_ns:
+                    pending = msg  # live: the history is over
+                    break
+                if count:
+                    stored.append(msg)
+                else:
+                    show(msg)
+            for msg in stored:
+                show(msg)
+        if pending is not None and (not count or seen < count):
+            show(pending)
+        while not stop.requested and (not count or seen < count) and not timed_out():
+            got = take(cls, False)
+            if got is None:
+                time.sleep(0.001)
+                continue
+            show(got[0])
         return 0
     finally:
         node.destroy_node()

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from fxts_ros.domain import live_notes
 
-__all__ = ["NoLiveRun", "resolve_domain"]
+__all__ = ["NoLiveRun", "resolve_domain", "resolve_run"]
 
 
 class NoLiveRun(ValueError):
@@ -38,14 +38,21 @@ def _describe(note: dict) -> str:
 
 def resolve_domain(domain_id: int | None, run_dir: Path | None) -> tuple[int, str]:
     """``(domain id, why)``: the domain the tool should join and a sentence saying why."""
+    domain, why, _namespace = resolve_run(domain_id, run_dir)
+    return domain, why
+
+
+def resolve_run(domain_id: int | None, run_dir: Path | None) -> tuple[int, str, str]:
+    """``(domain id, why, namespace)``: as :func:`resolve_domain`, and the namespace of the run
+    found (``/`` when none was, or ``--domain-id`` chose)."""
     if domain_id is not None:
-        return domain_id, "as given by --domain-id"
+        return domain_id, "as given by --domain-id", "/"
     notes = live_notes()
     if run_dir is not None:
         want = run_dir.resolve()
         for d, note in notes:
             if Path(note.get("out", "")) == want:
-                return d, _describe(note)
+                return d, _describe(note), str(note.get("namespace", "/"))
         msg = (f"--run {run_dir}: no live run is writing there (its graph is gone once it has finished; "
                "`launch.py replay DIR` republishes a recorded run)")
         raise NoLiveRun(msg)
@@ -53,8 +60,8 @@ def resolve_domain(domain_id: int | None, run_dir: Path | None) -> tuple[int, st
         newest, note = max(notes, key=lambda item: float(item[1].get("started", 0)))
         others = len(notes) - 1
         more = f"; {others} other live run{'s' if others > 1 else ''}: --run DIR picks one" if others else ""
-        return newest, _describe(note) + more
+        return newest, _describe(note) + more, str(note.get("namespace", "/"))
     env = _env_domain()
     source = "$ROS_DOMAIN_ID" if "ROS_DOMAIN_ID" in os.environ else "the default, 0"
     return env, (f"{source}: no live fxts run on this machine (`launch.py run` prints its domain id; "
-                 "pass --domain-id N or --run DIR)")
+                 "pass --domain-id N or --run DIR)"), "/"
