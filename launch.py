@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """fxts launcher: run the graph and record it, compare runs, replay a bag, inspect a live graph.
 
-    launch.py run --scenario paper1|paper2|FILE.yaml --out DIR [--set NODE.PARAM=VALUE]...
+    launch.py run --scenario NAME|FILE.yaml --out DIR [--set [NODE.]PARAM=VALUE]...
                   [--duration S] [--mode lockstep|realtime] [--domain-id N] [--namespace NS]
                   [--isolated | --group NODE,NODE... ...] [--component NODE=MODULE:CLASS]
                   [--remote NODE]... [--discovery localhost|subnet] [--peer HOST]...
@@ -10,10 +10,12 @@
     launch.py compare DIR1 DIR2 [--out DIR]
     launch.py replay DIR/run.mcap [--rate X] [--clock log|sim] [--domain-id N]
     launch.py topics list [-v] [--run DIR | --domain-id N]
-    launch.py echo TOPIC [--run DIR | --domain-id N] [--count N] [--history]
-    launch.py hz TOPIC [--run DIR | --domain-id N]
+    launch.py echo TOPIC [--run DIR | --domain-id N] [--count N] [--history] [--field F] [--full-length]
+    launch.py hz TOPIC [--run DIR | --domain-id N] [--window S] [--duration S]
+    launch.py param list|get|describe NODE [PARAM] [--run DIR | --domain-id N]
     launch.py node NAME [--domain-id N] [--namespace NS] [--manual] [--ros-args ...]
     launch.py repair DIR/run.mcap [--out FILE]
+    launch.py report DIR
     launch.py sweep [--scenario paper1] [--n 200] [--modes fxt exponential] [--out DIR] [--scheduler ADDRESS] ...
     launch.py study FILE.yaml [--out DIR] [--scheduler ADDRESS] ...
 
@@ -25,11 +27,30 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from pathlib import Path
 
-from fxts_analysis.helpfmt import DefaultsHelp
+STARTED = time.monotonic()
+"""When this command began: ``hz --duration`` and ``echo --timeout`` count from here."""
+
 from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
+from fxts_analysis.helpfmt import DefaultsHelp
+from fxts_bag.inspect_cli import TRUNCATE_LENGTH
 from fxts_ros.graph import GRAPH
+
+
+def _builtin_scenarios() -> str:
+    """``paper1, paper2, robust1 or robust2``: the scenario files that are built in."""
+    from fxts_analysis.scenarios import builtin_names  # noqa: PLC0415
+
+    names = builtin_names()
+    return ", ".join(names[:-1]) + f" or {names[-1]}" if len(names) > 1 else "".join(names)
+
+
+def _shared_values() -> str:
+    from fxts_analysis.scenarios import SHARED  # noqa: PLC0415
+
+    return ", ".join(SHARED)
 
 
 def _names(names: tuple[str, ...]) -> str:
@@ -84,10 +105,14 @@ def parser() -> argparse.ArgumentParser:
 
 
     run = command("run", "run a scenario, record it to DIR/run.mcap, summarise and plot")
-    run.add_argument("--scenario", required=True, help="paper1, paper2 or a ROS 2 parameter-file YAML")
+    run.add_argument("--scenario", required=True, metavar="NAME|FILE.yaml",
+                     help=f"a built-in scenario ({_builtin_scenarios()}) or a ROS 2 parameter-file YAML "
+                          "(fxts_launch.base: NAME starts from a built-in one)")
     run.add_argument("--out", required=True, type=Path, help="output directory")
-    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE",
-                     help="override a node parameter (VALUE parsed as YAML); repeatable")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="[NODE.]PARAM=VALUE",
+                     help="override a node parameter; without NODE, a value the nodes share "
+                          f"({_shared_values()}: set on every node holding it) or a parameter of one node "
+                          "only (VALUE parsed as YAML, numbers as written: 1e-4, .5); repeatable")
     run.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     run.add_argument("--mode", choices=["lockstep", "realtime"], default=None,
                      help="lockstep: the plant waits for each command (deterministic); realtime: it follows "
@@ -163,16 +188,37 @@ def parser() -> argparse.ArgumentParser:
     echo.add_argument("--timeout", type=float, default=0.0,
                       help="give up after S seconds, waiting for a publisher included (0: never)")
     echo.add_argument("--history", action="store_true",
-                      help="also print what TRANSIENT_LOCAL publishers have stored from before echo joined "
-                           "(default: live messages only, as ros2 topic echo)")
+                      help="first print what TRANSIENT_LOCAL publishers have stored from before echo joined, "
+                           "oldest first; with --count N only the newest N of it (--count 1: the newest stored "
+                           "message) (default: live messages only, as ros2 topic echo)")
+    echo.add_argument("--field", default=None, metavar="FIELD",
+                      help="print only this field of each message, e.g. z_target or header.stamp "
+                           "(default: the whole message)")
+    echo.add_argument("-l", "--truncate-length", type=int, default=TRUNCATE_LENGTH, metavar="N",
+                      help="show at most N items of an array (and N characters of a string), then '...'")
+    echo.add_argument("-f", "--full-length", action="store_true",
+                      help="show arrays and strings whole (default: shortened to --truncate-length)")
     _add_live_domain(echo)
 
     hz = command("hz", "print a topic's message rate once a second")
     hz.add_argument("topic", help="the topic's name, e.g. /segway/voltage")
     hz.add_argument("--window", type=float, default=1.0, help="averaging window [s]")
     hz.add_argument("--duration", type=float, default=0.0,
-                    help="stop after S seconds, waiting for a publisher included (0: never)")
+                    help="stop S seconds after the command started, start-up and the wait for a publisher "
+                         "included (0: never)")
     _add_live_domain(hz)
+
+    par = command("param", "list, get or describe a live node's parameters (its ROS 2 parameter services, as "
+                  "ros2 param does)")
+    par.add_argument("action", choices=["list", "get", "describe"],
+                     help="list: the node's parameter names; get: one value; describe: its type, description "
+                          "and constraints (read at configure, ranges)")
+    par.add_argument("node", metavar="NODE",
+                     help="the node, e.g. fxts_controller (under the run's namespace) or /robot1/fxts_controller")
+    par.add_argument("param", nargs="?", default=None, metavar="PARAM", help="the parameter (get, describe)")
+    par.add_argument("--timeout", type=float, default=10.0,
+                     help="how long to wait for the node and its answers [s]")
+    _add_live_domain(par)
 
     one = command("node", "start one node on its own, joining a running graph (remap it with --ros-args)")
     one.add_argument("name", metavar="NAME", choices=list(GRAPH.names), help=_names(GRAPH.names))
@@ -186,6 +232,10 @@ def parser() -> argparse.ArgumentParser:
                 "[--ros-args ARG...]"
     one.epilog = ("Everything after --ros-args goes to the node as is: -r FROM:=TO remaps a topic, "
                   "-p NAME:=VALUE sets a parameter, --params-file FILE reads a parameter file.")
+
+    rpt = command("report", "make the figures and report.md of a run directory again (a run that was interrupted, "
+                  "repaired or run with --no-plots), from its run.mcap, params.yaml and summary.json")
+    rpt.add_argument("dir", type=Path, metavar="DIR", help="the run's directory (run --out DIR)")
 
     fix = command("repair", "rebuild a valid MCAP from a truncated one (recorder or launcher killed)")
     fix.add_argument("bag", type=Path, help="the MCAP file, or a run directory (its run.mcap)")
@@ -268,6 +318,10 @@ def main(argv: list[str] | None = None) -> int:
 
         return node_main(args.name, domain_id=args.domain_id, namespace=args.namespace, manual=args.manual,
                          ros_args=ros_args, discovery=args.discovery, peers=args.peers or ())
+    if args.command == "report":
+        from fxts_bringup.run_outputs import remake_report
+
+        return remake_report(args.dir)
     if args.command == "repair":
         from fxts_bag.repair import main as repair_main
         from fxts_bringup.run_outputs import summary_after_repair
@@ -282,10 +336,13 @@ def main(argv: list[str] | None = None) -> int:
         return replay.main(_bag(args.bag), rate=args.rate, domain_id=args.domain_id, topics=args.topics,
                            wait_subscribers=args.wait_subscribers, wait_timeout_s=args.wait_timeout,
                            clock=args.clock)
-    from fxts_bag.live import NoLiveRun, resolve_domain
+    from fxts_bag.live import NoLiveRun, resolve_run
 
+    if args.command == "echo" and args.truncate_length < 1:
+        print(f"launch.py echo: --truncate-length must be >= 1, got {args.truncate_length}", file=sys.stderr)
+        return 2
     try:
-        domain_id, why = resolve_domain(args.domain_id, args.run)
+        domain_id, why, namespace = resolve_run(args.domain_id, args.run)
     except NoLiveRun as exc:
         print(f"launch.py: {exc}", file=sys.stderr)
         return 2
@@ -294,8 +351,15 @@ def main(argv: list[str] | None = None) -> int:
         return inspect_cli.topics_list(domain_id=domain_id, verbose=args.verbose, wait_s=args.wait)
     if args.command == "echo":
         return inspect_cli.echo(args.topic, domain_id=domain_id, count=args.count, timeout_s=args.timeout,
-                                history=args.history)
-    return inspect_cli.hz(args.topic, domain_id=domain_id, window_s=args.window, duration_s=args.duration)
+                                history=args.history, field=args.field, full_length=args.full_length,
+                                truncate_length=args.truncate_length, started=STARTED)
+    if args.command == "param":
+        from fxts_bag import param_cli  # noqa: PLC0415
+
+        return param_cli.main(args.action, args.node, args.param, domain_id=domain_id, namespace=namespace,
+                              timeout_s=args.timeout)
+    return inspect_cli.hz(args.topic, domain_id=domain_id, window_s=args.window, duration_s=args.duration,
+                          started=STARTED)
 
 
 if __name__ == "__main__":

@@ -43,7 +43,7 @@ from fxts_bringup.run_options import CONTAINER_EXE, Options, check_namespace, co
 from fxts_bringup.recorder_watch import RecorderState, RecorderWatch
 from fxts_bringup.run_outputs import repair_in_place, say, write_outputs, write_summary
 from fxts_bringup.rundir import prepare_output_dir
-from fxts_ros.domain import EPHEMERAL_PORT_IDS, check_domain_id, reserve_domain_id
+from fxts_ros.domain import EPHEMERAL_PORT_IDS, DomainInUse, check_domain_id, reserve_domain_id
 from fxts_ros.graph import GRAPH, Graph
 from fxts_ros.stop import StopSignals
 from fxts_ros.workspace import node_executable
@@ -74,7 +74,10 @@ def run(opts: Options) -> int:
             note = {"out": str(plan.out.resolve()), "scenario": plan.scenario.name, "pid": os.getpid(),
                     "started": time.time(), "namespace": opts.namespace}
             domain_id = stack.enter_context(reserve_domain_id(opts.domain_id, note=note, namespace=opts.namespace))
-        except (RuntimeError, ValueError) as exc:
+        except (DomainInUse, ValueError) as exc:  # the id asked for: the user's input
+            print(f"launch.py: {exc}", file=sys.stderr)
+            return 2
+        except RuntimeError as exc:  # no free id at all
             print(f"launch.py: {exc}", file=sys.stderr)
             return 1
         stop = stack.enter_context(StopSignals())
@@ -335,8 +338,13 @@ def _report(plan: Plan, *, failure: str | None, interrupted: bool, wall_time_s: 
         if done:
             say(f"recorded {rec_status.messages} messages on {len(rec_status.counts)} topics")
         try:
-            write_outputs(bag, plan.out, plan.numbers, wall_time_s=wall_time_s, plots=plots and aborted is None,
+            # A run that stopped early gets its figures and report too, for what it has (marked partial).
+            write_outputs(bag, plan.out, plan.numbers, wall_time_s=wall_time_s, plots=plots,
                           aborted=aborted, composition=plan.processes, namespace=plan.namespace)
+        except KeyboardInterrupt:  # Ctrl-C again while the figures were drawn
+            print(f"launch.py: interrupted again while writing the outputs: `launch.py report {plan.out}` makes "
+                  "the report and figures", file=sys.stderr)
+            return 130
         except Exception as exc:  # noqa: BLE001 - a broken summary must not hide the run's outcome
             if failure is None:
                 failure = aborted = f"the summary of {bag} failed: {type(exc).__name__}: {exc}"
@@ -346,6 +354,17 @@ def _report(plan: Plan, *, failure: str | None, interrupted: bool, wall_time_s: 
             failure = aborted = f"the recorder did not finalise {bag}"
         write_summary(plan.out, {"aborted": aborted, "summary_error": f"no readable recording at {bag}"})
     if failure is not None:
-        print(f"launch.py: run failed: {failure}", file=sys.stderr)
+        if interrupted:
+            print(f"launch.py: run {_stopped_text(plan)} (SIGINT/SIGTERM); what {plan.out} holds covers the "
+                  "partial run", file=sys.stderr)
+        else:
+            print(f"launch.py: run failed: {failure}", file=sys.stderr)
         return 130 if interrupted else 1
     return 0
+
+
+def _stopped_text(plan: Plan) -> str:
+    """``interrupted at t = 1.2 s of 5 s simulated`` from the summary just written."""
+    summary = _read_status(plan.out / "summary.json") or {}
+    at = summary.get("stopped_at_s")
+    return "interrupted" + ("" if at is None else f" at t = {at:.4g} s of {plan.scenario.duration_s:g} s simulated")
