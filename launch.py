@@ -128,6 +128,9 @@ def parser() -> argparse.ArgumentParser:
                           "record only their own messages")
     run.add_argument("--force", action="store_true",
                      help="replace the files of an earlier run in --out (without it such a directory is refused)")
+    run.add_argument("--record-guests", action="store_true",
+                     help="also record the topics that only nodes of other namespaces publish (a guest joined with "
+                          "launch.py node --namespace); the run's own topics are always recorded")
     comp = run.add_argument_group(
         "composition", f"by default one container process hosts {_names(GRAPH.names)}; they exchange their data "
         "in-process, in the graph's order, and every topic stays visible to outside tools")
@@ -302,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
                            isolated=args.isolated, groups=args.groups, components=components,
                            force=args.force, namespace=args.namespace, remote=args.remote,
                            discovery=args.discovery, peers=args.peers or [], foxglove=foxglove,
-                           foxglove_max_hz=args.foxglove_rate))
+                           foxglove_max_hz=args.foxglove_rate, record_guests=args.record_guests))
     if args.command == "compare":
         from fxts_analysis.plots import compare
 

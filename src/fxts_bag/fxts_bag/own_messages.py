@@ -25,7 +25,7 @@ from rclpy.serialization import deserialize_message
 from fxts_bag.recorded_topics import SHARED_TOPICS
 from fxts_ros import topics
 
-__all__ = ["in_namespace", "owner_filter", "publishers_in"]
+__all__ = ["in_namespace", "owner_filter", "published_by_the_run", "publishers_in"]
 
 SHARED = tuple(SHARED_TOPICS)
 
@@ -45,6 +45,14 @@ def publishers_in(infos: Iterable[Any], namespace: str) -> int:
     if namespace == "/":
         return sum(1 for _ in infos)
     return sum(1 for i in infos if i.node_namespace.rstrip("/") == namespace.rstrip("/"))
+
+
+def published_by_the_run(infos: Iterable[Any], namespace: str) -> bool:
+    """Whether a node of ``namespace`` itself (not of one under it) publishes the topic: a topic
+    that only a guest publishes (``launch.py node ... --namespace /shadow`` beside a root run) is the
+    guest's, not the run's."""
+    ns = namespace.rstrip("/")
+    return any(i.node_namespace.rstrip("/") == ns for i in infos)
 
 
 def owner_filter(topic: str, namespace: str, msg_type: Any) -> Callable[[bytes], bool] | None:

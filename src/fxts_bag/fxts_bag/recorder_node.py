@@ -73,6 +73,8 @@ PARAMS = (
           type="string_array"),
     Param("foxglove_port", -1, "Serve the recorded topics live on ws://127.0.0.1:PORT (0: a free port; -1: off).",
           min_value=-1, max_value=65535),
+    Param("record_guests", False, "Also record topics that only nodes of other namespaces publish (a guest's "
+          "launch.py node under a namespace of its own); the graph's topics are always recorded."),
     Param("foxglove_max_hz", foxglove_bridge.DEFAULT_MAX_HZ,
           "Live view: messages forwarded per topic and second at most (0: all); the bag keeps every one [Hz].",
           min_value=0.0, max_value=1e6),
@@ -108,7 +110,8 @@ class Recorder(Component):
         self._bus = host.bus
         self._status = run_status.RunStatus(self, bag=str(self._path))
         self._dds = Subscriptions(self, bus=self._bus, host=host, namespace=self._namespace,
-                                  depth=int(values["depth"]), lane=self._lane, exclude=[self._status.topic])
+                                  depth=int(values["depth"]), lane=self._lane, exclude=[self._status.topic],
+                                  guests=bool(values["record_guests"]))
         # The bag is opened once the container is wired: a configuration error of a node created
         # later leaves no empty bag behind.
         self._bag: BagWriter | None = None

@@ -28,7 +28,7 @@ from typing import Any
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from fxts_bag.bag_writer import BagTopic
-from fxts_bag.own_messages import in_namespace, owner_filter, publishers_in
+from fxts_bag.own_messages import in_namespace, owner_filter, published_by_the_run, publishers_in
 from fxts_bag.recorded_topics import import_type, known_topics
 
 __all__ = ["DEDUPE_MARGIN_NS", "DEDUPE_PRUNE_AT", "DEDUPE_WINDOW_NS", "DdsTopic", "Dedupe", "Subscriptions"]
@@ -120,8 +120,11 @@ class Subscriptions:
     """
 
     def __init__(self, node: Any, *, bus: Any, host: Any, namespace: str, depth: int,
-                 lane: Callable[[str, str, int], BagTopic], exclude: Collection[str] = ()) -> None:
+                 lane: Callable[[str, str, int], BagTopic], exclude: Collection[str] = (),
+                 guests: bool = False) -> None:
         self._node = node
+        self._guests = guests
+        self._known = set(known_topics(namespace))
         self._bus = bus
         self._host = host
         self._namespace = namespace
@@ -216,6 +219,8 @@ class Subscriptions:
                 self._retire(topic, len(infos))
             if not infos:
                 continue
+            if topic is None and not (self._guests or name in self._known or published_by_the_run(infos, ns)):
+                continue  # a guest's own topic (another namespace's node publishes it, none of ours)
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
             latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
             reliability = ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT

@@ -153,6 +153,8 @@ def _prepare(opts: Options) -> Plan:
         recorder["expect_final"] = [f"{ns.rstrip('/')}/{n}" for n in opts.remote]
     if opts.foxglove is not None:  # the recorder serves the live view (fxts_bag.foxglove_bridge)
         recorder |= {"foxglove_port": opts.foxglove, "foxglove_max_hz": float(opts.foxglove_max_hz)}
+    if opts.record_guests:
+        recorder["record_guests"] = True
     recorder_params.write_text(yaml.safe_dump({recorder_key: {"ros__parameters": recorder}}, sort_keys=False))
     graph = opts.graph
     for role, target in opts.components.items():

@@ -87,6 +87,9 @@ class Options:
     graph: Graph = GRAPH
     """The nodes of the run (a graph extended with :meth:`Graph.with_role` adds one)."""
 
+    record_guests: bool = False
+    """Also record the topics that only nodes of other namespaces publish (a guest's own)."""
+
 
 def composition(opts: Options) -> dict[str, list[str]]:
     """``{process name: [node names]}`` asked for by ``opts`` (raises ValueError when invalid);

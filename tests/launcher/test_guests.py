@@ -1,0 +1,51 @@
+"""A run records its own topics and the graph's, not the topics of a guest that joined it under a
+namespace of its own (``launch.py node ... --namespace /shadow``), unless asked to."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pytest
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+from fxts_bag.subscriptions import Subscriptions
+
+
+class _Graph:
+    """What the recorder's node sees of the ROS graph: topics, and who publishes them."""
+
+    def __init__(self, topics: dict[str, tuple[str, str]]) -> None:
+        self._topics = topics  # name -> (type, namespace of its publisher)
+
+    def get_topic_names_and_types(self):  # noqa: ANN201
+        return [(name, [type_name]) for name, (type_name, _ns) in self._topics.items()]
+
+    def get_publishers_info_by_topic(self, name: str):  # noqa: ANN201
+        _type, ns = self._topics[name]
+        return [SimpleNamespace(node_namespace=ns, qos_profile=SimpleNamespace(
+            reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))]
+
+
+def _subscribed(namespace: str, *, guests: bool) -> list[str]:
+    node = _Graph({
+        "/segway/voltage": ("fxts_msgs/msg/VoltageCommand", "/shadow"),  # a guest on the run's own topic
+        "/shadow/segway/voltage": ("fxts_msgs/msg/VoltageCommand", "/shadow"),  # the guest's own
+        "/shadow/fxts/controller_status": ("fxts_msgs/msg/ControllerStatus", "/shadow"),
+        "/my_tool/out": ("std_msgs/msg/String", "/"),  # a node of the run's namespace: recorded
+    })
+    bus = SimpleNamespace(outlets=lambda _name: [])
+    subs = Subscriptions(node, bus=bus, host=None, namespace=namespace, depth=0, lane=None, guests=guests)
+    made: list[str] = []
+    subs._subscribe = lambda name, *_a: made.append(name)  # noqa: SLF001 - the rule, not DDS
+    subs.poll_graph()
+    return sorted(made)
+
+
+def test_a_guests_topics_are_not_recorded_the_runs_own_and_the_graphs_are() -> None:
+    assert _subscribed("/", guests=False) == ["/my_tool/out", "/segway/voltage"]
+
+
+@pytest.mark.parametrize("namespace", ["/"])
+def test_record_guests_records_them_too(namespace: str) -> None:
+    assert _subscribed(namespace, guests=True) == ["/my_tool/out", "/segway/voltage", "/shadow/fxts/controller_status",
+                                                   "/shadow/segway/voltage"]
