@@ -12,7 +12,6 @@ several runs (e.g. FxT and exponential) on shared axes.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullLocator  # noqa: E402
 
+from fxts_analysis.plot_data import Shown, boundary_state, targets  # noqa: E402
 from fxts_analysis.report import first_infeasible_text, verdict_text  # noqa: E402
 from fxts_analysis.scenarios import Numbers  # noqa: E402
 from fxts_analysis.summary import NS_PER_S, Run, load_run  # noqa: E402
@@ -30,37 +30,8 @@ from fxts_analysis.summary import NS_PER_S, Run, load_run  # noqa: E402
 MAX_POINTS = 6000
 
 
-@dataclass
-class Shown:
-    """One run as the figures show it: its data, its summary, a label and a colour."""
-
-    run: Run
-    numbers: Numbers
-    summary: dict[str, Any]
-    label: str = ""
-    color: str = "tab:blue"
-
-
 def _stride(n: int) -> int:
     return max(1, n // MAX_POINTS)
-
-
-def targets(run: Run, numbers: Numbers) -> list[tuple[int, float, np.ndarray]]:
-    """``(i, iT, z_i)`` for every period whose target is known (z_i from the plan made at (i-1)T)."""
-    last_t = run.state_t_ns[-1] / NS_PER_S if run.state_t_ns.size else 0.0
-    out = []
-    for period, ref in sorted(run.references.items()):
-        i = period + 1
-        t = i * numbers.period_s
-        if t <= last_t + 1e-12:
-            out.append((i, t, np.array(ref["z_target"])))
-    return out
-
-
-def boundary_state(run: Run, numbers: Numbers, i: int) -> np.ndarray | None:
-    """``x(iT)``, the recorded state at the boundary step (None when it is not in the run)."""
-    hit = np.nonzero(run.state_t_ns == round(i * numbers.period_s * NS_PER_S))[0]
-    return run.x[hit[0]] if hit.size else None
 
 
 def deciding_period(*summaries: dict[str, Any]) -> int | None:

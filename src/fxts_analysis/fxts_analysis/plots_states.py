@@ -9,15 +9,13 @@ period to end at or below it), as the verdict computed it: the values are the su
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
 
+from fxts_analysis.plot_data import Shown, boundary_state, targets
 from fxts_analysis.summary import NS_PER_S
-
-if TYPE_CHECKING:
-    from fxts_analysis.plots import Shown
 
 STATES = (("p [m]", 0), ("ṗ [m/s]", 1), ("θ [rad]", 2), ("θ̇ [rad/s]", 3))
 MAX_POINTS = 6000
@@ -25,8 +23,6 @@ MAX_POINTS = 6000
 
 def states_figure(shown: list[Shown], head: str) -> Any:
     """A figure of the four states over time (one row each, shared t axis)."""
-    from fxts_analysis.plots import boundary_state, targets  # noqa: PLC0415 - plots imports this module
-
     fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
     numbers = shown[0].numbers
     for s in shown:
