@@ -154,7 +154,8 @@ def test_lockstep_without_controller_fails_clearly_within_the_command_timeout(pr
 
 @pytest.mark.parametrize(
     ("param", "value"),
-    [("dt", "-1.0"), ("dt", "1"), ("u_max", "-5.0"), ("mode", "fast"), ("duration_s", "0.00015"), ("x0", "[0.0, 0.0]")],
+    [("dt", "-1.0"), ("dt", "abc"), ("dt", ".nan"), ("u_max", "-5.0"), ("mode", "fast"), ("duration_s", "0.00015"),
+     ("x0", "[0.0, 0.0]")],
 )
 def test_configuration_error_exits_2_with_one_line_naming_the_parameter(processes, param: str, value: str) -> None:
     plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", "-p", f"{param}:={value}")

@@ -24,6 +24,7 @@ to the reason, and the launcher exits non-zero.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import signal
@@ -367,6 +368,9 @@ def _report(plan: Plan, *, failure: str | None, interrupted: bool, wall_time_s: 
 
 def _stopped_text(plan: Plan) -> str:
     """``interrupted at t = 1.2 s of 5 s simulated`` from the summary just written."""
-    summary = _read_status(plan.out / "summary.json") or {}
+    try:
+        summary = json.loads((plan.out / "summary.json").read_text())
+    except (OSError, ValueError):
+        summary = {}
     at = summary.get("stopped_at_s")
     return "interrupted" + ("" if at is None else f" at t = {at:.4g} s of {plan.scenario.duration_s:g} s simulated")
