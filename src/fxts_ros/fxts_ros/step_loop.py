@@ -122,9 +122,11 @@ class StepLoop:
                     bus.dispatch()
                 if steps_of() != k0:
                     add_work(clock() - t0)
-                if plant.done or host.ended():
+                if plant.done:
                     break
                 if now >= next_others:
+                    if host.ended():  # another node ended the run (a start gate that failed, say)
+                        break
                     next_others = now + DDS_PERIOD_S
                     for node in others:
                         if not node.done:
