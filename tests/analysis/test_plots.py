@@ -19,7 +19,7 @@ from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, Volta
 
 from synthetic_bag import bag  # noqa: E402
 
-from fxts_analysis import plots, summary  # noqa: E402
+from fxts_analysis import plot_data, plots, summary  # noqa: E402
 from fxts_analysis.scenarios import Numbers  # noqa: E402
 from fxts_ros.timebase import stamp_from_ns  # noqa: E402
 
@@ -87,7 +87,8 @@ def _line(ax, label: str):
 
 def _shown(path: Path, **kw) -> plots.Shown:
     bag_path = _write(path, **kw)
-    return plots.Shown(summary.load_run(bag_path), NUM, summary.summarize(bag_path, NUM, wall_time_s=3.0))
+    s = summary.summarize(bag_path, NUM, wall_time_s=3.0)
+    return plots.Shown(plot_data.read(bag_path, s), NUM, s)
 
 
 def test_fig2_shows_h_u_u_m_the_bounds_and_the_period_boundaries(tmp_path: Path) -> None:
@@ -115,7 +116,7 @@ def test_fig2_shows_h_u_u_m_the_bounds_and_the_period_boundaries(tmp_path: Path)
 
 def test_the_h_axis_gives_h_above_0_only_its_room_and_its_tick_labels_do_not_overlap(tmp_path: Path) -> None:
     shown = _shown(tmp_path / "run.mcap")
-    shown.run.h = np.linspace(-2.0, NUM.c**2 / 2, shown.run.h.size)  # h reaches its maximum, c²/2, and -2
+    shown.data.h = np.linspace(-2.0, NUM.c**2 / 2, shown.data.h.size)  # h reaches its maximum, c²/2, and -2
     fig, ax = plt.subplots(figsize=(10, 3.5))
     plots.h_axis(ax, [shown])
     fig.canvas.draw()
@@ -134,12 +135,13 @@ def test_the_h_axis_gives_h_above_0_only_its_room_and_its_tick_labels_do_not_ove
 
 def test_fig3_plane_shows_the_trajectory_the_box_and_the_circles_of_each_target(tmp_path: Path) -> None:
     shown = _shown(tmp_path / "run.mcap", theta_at_20=0.01)
-    run = shown.run
+    data = shown.data
     fig, ax = plt.subplots()
     plots.plane_axis(ax, [shown])
     traj = _line(ax, "x(t)")
-    np.testing.assert_allclose(traj.get_xdata(), run.x[:, 0])
-    np.testing.assert_allclose(traj.get_ydata(), run.x[:, 2])
+    assert len(data.t) == STEPS + 1  # a short run is drawn whole
+    np.testing.assert_allclose(traj.get_xdata(), data.x[:, 0])
+    np.testing.assert_allclose(traj.get_ydata(), data.x[:, 2])
     (box,) = [p for p in ax.patches if p.get_label() == "X_T"]
     assert (box.get_x(), box.get_y(), box.get_width(), box.get_height()) == pytest.approx((-10.0, -0.3, 20.0, 0.6))
     # Targets z_1..z_3 (plans of periods 0..2) with circles of radius d and c around (p, theta).
@@ -171,7 +173,7 @@ def test_the_zoom_frames_x_iT_against_C_i_and_magnifies_a_close_call_at_the_edge
     assert plots.deciding_period(shown.summary) == 2
     fig, ax = plt.subplots(figsize=(6, 6))
     plots.zoom_axis(ax, [shown], 2)
-    x, z = shown.run.x[20], np.array(TARGETS[1])
+    x, z = shown.data.boundary[2], np.array(TARGETS[1])
     (lo_p, hi_p), (lo_th, hi_th) = ax.get_xlim(), ax.get_ylim()
     for p, th in ((x[0], x[2]), (z[0], z[2])):
         assert lo_p + NUM.c <= p <= hi_p - NUM.c and lo_th + NUM.c <= th <= hi_th - NUM.c
@@ -200,10 +202,10 @@ def test_the_states_over_time_with_the_planning_instants_and_the_targets(tmp_pat
     for j, ax in enumerate(axes):
         traj = _line(ax, "x(t)")
         np.testing.assert_allclose(traj.get_xdata(), t, atol=1e-12)
-        np.testing.assert_allclose(traj.get_ydata(), shown.run.x[:, j])
+        np.testing.assert_allclose(traj.get_ydata(), shown.data.x[:, j])
         at = _line(ax, "x(iT)")
         np.testing.assert_allclose(at.get_xdata(), [0.1, 0.2, 0.3])
-        np.testing.assert_allclose(at.get_ydata(), shown.run.x[[10, 20, 30], j])
+        np.testing.assert_allclose(at.get_ydata(), shown.data.x[[10, 20, 30], j])
         np.testing.assert_allclose(_line(ax, "z_i (target)").get_ydata(), [z[j] for z in TARGETS.values()])
     plt.close(fig)
 
@@ -223,10 +225,10 @@ def test_the_return_condition_per_period_is_the_verdicts_own_ratio_against_1(tmp
     plt.close(fig)
 
 
-def test_run_plots_write_four_figures(tmp_path: Path) -> None:
+def test_run_plots_write_five_figures(tmp_path: Path) -> None:
     shown = _shown(tmp_path / "run.mcap")
-    files = plots.run_plots(shown.run, NUM, tmp_path, shown.summary)
-    assert [f.name for f in files] == ["fig2.png", "fig3.png", "states.png", "periods.png"]
+    files = plots.run_plots(shown.data, NUM, tmp_path, shown.summary)
+    assert [f.name for f in files] == ["fig2.png", "fig3.png", "states.png", "periods.png", "guarantee.png"]
     for f in files:
         head = f.read_bytes()[:24]
         assert head[:8] == b"\x89PNG\r\n\x1a\n"

@@ -39,11 +39,12 @@ def _write(path: Path, *, u_peak: float, theta_at_04: float, foreign: bool = Fal
             s.header.stamp = stamp_from_ns(k * 100_000_000)
             add("/segway/state", s)
             add("/segway/voltage", VoltageCommand(step=k, u=u_peak if k == 3 else 1.0))
-            if no_reference_steps:
-                status = ControllerStatus(step=k, qp_status=ControllerStatus.QP_NO_REFERENCE if k < no_reference_steps
-                                          else ControllerStatus.QP_SOLVED)
-                status.header.stamp = s.header.stamp
-                add("/fxts/controller_status", status)
+            # The controller's report of the same command (the verdict's u).
+            status = ControllerStatus(step=k, u=u_peak if k == 3 else 1.0, h=-1e-6,
+                                      qp_status=ControllerStatus.QP_NO_REFERENCE if k < no_reference_steps
+                                      else ControllerStatus.QP_SOLVED)
+            status.header.stamp = s.header.stamp
+            add("/fxts/controller_status", status)
         if foreign:
             intruder = SegwayState(step=3, p=5.0)  # the plant's frame, a step already recorded
             intruder.header.frame_id = "base_link"

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-__all__ = ["counts_text", "first_infeasible_text", "mode_text", "number", "verdict_text", "write_report", "yes_no"]
+__all__ = ["counts_text", "first_infeasible_text", "guarantee_section", "guarantee_text", "mode_text", "number", "verdict_text", "write_report", "yes_no"]
 
 
 def yes_no(value: bool | None) -> str:
@@ -31,6 +31,64 @@ def first_infeasible_text(period: int | None) -> str:
 
 def verdict_text(safe: bool) -> str:
     return "periodically safe" if safe else "NOT periodically safe"
+
+
+def guarantee_text(summary: dict[str, Any]) -> str:
+    """``3 guaranteed, 12 observed, 10 violated of 25 periods`` (the fixed-time guarantee's classes)."""
+    counts = (summary.get("guarantee") or {}).get("periods") or {}
+    total = sum(counts.values())
+    if not total:
+        return "no completed period"
+    return ", ".join(f"{counts.get(name, 0)} {name}" for name in ("guaranteed", "observed", "violated")) + \
+        f" of {total} periods"
+
+
+PREMISE_TEXT = {
+    "fxt_mode": "the controller ran the fixed-time condition",
+    "plan_feasible": "the plan that set the target was feasible",
+    "status_recorded": "a controller status for every step",
+    "settling_time": "the settling-time bound from the period's start within T",
+    "qp_solved": "the QP met the fixed-time condition (not relaxed)",
+    "paper_relaxation": "the slack relaxed by the paper's δ|h| (no floor in effect)",
+    "assumption3": "Assumption 3: δ/(2α) ≤ r̄ where h < 0",
+    "unsaturated": "the input unsaturated",
+    "sampled_data": "every premise held at the samples, yet the period ended outside C_i",
+    "no_target": "no target or no boundary state",
+}
+"""How report.md words each premise (docs/reproduction.md has the inequalities)."""
+
+
+def premise_text(name: str | None, step: int | None = None) -> str:
+    if name is None:
+        return "none"
+    return f"{name.replace('_', ' ')}" + (f" at step {step:,}" if step is not None else "")
+
+
+def guarantee_section(summary: dict[str, Any]) -> list[str]:
+    """``report.md``'s section on the fixed-time guarantee: the classes, the premises, what failed."""
+    g = summary.get("guarantee")
+    if not g:
+        return []
+    p = g["premises"]
+    first = g.get("first_failed_premise_counts") or {}
+    lines = [
+        "## The fixed-time guarantee, per period",
+        "",
+        f"{guarantee_text(summary)}: **guaranteed** means every premise of the fixed-time theorem held at every "
+        "sample of the period and it ended within c of its target; **observed** that it ended within c although "
+        "a premise failed; **violated** that it did not (the premise that failed first is named).",
+        "",
+        f"- checked against: mode {p['mode']}, α = {number(p['alpha'])} /s ({p['alpha_rule']} rule), μ = {p['mu']:g}, "
+        f"k = {p['k']:g}, r = {p['r']:g}, r̄ = {number(p['r_bar'])} (Assumption 3), slack floor "
+        f"{number(p['slack_floor'])}, u_max = {p['u_max']:g} V, T = {p['period_s']:g} s; the paper's worst-case "
+        f"settling bound {number(p['definition3_bound_s'])} s",
+        "- premises: " + "; ".join(PREMISE_TEXT[n] for n in g["checked"]),
+        "- first failed premise, periods: " + (", ".join(f"{premise_text(n)} {c:,}" for n, c in
+                                                          sorted(first.items(), key=lambda kv: -kv[1])) or "none"),
+        "- guaranteed periods: " + (", ".join(map(str, g["guaranteed_periods"])) or "none"),
+        "",
+    ]
+    return lines
 
 
 def mode_text(mode: str | None) -> str:
@@ -75,15 +133,17 @@ def write_report(out: Path, summary: dict[str, Any], files: list[Path]) -> Path:
         f"- messages recorded: {sum(summary['messages_recorded'].values()):,}; published but not recorded: "
         f"{counts_text(summary['messages_missing'])}",
         "",
-        "| i | t [s] | ‖x(iT) − z_i‖ | / c | x(iT) ∈ X_T | MPC feasible at iT |",
-        "|---|---|---|---|---|---|",
+        *guarantee_section(summary),
+        "| i | t [s] | ‖x(iT) − z_i‖ | / c | x(iT) ∈ X_T | MPC feasible at iT | guarantee | premise failed first |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     c = params["c"]
     for p in summary["periods"]:
         dist = p["dist_to_target"]
         lines.append(f"| {p['i']} | {p['t']:.3g} | {number(dist, 3)} | "
                      f"{'n/a' if dist is None else f'{dist / c:.3g}'} | {yes_no(p['x_in_XT'])} | "
-                     f"{yes_no(p['mpc_feasible'])} |")
+                     f"{yes_no(p['mpc_feasible'])} | {p.get('guarantee') or 'n/a'} | "
+                     f"{premise_text(p.get('failed_premise'), p.get('failed_step'))} |")
     lines.append("")
     for f in files:
         lines += [f"![{f.stem}]({f.name})", ""]

@@ -69,14 +69,15 @@ def write_summary(out: Path, result: dict[str, Any]) -> None:
 
 
 def write_outputs(bag: Path, out: Path, numbers: Numbers, *, wall_time_s: float, plots: bool,
-                  aborted: str | None, composition: dict[str, list[str]], namespace: str = "/") -> None:
+                  aborted: str | None, composition: dict[str, list[str]], namespace: str = "/",
+                  stats: Any = None) -> None:
     """``summary.json`` of the finalised ``bag``, the verdict on stdout, and (``plots``) the figures
-    and ``report.md``; the run's nodes were under ``namespace``."""
-    from fxts_analysis import report, summary  # noqa: PLC0415 - rosbags/numpy only after the run
+    and ``report.md``; the run's nodes were under ``namespace``. ``stats``: the
+    :class:`fxts_analysis.period_stats.RunStats` a node accumulated during the run (None: from the bag)."""
+    from fxts_analysis import outputs, report  # noqa: PLC0415 - numpy only after the run
 
-    run_data = summary.load_run(bag, namespace)
-    result = summary.summarize(bag, numbers, wall_time_s=wall_time_s, run=run_data, aborted=aborted,
-                               composition=composition, namespace=namespace)
+    result = outputs.summary_of_run(bag, out, numbers, wall_time_s=wall_time_s, aborted=aborted,
+                                    composition=composition, namespace=namespace, stats=stats)
     write_summary(out, result)
     say(f"bag:     {bag}")
     say(f"summary: {out / 'summary.json'}")
@@ -84,17 +85,14 @@ def write_outputs(bag: Path, out: Path, numbers: Numbers, *, wall_time_s: float,
         f"{report.number(result['max_dist_ratio'])}, max |u| {report.number(result['max_abs_u'])} V, "
         f"left X: {report.yes_no(result['left_safe_set'])}, "
         f"{report.first_infeasible_text(result['first_mpc_infeasible_period'])}")
+    say(f"guarantee: {report.guarantee_text(result)}")
     if result["commands_without_reference"]:
         say(f"WARNING: {result['commands_without_reference']:,} commands were sent with u = 0 before the first "
             "plan arrived (see report.md)")
     if result["messages_missing"]:
         say(f"WARNING: published but not recorded: {result['messages_missing']}")
     if plots:
-        from fxts_analysis import plots as plotting  # noqa: PLC0415 - matplotlib is slow to import
-
-        files = plotting.run_plots(run_data, numbers, out, result)
-        written = report.write_report(out, result, files)
+        files, written = outputs.figures_and_report(bag, out, numbers, result, namespace=namespace)
         for f in files:
             say(f"plot:    {f}")
         say(f"report:  {written}")
-
