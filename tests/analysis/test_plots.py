@@ -317,3 +317,76 @@ def test_launch_compare_command_line(tmp_path: Path) -> None:
     cp = subprocess.run([PY, str(LAUNCH), "compare", str(dirs[0]), str(tmp_path / "empty")], cwd=ROOT,
                         capture_output=True, text=True, timeout=120)
     assert cp.returncode == 2 and cp.stderr.startswith("launch.py: no summary.json in ") and "empty" in cp.stderr
+
+
+def _zoom_roles_summary(ratios: list[float], in_xt: list[bool] | None = None) -> dict:
+    in_xt = in_xt or [True] * len(ratios)
+    return {"periods": [{"i": k + 1, "dist_to_target": r * NUM.c, "within_c": r <= 1.0, "x_in_XT": ok}
+                        for k, (r, ok) in enumerate(zip(ratios, in_xt))]}
+
+
+def test_the_zoom_shows_the_worst_period_and_the_deciding_one_when_it_is_another() -> None:
+    # Period 1 fails first (1.10 c), period 3 is the worst (1.40 c): two panels, each saying why.
+    assert plots.zoom_roles(_zoom_roles_summary([1.10, 0.9, 1.40])) == [(3, "worst"), (1, "deciding")]
+    assert plots.zoom_roles(_zoom_roles_summary([0.5, 0.9, 0.4])) == [(2, "both")]  # none fails: the worst decides
+    assert plots.zoom_roles(_zoom_roles_summary([0.5, 0.9, 0.4], [True, True, False])) == [(2, "worst"), (3, "deciding")]
+    assert plots.zoom_roles({"periods": []}) == []
+
+
+def test_fig3_zooms_on_both_periods_with_every_line_labelled(tmp_path: Path, monkeypatch) -> None:
+    # x(0.2) 0.25 rad from z_2 fails and is the worst; make period 1 fail first and less.
+    shown = _shown(tmp_path / "run.mcap", theta_at_20=0.2)
+    p1 = shown.summary["periods"][0]
+    p1.update(dist_to_target=1.1 * NUM.c, within_c=False)
+    figures = []
+    monkeypatch.setattr(plots.plt, "close", figures.append)
+    shown = plots.Shown(plot_data.read(tmp_path / "run.mcap", shown.summary), NUM, shown.summary)
+    plots.run_plots(shown.data, NUM, tmp_path, shown.summary)
+    fig3 = next(f for f in figures if any("Zoom" in ax.get_title() for ax in f.get_axes()))
+    zooms = [ax for ax in fig3.get_axes() if ax.get_title().startswith("Zoom")]
+    assert [ax.get_title().split("\n")[0] for ax in zooms] == [
+        "Zoom on period 2 (the worst period: largest ‖x(iT) − z_i‖/c)",
+        "Zoom on period 1 (decides the verdict: the first period to end outside C_i or X_T)"]
+    for ax in zooms:
+        labels = [ln.get_label() for ln in ax.get_lines()]
+        assert labels and all(not lab.startswith("_") for lab in labels), labels
+        legend = {t.get_text() for t in ax.get_legend().get_texts()}
+        assert set(labels) <= legend, (set(labels) - legend)
+    period2 = _line(zooms[0], "x(t), t in [1T, 2.1T]")  # the period's own trajectory, at every step
+    np.testing.assert_allclose(period2.get_xdata(), [p_of(k) if k != 20 else 0.2 for k in range(10, 22)])
+
+
+def test_the_envelope_keeps_every_columns_extremes_and_the_window_every_step() -> None:
+    rng = np.random.default_rng(3)
+    t = np.arange(2_000_000) * 1e-4
+    y = np.cumsum(rng.normal(size=(t.size, 2)), axis=0)
+    env = plot_data.Envelope(t[-1], buckets=500)
+    for lo in range(0, t.size, 300_000):  # in pieces, as a bag is read
+        env.add(t[lo:lo + 300_000], y[lo:lo + 300_000])
+    tk, yk = env.result()
+    assert len(tk) <= 500 * 6 and np.all(np.diff(tk) >= 0)
+    b_full = np.clip((t / t[-1] * 500).astype(int), 0, 499)
+    b_kept = np.clip((tk / t[-1] * 500).astype(int), 0, 499)
+    for j in range(2):
+        np.testing.assert_array_equal(np.maximum.reduceat(y[:, j], np.flatnonzero(np.r_[True, np.diff(b_full) > 0])),
+                                      np.maximum.reduceat(yk[:, j], np.flatnonzero(np.r_[True, np.diff(b_kept) > 0])))
+        np.testing.assert_array_equal(np.minimum.reduceat(y[:, j], np.flatnonzero(np.r_[True, np.diff(b_full) > 0])),
+                                      np.minimum.reduceat(yk[:, j], np.flatnonzero(np.r_[True, np.diff(b_kept) > 0])))
+    assert tk[0] == t[0] and tk[-1] == t[-1]  # first and last points kept
+    short = plot_data.Envelope(1.0, buckets=500)
+    short.add(np.linspace(0, 1, 100), np.arange(100.0))
+    assert len(short.result()[0]) == 100  # fewer points than buckets: all of them
+
+
+def test_fig2s_band_colours_each_period_by_its_class(tmp_path: Path) -> None:
+    shown = _shown(tmp_path / "run.mcap", theta_at_20=0.2)
+    classes = [p["guarantee"] for p in shown.summary["periods"]]
+    fig, ax = plt.subplots()
+    plots.class_band(ax, [shown])
+    spans = sorted(ax.patches, key=lambda p: p.get_x()) if ax.patches else []
+    polys = [c for c in ax.collections] + spans
+    assert len(polys) == 3
+    colours = [matplotlib.colors.to_hex(p.get_facecolor()) for p in polys]
+    assert colours == [matplotlib.colors.to_hex(plots.CLASS_COLOURS[c]) for c in classes]
+    assert {t.get_text().split(" (")[0] for t in ax.get_legend().get_texts()} == set(plots.CLASS_COLOURS)
+    plt.close(fig)

@@ -765,3 +765,37 @@ class PeriodAccumulator:
             late_statuses=self._late_n,
         )
         return self._finished
+
+
+def numbers_of_loop(settings: Any, name: str = "closed loop") -> Numbers:
+    """The :class:`~fxts_analysis.scenarios.Numbers` of a :class:`~fxts_analysis.closed_loop.LoopSettings`."""
+    from fxts_analysis.scenarios import Numbers  # noqa: PLC0415
+
+    pl = settings.planner
+    return Numbers(name=name, controller_mode=settings.controller.mode, period_s=pl.period_s, dt_s=settings.plant.dt,
+                   c=pl.c, d=pl.d, x_t_bounds=tuple(pl.x_t_bounds), u_max=settings.plant.u_max, um_max=pl.um_max,
+                   duration_s=settings.duration_s)
+
+
+def from_loop(result: Any, name: str = "closed loop") -> RunStats:
+    """The records of a single-process run (:func:`fxts_analysis.closed_loop.run_closed_loop`'s
+    result), through the same accumulator the graph's run goes through, checked against the run's
+    own controller settings."""
+    s = result.settings
+    numbers = numbers_of_loop(s, name)
+    acc = PeriodAccumulator(numbers, Premises.from_settings(s.controller))
+    dt_ns = round(s.plant.dt * NS_PER_S)
+    n_states, n_steps = len(result.x), len(result.u)
+    steps = np.arange(n_states, dtype=np.int64)
+    k = np.arange(n_steps, dtype=np.int64)
+    n = s.steps_per_period
+    refs = [{"period": p.i, "t_ns": p.i * n * dt_ns, "z_reset": tuple(float(v) for v in p.z_reset),
+             "z_target": tuple(float(v) for v in p.z_target), "u_m": float(p.u_m), "feasible": bool(p.feasible),
+             "status": int(p.status)} for p in result.plans]
+    x = result.x
+    acc.feed_arrays(
+        states=(steps, steps * dt_ns, x[:, 0], x[:, 1], x[:, 2], x[:, 3]), state_order=3 * steps,
+        statuses=(k, k * dt_ns, result.h, result.slack, result.u, result.qp_status.astype(np.float64),
+                  np.full(n_steps, -1.0), np.full(n_steps, np.nan)), status_order=3 * k + 2,
+        references=refs, reference_order=[3 * p.i * n + 1 for p in result.plans])
+    return acc.finish()

@@ -232,10 +232,11 @@ def zoom_axis(ax: Any, shown: list[Shown], i: int | None, role: str = "worst") -
         period = next(p for p in s.summary["periods"] if p["i"] == i)
         inside = "in X_T" if period["x_in_XT"] else "NOT in X_T"
         cls = period.get("guarantee")
-        notes.append(f"{s.label or 'x'}: θ({i}T) = {x[2]:.4f}, p({i}T) = {x[0]:.4f}, "
+        why = (f" ({period['failed_premise'].replace('_', ' ')} at step {period['failed_step']:,})"
+               if cls and period.get("failed_premise") else "")
+        notes.append(f"{s.label + ': ' if s.label else ''}θ({i}T) = {x[2]:.4f}, p({i}T) = {x[0]:.4f}\n"
                      f"‖x − z_{i}‖/c = {period['dist_to_target'] / c:.3f}, {inside}"
-                     + (f", {cls}" + (f" ({period['failed_premise']} at step {period['failed_step']})"
-                                      if period.get("failed_premise") else "") if cls else ""))
+                     + (f"\n{cls}{why}" if cls else ""))
     if not points:
         return
     pts = np.array(points)
@@ -356,12 +357,17 @@ def run_plots(data: PlotData, numbers: Numbers, out: Path, summary: dict[str, An
     files = [_save(fig, out / "fig2.png")]
 
     roles = zoom_roles(summary) or [(None, "worst")]
-    fig = plt.figure(figsize=(12 + 6 * len(roles), 6))
-    cols = 2 + len(roles)
-    fig3_3d(data, numbers, fig.add_subplot(1, cols, 1, projection="3d"))
-    plane_axis(fig.add_subplot(1, cols, 2), shown)
-    for k, (i, role) in enumerate(roles):
-        zoom_axis(fig.add_subplot(1, cols, 3 + k), shown, i, role)
+    if len(roles) == 1:  # one row: the 3-D view, the plane, the zoom
+        fig = plt.figure(figsize=(18, 6))
+        panels = [fig.add_subplot(1, 3, k) for k in (2, 3)]
+        fig3_3d(data, numbers, fig.add_subplot(1, 3, 1, projection="3d"))
+    else:  # the 3-D view and the plane above, the two zooms below
+        fig = plt.figure(figsize=(14, 12))
+        fig3_3d(data, numbers, fig.add_subplot(2, 2, 1, projection="3d"))
+        panels = [fig.add_subplot(2, 2, k) for k in (2, 3, 4)]
+    plane_axis(panels[0], shown)
+    for ax, (i, role) in zip(panels[1:], roles):
+        zoom_axis(ax, shown, i, role)
     fig.suptitle(f"{head}: {verdict_text(summary['periodic_safety'])}")
     fig.tight_layout()
     files.append(_save(fig, out / "fig3.png"))
