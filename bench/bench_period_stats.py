@@ -69,6 +69,17 @@ def per_step(repeats: int = 3) -> dict:
                     on_status(k, k * dt_ns, h, sl, ul, um, u, q, mode=0, solve_time_s=5e-6)
             acc.finish()
             out[kind].append((time.process_time() - t0) / steps * 1e6)
+    # What an empty method call with the same arguments costs here: the floor of any Python callback,
+    # and a yardstick for a loaded machine (numbers scale with it).
+    class _Empty:
+        def on_state(self, step: int, t_ns: int, p: float, v: float, theta: float, omega: float) -> None:
+            return None
+
+    empty = _Empty().on_state
+    t0 = time.process_time()
+    for k in range(steps):
+        empty(k, k * dt_ns, 0.1, 0.2, 0.3, 0.4)
+    empty_us = (time.process_time() - t0) / steps * 1e6
     # The loop itself (the trajectory lookups above, without the accumulator), to subtract.
     t0 = time.process_time()
     for k in range(steps):
@@ -78,6 +89,7 @@ def per_step(repeats: int = 3) -> dict:
     bare = (time.process_time() - t0) / steps * 1e6
     res = {k: {"median": statistics.median(v), "min": min(v), "runs": v} for k, v in out.items()}
     res["loop_overhead_us"] = bare
+    res["empty_call_us"] = empty_us
     res["steps"] = steps
     return res
 

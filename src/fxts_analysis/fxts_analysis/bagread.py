@@ -371,8 +371,8 @@ class _Gather:
 
     PAD = 64
 
-    def __init__(self, buf: bytes | bytearray) -> None:
-        self.big = buf  # its last PAD bytes are padding
+    def __init__(self, buf: np.ndarray | bytes | bytearray) -> None:
+        self.big = memoryview(buf).cast("B") if isinstance(buf, np.ndarray) else buf  # the last PAD bytes: padding
 
     def blocks(self, starts: np.ndarray, width: int) -> np.ndarray:
         """``(n, width)`` ``uint8``: the bytes at ``starts[j] .. starts[j] + width``."""
@@ -459,9 +459,10 @@ def iter_batches(index: BagIndex, topics: Sequence[str], *, batch_bytes: int = 4
     # the file is read in order on this thread.
     with open(index.path, "rb") as f, ThreadPoolExecutor(max_workers=DECOMPRESS_THREADS) as pool:
 
-        def start(batch: list[tuple[int, Any, set[int]]]) -> tuple[bytearray, list[Any]]:
+        def start(batch: list[tuple[int, Any, set[int]]]) -> tuple[np.ndarray, list[Any]]:
             total = sum(ci.uncompressed_size for _o, ci, holds in batch if holds)
-            buf = bytearray(total + _Gather.PAD)
+            buf = np.empty(total + _Gather.PAD, dtype=np.uint8)  # not zeroed: every byte read is written first
+            buf[total:] = 0
             view = memoryview(buf)
             jobs, base = [], 0
             for ordinal, ci, holds in batch:
@@ -503,7 +504,7 @@ def _prepare(block: bytes, ci: Any, holds: set[int], dest: memoryview) -> dict[i
     return offsets
 
 
-def _decode_batch(index: BagIndex, buf: bytearray, parts: list[tuple[int, int, dict[int, np.ndarray]]],
+def _decode_batch(index: BagIndex, buf: np.ndarray, parts: list[tuple[int, int, dict[int, np.ndarray]]],
                   raw_ids: set[int] = frozenset(),  # type: ignore[assignment]
                   fields: dict[str, Sequence[str]] | None = None) -> Batch:
     """Decode the wanted channels of the chunks in ``parts`` at once (their records side by side in
@@ -535,7 +536,7 @@ def _decode_batch(index: BagIndex, buf: bytearray, parts: list[tuple[int, int, d
         starts = at + _MESSAGE_HEAD
         if cid in raw_ids:
             out.raw.setdefault(ch.topic, []).extend(
-                (k, big[s:s + ln]) for s, ln, k in zip(starts.tolist(), lengths.tolist(), keys.tolist()))
+                (k, bytes(big[s:s + ln])) for s, ln, k in zip(starts.tolist(), lengths.tolist(), keys.tolist()))
             continue
         parse = parser_for(ch.type_name, ch.schema)
         items = out.decoded.setdefault(ch.topic, [])
@@ -546,7 +547,8 @@ def _decode_batch(index: BagIndex, buf: bytearray, parts: list[tuple[int, int, d
             except (struct.error, IndexError, UnicodeDecodeError):
                 del items[:]
         decoder = _generic_decoder(ch)
-        items.extend((k, decoder(big[s:s + ln])) for s, ln, k in zip(starts.tolist(), lengths.tolist(), keys.tolist()))
+        items.extend((k, decoder(bytes(big[s:s + ln]))) for s, ln, k in zip(starts.tolist(), lengths.tolist(),
+                                                                           keys.tolist()))
     for group in (*out.decoded.values(), *out.raw.values()):
         group.sort(key=lambda kv: kv[0])
     return out

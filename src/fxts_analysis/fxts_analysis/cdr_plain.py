@@ -46,7 +46,7 @@ class _Reader:
 
     def string(self) -> str:
         n = self.u32()
-        s = self.buf[self.pos:self.pos + n - 1].decode(errors="replace") if n else ""
+        s = bytes(self.buf[self.pos:self.pos + n - 1]).decode(errors="replace") if n else ""
         self.pos += n
         return s
 

@@ -33,6 +33,7 @@ measured in ``bench/bench_period_stats.py``).
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any
@@ -284,6 +285,15 @@ def _rows(pieces: list[Any], flat: list[float], width: int) -> np.ndarray:
     return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
+_STATE_ROW = struct.Struct("<4d")  # p, v, theta, omega
+_STATUS_ROW = struct.Struct("<7d")  # step, h, slack, u, qp_status, mode, solve_time_s
+
+
+def _unpack(buf: bytearray, nbytes: int, width: int) -> np.ndarray:
+    """The rows packed in ``buf[:nbytes]``, copied out (the buffer is reused)."""
+    return np.frombuffer(buf, dtype=np.float64, count=nbytes // 8).reshape(-1, width).copy()
+
+
 def _box_distance(x: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     excess = np.maximum(np.abs(x) - bounds, 0.0)
     return np.sqrt(np.sum(excess * excess, axis=1))
@@ -336,11 +346,16 @@ class PeriodAccumulator:
         self._boundary = self._n
         self._first_state: tuple[float, ...] | None = None  # x((i-1)T) of the open period
         self._spieces: list[np.ndarray] = []
-        self._sflat: list[float] = []
-        self._sext = self._sflat.extend
+        # The calls pack each value as a double into the open period's buffer (no Python objects
+        # kept; numpy reads the buffer in place at the boundary).
+        self._spack = _STATE_ROW.pack_into
+        self._sbuf = bytearray(_STATE_ROW.size * self._n)
+        self._soff = 0
         self._tpieces: list[np.ndarray] = []
-        self._tflat: list[float] = []
-        self._text = self._tflat.extend
+        self._tpack = _STATUS_ROW.pack_into
+        self._tcap = _STATUS_ROW.size * self._n
+        self._tbuf = bytearray(self._tcap)
+        self._toff = 0
         self._ahead: dict[int, list[Any]] = {}
         """Statuses (pieces or flat lists) of periods not yet open."""
         self._late: list[Any] = []
@@ -349,7 +364,6 @@ class PeriodAccumulator:
         self._run_first_t: int | None = None
         self._first_step: int | None = None
         self._last_t_ns: int | None = None
-        self._last_x: tuple[float, ...] | None = None
         self._states = 0
         self._plans: dict[int, PlanInfo] = {}
         self._records: list[PeriodRecord] = []
@@ -384,29 +398,39 @@ class PeriodAccumulator:
         if step <= self._last_step or q - q != 0.0:  # a repeated or old step, or a non-finite value
             self._rejected_states += 1
             return None
-        if self._run_first_step is None:
-            self._run_first_step, self._run_first_t = step, t_ns
         self._last_step = step
         self._last_t_ns = t_ns
-        self._states += 1
-        record = None
         if step >= self._boundary:
+            if self._run_first_step is None:
+                self._run_first_step, self._run_first_t = step, t_ns
             record = self._cross(step, (p, v, theta, omega))
-        elif self._first_step is None:
+            off = self._soff
+            self._spack(self._sbuf, off, p, v, theta, omega)
+            self._soff = off + 32
+            return record
+        if self._first_step is None:  # the period's first state (and perhaps the run's)
+            if self._run_first_step is None:
+                self._run_first_step, self._run_first_t = step, t_ns
             self._first_step = step
             if step == self._start:
                 self._first_state = (p, v, theta, omega)
-        self._sext((p, v, theta, omega))
-        self._last_x = (p, v, theta, omega)
-        return record
+        off = self._soff
+        self._spack(self._sbuf, off, p, v, theta, omega)  # at most n accepted states a period: it fits
+        self._soff = off + 32
+        return None
 
     def on_status(self, step: int, t_ns: int, h: float, slack: float, u_l: float, u_m: float, u: float,
-                  qp_status: int, *, mode: int = -1, solve_time_s: float = math.nan) -> None:
+                  qp_status: int, mode: int = -1, solve_time_s: float = math.nan) -> None:
         """The controller's answer to the state of ``step`` (``u_l``, ``u_m`` are not needed here)."""
-        if qp_status == QP_NO_REFERENCE:
+        if qp_status == 5:  # QP_NO_REFERENCE (a literal: this runs at 10 kHz)
             self._no_ref.append(t_ns)
         if self._start <= step < self._boundary:
-            self._text((step, h, slack, u, qp_status, mode, solve_time_s))
+            off = self._toff
+            if off == self._tcap:  # more statuses than steps (repeats): keep what is there
+                self._flush_status()
+                off = 0
+            self._tpack(self._tbuf, off, step, h, slack, u, qp_status, mode, solve_time_s)
+            self._toff = off + 56
         elif step >= self._boundary:
             self._ahead.setdefault(step // self._n + 1, []).append((step, h, slack, u, qp_status, mode, solve_time_s))
         else:
@@ -507,8 +531,7 @@ class PeriodAccumulator:
             step = int(a_step[j])
             if self._run_first_step is None:
                 self._run_first_step, self._run_first_t = step, int(a_t[j])
-            self._last_step, self._last_t_ns, self._last_x = step, int(a_t[j]), x
-            self._states += 1
+            self._last_step, self._last_t_ns = step, int(a_t[j])
             self._cross(step, x)
             self._sflat_flush()
             self._spieces.append(a_x[j:j + 1])
@@ -529,19 +552,17 @@ class PeriodAccumulator:
                 self._first_state = tuple(float(val) for val in x[0])
         self._sflat_flush()
         self._spieces.append(x)
-        self._states += int(step.size)
         self._last_step, self._last_t_ns = int(step[-1]), int(t[-1])
-        self._last_x = tuple(float(val) for val in x[-1])
 
     def _sflat_flush(self) -> None:
-        if self._sflat:
-            self._spieces.append(np.array(self._sflat, dtype=np.float64).reshape(-1, _STATE_W))
-            self._sflat.clear()
+        if self._soff:
+            self._spieces.append(_unpack(self._sbuf, self._soff, _STATE_W))
+            self._soff = 0
 
     def _flush_status(self) -> None:
-        if self._tflat:
-            self._tpieces.append(np.array(self._tflat, dtype=np.float64).reshape(-1, _STATUS_W))
-            self._tflat.clear()
+        if self._toff:
+            self._tpieces.append(_unpack(self._tbuf, self._toff, _STATUS_W))
+            self._toff = 0
 
     # ------------------------------------------------------------------- the boundaries ----
 
@@ -562,7 +583,10 @@ class PeriodAccumulator:
                     self._flush_status()
                     self._tpieces.append(piece)
                 else:
-                    self._text(piece)
+                    if self._toff == self._tcap:
+                        self._flush_status()
+                    self._tpack(self._tbuf, self._toff, *piece)
+                    self._toff += 56
         if step == self._start:
             self._first_step, self._first_state = step, x
         else:
@@ -571,12 +595,13 @@ class PeriodAccumulator:
 
     def _close(self, x_end: tuple[float, ...] | None) -> PeriodRecord:
         i, n = self._i, self._n
-        states = _rows(self._spieces, self._sflat, _STATE_W)
-        self._spieces, self._sflat = [], []
-        self._sext = self._sflat.extend
-        stats = _rows(self._tpieces, self._tflat, _STATUS_W)
-        self._tpieces, self._tflat = [], []
-        self._text = self._tflat.extend
+        self._sflat_flush()
+        states = _rows(self._spieces, [], _STATE_W)
+        self._spieces = []
+        self._flush_status()
+        stats = _rows(self._tpieces, [], _STATUS_W)
+        self._tpieces = []
+        self._states += len(states)
         record = self._record(i, states, stats, x_end)
         self._records.append(record)
         if self._on_record is not None:
@@ -598,37 +623,49 @@ class PeriodAccumulator:
             self._left_xt.append(period)
         return out_xt, out_x, top
 
-    def _fold_statuses(self, rows: np.ndarray) -> None:
+    def _fold_statuses(self, rows: np.ndarray, abs_u: np.ndarray | None = None, finite_u: np.ndarray | None = None,
+                       sat: np.ndarray | None = None, active: np.ndarray | None = None) -> None:
+        """A piece of statuses into the run's totals (``abs_u`` .. ``active``: computed already)."""
         t = self._st
         if not rows.size:
             return
         t.n += len(rows)
         for col, into in ((4, t.counts), (5, t.modes)):
             codes = rows[:, col]
+            if col == 5 and codes[0] < 0 and codes[-1] < 0 and not np.any(codes >= 0):
+                continue  # no mode given
             codes = codes[codes >= 0].astype(np.int64)  # a mode of -1: not given
             if codes.size:
-                for code in np.flatnonzero(counts := np.bincount(codes)):
+                counts = np.bincount(codes)
+                for code in np.flatnonzero(counts):
                     into[int(code)] = into.get(int(code), 0) + int(counts[code])
         u = rows[:, 3]
-        finite = np.isfinite(u)
-        t.nonfinite_u += int(np.count_nonzero(~finite))
-        if finite.any():
-            t.max_abs_u = max(t.max_abs_u, float(np.max(np.abs(u[finite]))))
-        t.saturated += int(np.count_nonzero(~finite | (np.abs(u) >= self._u_sat)))
-        t.slack_active += int(np.count_nonzero(rows[:, 2] > 0.0))
+        if abs_u is None:
+            abs_u = np.abs(u)
+            finite_u = np.isfinite(u)
+            sat = ~finite_u | (abs_u >= self._u_sat)
+            active = rows[:, 2] > 0.0
+        bad = int(u.size - np.count_nonzero(finite_u))
+        t.nonfinite_u += bad
+        top = float(abs_u.max()) if not bad else (float(abs_u[finite_u].max()) if bad < u.size else -math.inf)
+        t.max_abs_u = max(t.max_abs_u, top)
+        t.saturated += int(np.count_nonzero(sat))
+        t.slack_active += int(np.count_nonzero(active))
         solve = rows[:, 6]
-        solve = solve[np.isfinite(solve) & (solve > 0.0)]
-        if solve.size:
-            b = np.clip(np.floor(np.log(solve / SOLVE_BIN_LO) / _LOG_RATIO), 0, SOLVE_BINS - 1).astype(np.int64)
-            t.bins += np.bincount(b, minlength=SOLVE_BINS)
-            t.solve_max = max(t.solve_max, float(solve.max()))
+        if solve[0] == solve[0] or solve[-1] == solve[-1] or np.isfinite(solve).any():
+            solve = solve[np.isfinite(solve) & (solve > 0.0)]
+            if solve.size:
+                b = np.clip(np.floor(np.log(solve * (1.0 / SOLVE_BIN_LO)) * (1.0 / _LOG_RATIO)), 0,
+                            SOLVE_BINS - 1).astype(np.int64)
+                counts = np.bincount(b)
+                t.bins[:counts.size] += counts
+                t.solve_max = max(t.solve_max, float(solve.max()))
 
     def _record(self, i: int, states: np.ndarray, rows: np.ndarray, x_end: tuple[float, ...] | None) -> PeriodRecord:
         n, dt_ns = self._n, self._dt_ns
         pr = self.premises
         start_step, boundary = (i - 1) * n, i * n
         out_xt, out_x, top = self._fold_states(states, i)
-        self._fold_statuses(rows)
         plan = self._plans.get(i - 1)
         z = plan.z_target if plan is not None else None
         in_x = out_x == 0
@@ -647,10 +684,12 @@ class PeriodAccumulator:
                 rows = rows[np.argsort(rows[:, 0], kind="stable")]
             steps = rows[:, 0]
             h, slack, u, qp, mode = rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4], rows[:, 5]
+            abs_u = np.abs(u)
             finite_u = np.isfinite(u)
-            max_u = float(np.max(np.abs(u))) if finite_u.all() else None
-            sat = ~finite_u | (np.abs(u) >= self._u_sat)
+            max_u = float(abs_u.max()) if finite_u.all() else None
+            sat = ~finite_u | (abs_u >= self._u_sat)
             active = slack > 0.0
+            self._fold_statuses(rows, abs_u, finite_u, sat, active)
             outside = h < 0.0
             rho = slack / (2.0 * pr.alpha)
             rho_max = float(rho[outside].max()) if outside.any() else 0.0
@@ -735,9 +774,14 @@ class PeriodAccumulator:
         """The run's totals and every completed period (the open one counts in the totals only)."""
         if self._finished is not None:
             return self._finished
-        tail_states = _rows(self._spieces, self._sflat, _STATE_W)
+        self._sflat_flush()
+        self._flush_status()
+        tail_states = _rows(self._spieces, [], _STATE_W)
         self._fold_states(tail_states, self._i)
-        self._fold_statuses(_rows(self._tpieces, self._tflat, _STATUS_W))
+        self._states += len(tail_states)
+        # The last accepted state is always in the open period (a boundary state opens it).
+        last_x = tuple(float(val) for val in tail_states[-1]) if len(tail_states) else None
+        self._fold_statuses(_rows(self._tpieces, [], _STATUS_W))
         for pieces in self._ahead.values():
             self._fold_statuses(_rows([p for p in pieces if isinstance(p, np.ndarray)],
                                       [v for p in pieces if not isinstance(p, np.ndarray) for v in p], _STATUS_W))
@@ -750,8 +794,8 @@ class PeriodAccumulator:
             records=tuple(self._records), plans=dict(sorted(self._plans.items())), premises=self.premises,
             steps_per_period=self._n, dt_ns=self._dt_ns, states=self._states,
             first_step=self._run_first_step, first_t_ns=self._run_first_t,
-            last_step=None if self._last_x is None else self._last_step, last_t_ns=self._last_t_ns,
-            final_state=self._last_x, statuses=t.n, status_counts=dict(sorted(t.counts.items())),
+            last_step=None if last_x is None else self._last_step, last_t_ns=self._last_t_ns,
+            final_state=last_x, statuses=t.n, status_counts=dict(sorted(t.counts.items())),
             mode_counts=dict(sorted(t.modes.items())),
             max_abs_u=None if (t.n == 0 or no_finite) else t.max_abs_u, nonfinite_u=t.nonfinite_u,
             saturated_steps=t.saturated, slack_active_steps=t.slack_active,

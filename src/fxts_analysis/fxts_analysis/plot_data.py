@@ -55,18 +55,19 @@ class Envelope:
             return t, y
         keep = np.zeros(t.size, dtype=bool)
         starts = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
-        ends = np.r_[starts[1:], t.size] - 1
+        lengths = np.diff(np.r_[starts, t.size])
         keep[starts] = True
-        keep[ends] = True
+        keep[starts + lengths - 1] = True
         for j in range(y.shape[1]):
             col = y[:, j]
-            order = np.lexsort((np.where(np.isfinite(col), col, np.inf), b))
-            first = np.flatnonzero(np.r_[True, b[order][1:] != b[order][:-1]])
-            keep[order[first]] = True  # the smallest of each bucket
-            order = np.lexsort((np.where(np.isfinite(col), col, -np.inf), b))
-            last = np.r_[first[1:], t.size] - 1
-            keep[order[last]] = True  # the largest
-            keep |= ~np.isfinite(col)  # a gap stays a gap
+            finite = np.isfinite(col)
+            keep |= ~finite  # a gap stays a gap
+            if not finite.all():
+                col = np.where(finite, col, np.nan)
+            with np.errstate(invalid="ignore"):
+                lo = np.repeat(np.fmin.reduceat(col, starts), lengths)  # fmin: NaN only where all are
+                hi = np.repeat(np.fmax.reduceat(col, starts), lengths)
+            keep |= (col == lo) | (col == hi)  # the smallest and largest of each bucket (ties: all kept)
         return t[keep], y[keep]
 
     def add(self, t: np.ndarray, y: np.ndarray) -> None:

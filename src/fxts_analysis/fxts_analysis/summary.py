@@ -418,14 +418,16 @@ def read_bag(path: str | Path, numbers: Numbers, *, premises: Premises | None = 
     last_diag: dict[str, dict[str, int]] = {}
     series: dict[str, list[dict[str, np.ndarray]]] = {"state": [], "cmd": [], "status": []}
     diags = _Diagnostics(_diagnostics_parser(index, DIAGNOSTICS))
-    fields = {state_t: ("step", "p", "v", "theta", "omega", "u_applied"), voltage_t: ("step", "u", "u_l", "u_m"),
+    full = run is not None  # the series for a Run too, else only what the summary needs
+    fields = {state_t: ("step", "p", "v", "theta", "omega", *(("u_applied",) if full else ())),
+              voltage_t: ("step", "u", *(("u_l", "u_m") if full else ())),
               status_t: ("step", "h", "slack", "u", "qp_status", "mode", "solve_time_s")}
     for batch in bagread.iter_batches(index, topics, progress=progress, raw_topics=[DIAGNOSTICS], fields=fields):
-        st = _merge(batch.fixed.get(state_t), batch.decoded.get(state_t, []), (*_STATE_COLS, "u_applied"))
+        st = _merge(batch.fixed.get(state_t), batch.decoded.get(state_t, []), fields[state_t] + ("t_ns",))
         if st is not None:
             facts.foreign_states += int(np.count_nonzero(~st["plant"]))
             st = {k: v[st["plant"]] for k, v in st.items()}
-        cmd = _merge(batch.fixed.get(voltage_t), batch.decoded.get(voltage_t, []), ("step", "t_ns", "u", "u_l", "u_m"))
+        cmd = _merge(batch.fixed.get(voltage_t), batch.decoded.get(voltage_t, []), fields[voltage_t] + ("t_ns",))
         if cmd is not None:
             foreign = ~cmd["plant"]
             facts.foreign_commands += int(np.count_nonzero(foreign))
