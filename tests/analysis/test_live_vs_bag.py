@@ -188,3 +188,11 @@ def test_a_real_runs_bag_the_node_and_the_launchers_summary_agree(tmp_path: Path
     assert written["periods_completed"] == 3 and written["late_statuses"] == 0
     assert sum(written["guarantee"]["periods"].values()) == 3
     assert written["guarantee"]["premises"]["alpha"] == pytest.approx(0.66 / (0.67 * 0.2))  # mu k / ((1-k) T)
+
+
+def test_with_the_records_and_the_recordings_facts_the_bag_is_not_read(tmp_path: Path) -> None:
+    path = _write(tmp_path / "run.mcap")
+    stats, facts = summary.read_bag(path, NUM, premises=PREM)
+    want = summary.summarize(path, NUM, premises=PREM, wall_time_s=1.0)
+    path.unlink()
+    assert summary.summarize(path, NUM, stats=stats, facts=facts, wall_time_s=1.0) == want

@@ -26,8 +26,12 @@ the plan of its target only when the plan came before the state that closes it. 
 depends on the order in which values come, so :meth:`PeriodAccumulator.feed_arrays`, the bulk
 form a recorded bag is fed with, gives the same records as the calls, bit for bit.
 
-Per step the calls append plain floats to lists; at a boundary numpy reduces them (the cost is
-measured in ``bench/bench_period_stats.py``).
+Per step the calls pack their values as doubles into the open period's buffer (``struct``, no
+Python object kept); at a boundary numpy reduces the buffer in place (the cost is measured in
+``bench/bench_period_stats.py``). A node must pass the controller's own parameters as
+``premises`` (:meth:`Premises.from_settings` or :meth:`Premises.from_values` of its ROS
+parameters), and the plant's ``frame_id`` filter is the caller's: only the run's own states,
+plans and statuses go in (what :mod:`fxts_analysis.bagread` calls the plant's frames).
 """
 
 from __future__ import annotations

@@ -586,17 +586,22 @@ def summarize(
     path: str | Path, numbers: Numbers, *, wall_time_s: float | None = None, aborted: str | None = None,
     composition: dict[str, list[str]] | None = None, namespace: str = "/", premises: Premises | None = None,
     stats: RunStats | None = None, progress: Callable[[int, int], None] | None = None,
+    facts: BagFacts | None = None,
 ) -> dict[str, Any]:
     """The summary of the run recorded at ``path`` (see the module docstring and docs/interfaces.md).
 
     ``stats``: the records a node accumulated during the run (None: accumulate them from the bag
-    now, with ``premises``, default :meth:`Premises.from_numbers`); ``aborted`` is the reason the
-    run was stopped early (None: it completed); ``composition`` is ``{process name: node names}``
-    as the launcher started them; ``namespace`` the nodes'.
+    now, with ``premises``, default :meth:`Premises.from_numbers`); ``facts``: the recording's
+    counts, diagnostics and outside input as the recorder knows them (None: read from the bag;
+    with both given the bag is not read at all); ``aborted`` is the reason the run was stopped
+    early (None: it completed); ``composition`` is ``{process name: node names}`` as the launcher
+    started them; ``namespace`` the nodes'.
     """
-    bag_stats, facts = read_bag(path, numbers, premises=premises, namespace=namespace, stats=stats is None,
-                                progress=progress)
-    stats = stats if stats is not None else bag_stats
+    if stats is None or facts is None:
+        bag_stats, bag_facts = read_bag(path, numbers, premises=premises, namespace=namespace, stats=stats is None,
+                                        progress=progress)
+        stats = stats if stats is not None else bag_stats
+        facts = facts if facts is not None else bag_facts
     assert stats is not None
     return summary_from(stats, facts, numbers, wall_time_s=wall_time_s, aborted=aborted, composition=composition,
                         namespace=namespace)
