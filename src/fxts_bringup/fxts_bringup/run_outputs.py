@@ -41,10 +41,12 @@ def summary_after_repair(bag: Path) -> None:
     if not params.is_file() or summary_path.exists():
         return
     from fxts_analysis import scenarios, summary  # noqa: PLC0415
+    from fxts_analysis.guarantee import Premises  # noqa: PLC0415
 
     numbers = scenarios.load(str(params)).numbers()
     result = summary.summarize(bag, numbers, aborted="the run did not finish; summary written from the recording "
-                               "by launch.py repair", namespace=run_namespace(run_dir))
+                               "by launch.py repair", namespace=run_namespace(run_dir),
+                               premises=Premises.for_run(run_dir, numbers))
     write_summary(run_dir, result)
     print(f"[repair] summary: {summary_path}")
 
