@@ -9,7 +9,6 @@ endpoints once discovery has settled, with counts that match the lines and no ``
 
 from __future__ import annotations
 
-import json
 import re
 import signal
 import subprocess
@@ -20,6 +19,7 @@ import pytest
 from conftest import HERE, LAUNCH, PY, ROOT
 
 from fxts_bringup.processes import ros_env
+from fxts_bringup.recorder_watch import RecorderWatch
 
 STORED = 5000  # states published before any tool joins (the plant's TRANSIENT_LOCAL history)
 RATE = 200.0  # live states a second afterwards
@@ -46,14 +46,21 @@ def test_echo_shows_live_data_and_the_stored_history_only_on_request(history_pub
     assert live.returncode == 0, live.stderr
     steps = _steps(live.stdout)
     assert len(steps) == 3 and min(steps) >= STORED, live.stdout  # published after echo joined
-    stored = _tool(domain_id, "echo", "/segway/state", "--count", "3", "--timeout", "60", "--history",
-                   "--domain-id", domain_id)
+    stored = _tool(domain_id, "echo", "/segway/state", "--timeout", "20", "--history", "--domain-id", domain_id)
     assert stored.returncode == 0, stored.stderr
-    assert _steps(stored.stdout) == [0, 1, 2], stored.stdout  # the history, from its start
+    steps = _steps(stored.stdout)
+    assert steps[:3] == [0, 1, 2] and steps == list(range(len(steps))), stored.stdout  # the history, from its start
+    # --count N: the newest N stored messages (--count 1: the newest one), not the oldest.
+    newest = _tool(domain_id, "echo", "/segway/state", "--count", "3", "--timeout", "60", "--history",
+                   "--domain-id", domain_id)
+    assert newest.returncode == 0, newest.stderr
+    steps = _steps(newest.stdout)
+    assert len(steps) == 3 and steps[0] >= STORED - 1 and steps == list(range(steps[0], steps[0] + 3)), newest.stdout
 
 
 def test_hz_measures_the_live_rate_from_its_first_second(history_pub, domain_id) -> None:
-    cp = _tool(domain_id, "hz", "/segway/state", "--duration", "3.5", "--domain-id", domain_id)
+    # --duration counts from the command's start: room for start-up and discovery on a busy machine.
+    cp = _tool(domain_id, "hz", "/segway/state", "--duration", "6", "--domain-id", domain_id)
     assert cp.returncode == 0, cp.stderr
     rates = [float(r) for r in re.findall(r"average rate: ([\d.]+) Hz", cp.stdout)]
     assert len(rates) >= 2, cp.stdout
@@ -98,23 +105,27 @@ def test_topics_list_during_a_run_finds_it_and_is_complete_and_consistent(tmp_pa
     run = subprocess.Popen([PY, LAUNCH, "run", "--scenario", "paper1", "--out", out, "--duration", "600",
                             "--no-plots", "--quiet"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                            text=True, start_new_session=True)
+    status = None
     try:
         deadline = time.monotonic() + 120
-        while True:  # running: the recorder has seen the plant's clock
+        head = ""
+        while not (m := re.search(r"ROS domain id (\d+)", head)):  # the launcher's first lines say it
             assert run.poll() is None and time.monotonic() < deadline, run.communicate()
-            try:
-                if json.loads((out / ".recorder_status.json").read_text()).get("clock_ns"):
-                    break
-            except (OSError, ValueError):
-                pass
-            time.sleep(0.1)
+            head += run.stdout.readline()
+        domain = int(m.group(1))
+        status = RecorderWatch(name="test_recorder_status").connect(domain, env=ros_env(domain))
+        # Running: the recorder has seen the plant's clock.
+        assert status.wait_for(lambda st: st.clock_ns, max(1.0, deadline - time.monotonic())), run.communicate()
         # No --domain-id: the tool finds the run by its directory (the newest live run is another
         # test's, when tests run side by side).
         cp = subprocess.run([PY, LAUNCH, "topics", "list", "-v", "--run", out], cwd=ROOT, capture_output=True,
                             text=True, timeout=120)
     finally:
+        if status is not None:
+            status.close()
         run.send_signal(signal.SIGINT)
         stdout, stderr = run.communicate(timeout=120)
+    stdout = head + stdout
     assert cp.returncode == 0, cp.stderr
     domain = re.search(r"ROS domain id (\d+)", stdout).group(1)
     assert re.match(rf"\[topics\] ROS domain {domain}: the live run of paper1 writing {out.resolve()} ",
@@ -133,3 +144,100 @@ def test_topics_list_during_a_run_finds_it_and_is_complete_and_consistent(tmp_pa
     assert all(f"pub {n}:" in rosout for n in GRAPH_NODES), cp.stdout  # every node, the recorder included
     assert "unknown" not in cp.stdout and "not named" not in cp.stdout, cp.stdout
     assert "fxts_topics" not in cp.stdout  # the tool itself is not part of the graph it lists
+
+
+def test_hz_says_what_it_lost_shows_the_periods_spread_and_keeps_to_its_duration(procs, domain_id) -> None:
+    # Every 10th live state is left out by the publisher itself: lost, whatever the tool's speed.
+    pub = procs.start([PY, HERE / "history_pub.py", "0", str(RATE), "10"], domain_id=domain_id)
+    assert pub.stdout.readline().strip() == "live"
+    t0 = time.monotonic()
+    cp = _tool(domain_id, "hz", "/segway/state", "--duration", "5", "--domain-id", domain_id)
+    took = time.monotonic() - t0
+    assert cp.returncode == 0, cp.stderr
+    periods = re.findall(r"^\tmin: ([\d.]+)ms max: ([\d.]+)ms std dev: ([\d.]+)ms  window: (\d+)$", cp.stdout, re.M)
+    assert periods, cp.stdout
+    lo, hi, _std, window = (float(x) for x in periods[-1])
+    assert lo <= 1000 / RATE <= hi and window > 0.5 * RATE, cp.stdout  # 5 ms apart, with a gap of 10 ms
+    lost = re.search(r"^\[hz\] lost (\d+) of (\d+) messages", cp.stdout, re.M)
+    assert lost, cp.stdout
+    n_lost, n_all = int(lost.group(1)), int(lost.group(2))
+    assert abs(n_lost / n_all - 0.1) < 0.03, cp.stdout
+    # --duration counts from the command's start (start-up and discovery included).
+    assert took < 5 + 1.5, (took, cp.stdout)
+
+
+def test_loss_counting_by_the_numbers_messages_carry() -> None:
+    from fxts_msgs.msg import PlannerReference, SegwayState
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    from fxts_bag.inspect_cli import Losses, _step_reader
+
+    read = _step_reader(SegwayState)
+    for frame in ("", "b", "base_link", "a_longer_frame_name"):
+        m = SegwayState(step=123456789012)
+        m.header.frame_id = frame
+        assert read(serialize_message(m), {}) == (None, 123456789012), frame
+    plan = PlannerReference(period=7, step=14000)
+    assert _step_reader(PlannerReference)(serialize_message(plan), {}) == (None, 7)
+    assert _step_reader(Clock)(b"", {"publication_sequence_number": 5, "publisher_gid": b"x"})[1] == 5
+    losses = Losses()
+    for n in (0, 1, 2, 5, 6, 6, 4, 10):  # 3, 4 then 7, 8, 9 missing; a repeat and a late one are no loss
+        losses.add(None, n)
+    assert (losses.received, losses.lost) == (8, 5)
+
+
+def test_echo_shortens_long_arrays_unless_asked_and_picks_fields() -> None:
+    import yaml
+    from fxts_msgs.msg import PlannerReference
+
+    from fxts_bag.inspect_cli import TRUNCATE_LENGTH, _yaml, field_path
+
+    plan = PlannerReference(period=3, plan_z=[float(k) for k in range(44)], reason="x" * 40)
+    plan.z_target = [1.0, 2.0, 3.0, 4.0]
+    short = yaml.safe_load(_yaml(plan))
+    assert short["plan_z"] == [float(k) for k in range(TRUNCATE_LENGTH)] + ["..."]  # as ros2 topic echo cuts
+    assert short["reason"] == "x" * TRUNCATE_LENGTH + "..." and short["z_target"] == [1.0, 2.0, 3.0, 4.0]
+    assert yaml.safe_load(_yaml(plan, length=None))["plan_z"] == [float(k) for k in range(44)]
+    assert yaml.safe_load(_yaml(plan, field=field_path(PlannerReference, "z_target"))) == [1.0, 2.0, 3.0, 4.0]
+    assert _yaml(plan, field=field_path(PlannerReference, "header.stamp.sec")) == "0"
+    assert _yaml(plan, field=field_path(PlannerReference, "period")) == "3"
+    with pytest.raises(ValueError, match=r"PlannerReference has no field 'z_targt' \(did you mean 'z_target'\?\)"):
+        field_path(PlannerReference, "z_targt")
+    with pytest.raises(ValueError, match=r"header.stamp has no field 'secs' \(did you mean 'sec'\?\)"):
+        field_path(PlannerReference, "header.stamp.secs")
+
+
+def test_echo_field_on_a_live_topic_and_an_unknown_field_is_exit_2(history_pub, domain_id) -> None:
+    cp = _tool(domain_id, "echo", "/segway/state", "--field", "step", "--count", "2", "--timeout", "60",
+               "--domain-id", domain_id)
+    assert cp.returncode == 0, cp.stderr
+    values = [line for line in cp.stdout.splitlines() if line != "---"]
+    assert len(values) == 2 and all(v.isdigit() and int(v) >= STORED for v in values), cp.stdout
+    bad = _tool(domain_id, "echo", "/segway/state", "--field", "stpe", "--timeout", "60", "--domain-id", domain_id)
+    assert bad.returncode == 2, (bad.stdout, bad.stderr)
+    assert bad.stderr.strip().splitlines()[-1].startswith(
+        "launch.py echo: --field 'stpe': SegwayState has no field 'stpe' (did you mean 'step'?)"), bad.stderr
+
+
+def test_param_list_get_describe_of_a_live_node(procs, domain_id) -> None:
+    node = procs.start([PY, LAUNCH, "node", "fxts_controller", "--manual", "--domain-id", domain_id, "--ros-args",
+                        "-p", "c:=1e-2", "-p", "d:=0.5"], domain_id=domain_id)
+    first = node.stdout.readline()
+    assert "waits unconfigured for a lifecycle manager" in first, first
+    listed = _tool(domain_id, "param", "list", "fxts_controller", "--timeout", "60", "--domain-id", domain_id)
+    assert listed.returncode == 0, listed.stderr
+    names = [line.strip() for line in listed.stdout.splitlines()[1:]]
+    assert listed.stdout.startswith("/fxts_controller:\n") and {"c", "d", "mode", "w_delta", "autostart"} <= set(names)
+    got = _tool(domain_id, "param", "get", "/fxts_controller", "c", "--domain-id", domain_id)
+    assert (got.returncode, got.stdout) == (0, "Double value is: 0.01\n"), got.stderr
+    desc = _tool(domain_id, "param", "describe", "fxts_controller", "c", "--domain-id", domain_id)
+    assert desc.returncode == 0, desc.stderr
+    assert desc.stdout.splitlines()[:3] == ["Parameter name: c", "  Type: double",
+                                            "  Description: Radius of C_i: the target set around z_i."], desc.stdout
+    assert "    Additional constraints: read at configure" in desc.stdout
+    typo = _tool(domain_id, "param", "get", "fxts_controller", "mdoe", "--domain-id", domain_id)
+    assert typo.returncode == 2 and "has no parameter 'mdoe' (did you mean 'mode'?)" in typo.stderr, typo.stderr
+    gone = _tool(domain_id, "param", "list", "fxts_controler", "--timeout", "3", "--domain-id", domain_id)
+    assert gone.returncode == 1, gone.stderr
+    assert "no node /fxts_controler" in gone.stderr and "did you mean /fxts_controller?" in gone.stderr, gone.stderr

@@ -9,7 +9,6 @@ about ten times faster, so its runs are longer in simulated time to leave room f
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import random
@@ -226,9 +225,9 @@ def test_sigkill_of_the_recorder_is_repaired_and_summarised(tmp_path: Path, comp
     run = LauncherRun(tmp_path, "--duration", str(duration), *options)
     try:
         run.wait_sim(0.15)
-        # What the recorder had written by now (its status file): a lower bound of what it holds
-        # when it dies a moment later.
-        written = json.loads((tmp_path / ".recorder_status.json").read_text())["messages"]
+        # What the recorder had written by now (its status): a lower bound of what it holds when
+        # it dies a moment later.
+        written = run.recorder_status().messages
         os.kill(run.children()["fxts_recorder"], signal.SIGKILL)
         t_kill = time.monotonic()
         code = run.wait(120)
@@ -250,12 +249,16 @@ def test_sigkill_of_the_recorder_is_repaired_and_summarised(tmp_path: Path, comp
     # What was recovered is a gap-free prefix of the plant's states (whole chunks only).
     states = _steps(bag, "/segway/state")
     assert len(states) > 1000 and states == list(range(len(states)))
-    # The loss bound (docs/reliability.md): only the chunk in memory is lost, so of what the
-    # recorder had written before the kill at most one chunk's worth is missing.
+    # The loss bound (docs/reliability.md): the writer streams the chunk it fills as zstd
+    # compresses it, so of what the recorder had written before the kill at most the block zstd
+    # was filling (128 KiB of records) and the file buffer (8 KiB) are missing: well under a chunk.
     recovered = sum(s["messages_recorded"].values())
     per_chunk = _max_chunk_messages(tmp_path / "run.mcap.damaged")
     assert 0 < per_chunk <= 4000, per_chunk  # 256 KiB chunks: about 2,500 messages
-    assert written - recovered <= per_chunk, (written, recovered, per_chunk)
+    with open(bag, "rb") as f:
+        sizes = [len(m.data) + 31 for _s, _c, m in make_reader(f).iter_messages(log_time_order=False)]
+    in_memory = (136 << 10) // (sum(sizes) // len(sizes))  # messages of average size in 136 KiB
+    assert written - recovered <= in_memory < per_chunk, (written, recovered, in_memory, per_chunk)
 
 
 @pytest.mark.parametrize("composition", list(COMPOSITIONS))
@@ -337,5 +340,5 @@ def test_repair_of_a_real_bag_truncated_at_arbitrary_bytes(interrupted, tmp_path
     (tmp_path / "head.mcap").write_bytes(data[:12])
     cp = subprocess.run([PY, str(LAUNCH), "repair", str(tmp_path / "head.mcap")], cwd=ROOT,
                         capture_output=True, text=True, timeout=60)
-    assert cp.returncode == 1 and "not a readable MCAP" in cp.stderr
+    assert cp.returncode == 2 and "not a readable MCAP" in cp.stderr  # invalid input, as replay says
     assert (tmp_path / "head.mcap").read_bytes() == data[:12]  # left as it was

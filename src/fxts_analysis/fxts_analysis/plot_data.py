@@ -1,4 +1,7 @@
-"""What the figures of a run need, read in one pass over its bag and reduced as it is read (ROS-free).
+"""What the figures of a run need, read in one pass over its bag and reduced as it is read (ROS-free);
+and what the figures share: a run as they show it (:class:`Shown`), its targets and boundary
+states, the guarantee classes' colours (imported by :mod:`fxts_analysis.plots` and
+:mod:`fxts_analysis.plots_states`; the second imports nothing of the first).
 
 A figure a few hundred pixels wide does not need 600,000 points a second of simulation: each
 series is cut into as many buckets of time as the figure has pixel columns (or more), and each
@@ -14,13 +17,19 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from fxts_analysis import bagread
 
-__all__ = ["Envelope", "PlotData", "read", "zoom_periods"]
+if TYPE_CHECKING:
+    from fxts_analysis.scenarios import Numbers
+
+__all__ = ["CLASS_COLOURS", "Envelope", "PlotData", "Shown", "boundary_state", "read", "targets", "zoom_periods"]
+
+CLASS_COLOURS = {"guaranteed": "tab:green", "observed": "gold", "violated": "tab:red"}
+"""The guarantee classes' colours in every figure."""
 
 NS_PER_S = 1_000_000_000
 BUCKETS = 2400
@@ -236,12 +245,28 @@ def read(bag: str | Path, summary: dict[str, Any], *, namespace: str = "/",
     return data
 
 
-def targets(data: PlotData, period_s: float) -> list[tuple[int, float, np.ndarray]]:
+@dataclass
+class Shown:
+    """One run as the figures show it: its data, its summary, a label and a colour."""
+
+    data: PlotData
+    numbers: Numbers
+    summary: dict[str, Any]
+    label: str = ""
+    color: str = "tab:blue"
+
+
+def targets(data: PlotData, numbers: Numbers) -> list[tuple[int, float, np.ndarray]]:
     """``(i, iT, z_i)`` for every period whose target is known (z_i from the plan made at (i-1)T)."""
     out = []
     for period, ref in sorted(data.references.items()):
         i = period + 1
-        t = i * period_s
+        t = i * numbers.period_s
         if t <= data.t_end + 1e-12:
             out.append((i, t, np.asarray(ref["z_target"], dtype=float)))
     return out
+
+
+def boundary_state(data: PlotData, i: int) -> np.ndarray | None:
+    """``x(iT)`` (None when it is not in the run)."""
+    return data.boundary.get(i)

@@ -16,7 +16,6 @@ extremes, not every point.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,35 +28,13 @@ from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullLocator  # noqa: E402
 
 from fxts_analysis import plot_data  # noqa: E402
-from fxts_analysis.plot_data import PlotData, zoom_periods  # noqa: E402
+from fxts_analysis.plot_data import CLASS_COLOURS, PlotData, Shown, boundary_state, targets, zoom_periods  # noqa: E402
+from fxts_analysis.plots_states import guarantee_figure, periods_axis, states_figure  # noqa: E402
 from fxts_analysis.report import first_infeasible_text, verdict_text  # noqa: E402
 from fxts_analysis.scenarios import Numbers  # noqa: E402
 
-CLASS_COLOURS = {"guaranteed": "tab:green", "observed": "gold", "violated": "tab:red"}
-"""The guarantee classes' colours in every figure."""
 MAX_CIRCLES = 60
 """At most this many targets get their circles in the p-θ plane (evenly spread; the zoom has its own)."""
-
-
-@dataclass
-class Shown:
-    """One run as the figures show it: its data, its summary, a label and a colour."""
-
-    data: PlotData
-    numbers: Numbers
-    summary: dict[str, Any]
-    label: str = ""
-    color: str = "tab:blue"
-
-
-def targets(data: PlotData, numbers: Numbers) -> list[tuple[int, float, np.ndarray]]:
-    """``(i, iT, z_i)`` for every period whose target is known (z_i from the plan made at (i-1)T)."""
-    return plot_data.targets(data, numbers.period_s)
-
-
-def boundary_state(data: PlotData, i: int) -> np.ndarray | None:
-    """``x(iT)`` (None when it is not in the run)."""
-    return data.boundary.get(i)
 
 
 def deciding_period(*summaries: dict[str, Any]) -> int | None:
@@ -340,8 +317,6 @@ def zoom_roles(*summaries: dict[str, Any]) -> list[tuple[int, str]]:
 
 def run_plots(data: PlotData, numbers: Numbers, out: Path, summary: dict[str, Any]) -> list[Path]:
     """Write fig2.png, fig3.png, states.png, periods.png and guarantee.png into ``out``; return their paths."""
-    from fxts_analysis.plots_states import guarantee_figure, periods_axis, states_figure  # noqa: PLC0415
-
     shown = [Shown(data, numbers, summary)]
     head = (f"{numbers.name}: controller {numbers.controller_mode}, {summary.get('mode') or ''}, "
             f"T = {numbers.period_s:g} s, c = {numbers.c:g}, d = {numbers.d:g}").replace(", ,", ",")
@@ -396,8 +371,6 @@ COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:brown")
 def compare(dirs: list[Path], out: Path) -> Path:
     """Several runs (e.g. FxT vs exponential) overlaid on shared axes: the p-θ plane and the zoom
     on the worst period, h_i and the per-period ratio, u."""
-    from fxts_analysis.plots_states import periods_axis  # noqa: PLC0415
-
     summaries = [json.loads((d / "summary.json").read_text()) for d in dirs]
     worst = worst_period(*summaries)
     shown = []

@@ -11,23 +11,19 @@ the theorem's premises that shows which failed in which period, and which failed
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
 
 from fxts_analysis.guarantee import PREMISES, SAMPLED_DATA
-
-if TYPE_CHECKING:
-    from fxts_analysis.plots import Shown
+from fxts_analysis.plot_data import CLASS_COLOURS, Shown, boundary_state, targets
 
 STATES = (("p [m]", 0), ("ṗ [m/s]", 1), ("θ [rad]", 2), ("θ̇ [rad/s]", 3))
 
 
 def states_figure(shown: list[Shown], head: str) -> Any:
     """A figure of the four states over time (one row each, shared t axis)."""
-    from fxts_analysis.plots import boundary_state, targets  # noqa: PLC0415 - plots imports this module
-
     fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
     numbers = shown[0].numbers
     for s in shown:
@@ -103,8 +99,6 @@ def periods_axis(ax: Any, shown: list[Shown]) -> None:
 def guarantee_figure(shown: Shown, head: str) -> Any:
     """The ratio per period coloured by its guarantee class, above a grid of the premises: a cell
     is filled where that premise failed in that period (dark: the one that failed first)."""
-    from fxts_analysis.plots import CLASS_COLOURS  # noqa: PLC0415
-
     periods = [p for p in shown.summary.get("periods", []) if p.get("guarantee")]
     fig, (ax_r, ax_p) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True, gridspec_kw={"height_ratios": [2, 1.6]})
     c = shown.numbers.c

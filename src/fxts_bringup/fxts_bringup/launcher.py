@@ -30,23 +30,24 @@ import os
 import signal
 import sys
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import yaml
 
 from fxts_analysis import scenarios
+from fxts_analysis.progress import Progress, RateWindow
 from fxts_bag.foxglove_bridge import check_port
 from fxts_bringup.bring_up import RunFailed, bring_up, release_remote
-from fxts_bringup.processes import Child, Group, executable, ros_env
-from fxts_analysis.progress import Progress, RateWindow
+from fxts_bringup.processes import Group, ros_env
+from fxts_bringup.run_plan import Plan, Processes
+from fxts_bringup.run_options import CONTAINER_EXE, Options, check_namespace, composition
+from fxts_bringup.recorder_watch import RecorderState, RecorderWatch
 from fxts_bringup.run_outputs import repair_in_place, say, write_outputs, write_summary
-from fxts_bringup.run_options import (
-    COMPOSED, CONTAINER_EXE, NODE_EXES, NODES, STOP_ORDER, Options, check_namespace, composition,
-)
 from fxts_bringup.rundir import prepare_output_dir
-from fxts_ros.domain import EPHEMERAL_PORT_IDS, check_domain_id, reserve_domain_id
+from fxts_ros.domain import EPHEMERAL_PORT_IDS, DomainInUse, check_domain_id, reserve_domain_id
+from fxts_ros.graph import GRAPH, Graph
+from fxts_ros.stop import StopSignals
+from fxts_ros.workspace import node_executable
 
 RECORDER_READY_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 15.0
@@ -56,72 +57,6 @@ RECORDER_CHUNK_BYTES = 256 << 10
 INTERRUPTED = "interrupted"
 
 
-@dataclass(frozen=True)
-class Plan:
-    """A validated run: its scenario, its processes and every path it will write."""
-
-    scenario: scenarios.Scenario
-    numbers: scenarios.Numbers
-    processes: dict[str, list[str]]
-    """``{process name: node names}``, in start order."""
-    argv: dict[str, list[str]]
-    """The command line of each process."""
-    out: Path
-    bag: Path
-    params: Path
-    status_path: Path
-    timeout_s: float
-    namespace: str = "/"
-    remote: tuple[str, ...] = ()
-    """Nodes on other hosts (see :attr:`Options.remote`)."""
-
-
-@dataclass
-class Graph:
-    """The started processes by name, and which one hosts each node."""
-
-    processes: dict[str, Child] = field(default_factory=dict)
-    host: dict[str, str] = field(default_factory=dict)
-    """``{node name: process name}``."""
-    started_at: float = 0.0
-    """``time.monotonic()`` just before the nodes were started (the run's wall time counts from it)."""
-    manager: Any = None
-    """The lifecycle manager, kept while nodes on other hosts must be released at the end."""
-
-    def of(self, node: str) -> Child:
-        return self.processes[self.host[node]]
-
-    @property
-    def plant(self) -> Child:
-        return self.of("segway_sim")
-
-
-class StopSignals:
-    """SIGINT/SIGTERM set :attr:`raised` instead of raising, so the run stops in order; the
-    previous handlers come back on exit."""
-
-    def __init__(self) -> None:
-        self.raised = False
-        self._old: dict[int, Any] = {}
-
-    def _on_signal(self, _signum: int, _frame: object) -> None:
-        self.raised = True
-
-    def __enter__(self) -> StopSignals:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._old[sig] = signal.signal(sig, self._on_signal)
-        return self
-
-    def __exit__(self, *_exc: object) -> None:
-        for sig, handler in self._old.items():
-            signal.signal(sig, handler)
-
-
-def _read_status(path: Path) -> dict[str, Any] | None:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
 
 
 def run(opts: Options) -> int:
@@ -140,7 +75,10 @@ def run(opts: Options) -> int:
             note = {"out": str(plan.out.resolve()), "scenario": plan.scenario.name, "pid": os.getpid(),
                     "started": time.time(), "namespace": opts.namespace}
             domain_id = stack.enter_context(reserve_domain_id(opts.domain_id, note=note, namespace=opts.namespace))
-        except (RuntimeError, ValueError) as exc:
+        except (DomainInUse, ValueError) as exc:  # the id asked for: the user's input
+            print(f"launch.py: {exc}", file=sys.stderr)
+            return 2
+        except RuntimeError as exc:  # no free id at all
             print(f"launch.py: {exc}", file=sys.stderr)
             return 1
         stop = stack.enter_context(StopSignals())
@@ -158,21 +96,21 @@ def run(opts: Options) -> int:
             # signal handlers and the domain id are given back.
             group = stack.enter_context(Group())
             env = ros_env(domain_id, discovery=opts.discovery, peers=opts.peers)
-            graph = _start(group, plan, env=env, stop=stop)
+            procs = _start(group, plan, env=env, stop=stop)
             if plan.remote:
                 say(f"{', '.join(plan.remote)} joined from another host")
             _say_live_view(plan)
             try:
-                failure = _monitor(graph, plan, stop=stop, quiet=opts.quiet)
+                failure = _monitor(procs, plan, stop=stop, quiet=opts.quiet)
                 if failure is not None:
                     say(f"stopping the run: {failure}")
             finally:
-                wall_time_s = time.monotonic() - graph.started_at
-                released = release_remote(graph, plan)
-                failure = _stop(graph, failure=failure or released)
+                wall_time_s = time.monotonic() - procs.started_at
+                released = release_remote(procs, plan)
+                failure = _stop(procs, plan.graph, failure=failure or released)
         except RunFailed as exc:
             failure = str(exc)
-    return _report(plan, failure=failure, interrupted=stop.raised, wall_time_s=wall_time_s, plots=opts.plots)
+    return _report(plan, failure=failure, interrupted=stop.requested, wall_time_s=wall_time_s, plots=opts.plots)
 
 
 def _prepare(opts: Options) -> Plan:
@@ -181,10 +119,10 @@ def _prepare(opts: Options) -> Plan:
     Raises ScenarioError, FileNotFoundError (an entry point is not installed) or ValueError.
     """
     scenario = scenarios.load(opts.scenario, overrides=opts.overrides, duration_s=opts.duration_s,
-                              mode=opts.mode)
+                              mode=opts.mode, graph=opts.graph)
     processes = composition(opts)
     for role, target in opts.components.items():
-        _check_component(role, target, remote=opts.remote)
+        _check_component(role, target, remote=opts.remote, graph=opts.graph)
     if opts.domain_id is not None:
         check_domain_id(opts.domain_id)
     check_namespace(opts.namespace)
@@ -200,8 +138,6 @@ def _prepare(opts: Options) -> Plan:
     prepare_output_dir(out, force=opts.force)
     bag = out / "run.mcap"
     params = out / "params.yaml"
-    status_path = out / ".recorder_status.json"
-    status_path.unlink(missing_ok=True)
     params.write_text(f"# generated by launch.py from {scenario.source}\n" + scenario.params_yaml())
     ns = opts.namespace
     node_params = params
@@ -211,168 +147,180 @@ def _prepare(opts: Options) -> Plan:
     # The recorder's own parameters go in a file of their own: params.yaml stays a scenario that
     # ``--scenario DIR/params.yaml`` runs again.
     recorder_params = out / "recorder.yaml"
-    recorder_key = "fxts_recorder" if ns == "/" else f"{ns}/fxts_recorder"
-    recorder: dict[str, Any] = {"out": str(bag), "status_file": str(status_path), "chunk_size": RECORDER_CHUNK_BYTES}
+    recorder_name = opts.graph.recorder.name  # type: ignore[union-attr]
+    recorder_key = recorder_name if ns == "/" else f"{ns}/{recorder_name}"
+    recorder: dict[str, Any] = {"out": str(bag), "chunk_size": RECORDER_CHUNK_BYTES}
     if opts.remote:  # their final diagnostics come when the launcher releases them, at the end
         recorder["expect_final"] = [f"{ns.rstrip('/')}/{n}" for n in opts.remote]
     if opts.foxglove is not None:  # the recorder serves the live view (fxts_bag.foxglove_bridge)
         recorder |= {"foxglove_port": opts.foxglove, "foxglove_max_hz": float(opts.foxglove_max_hz)}
+    if opts.record_guests:
+        recorder["record_guests"] = True
     recorder_params.write_text(yaml.safe_dump({recorder_key: {"ros__parameters": recorder}}, sort_keys=False))
+    graph = opts.graph
+    for role, target in opts.components.items():
+        graph = graph.replaced(role, component=target)
     argv: dict[str, list[str]] = {}
+    whole = len(processes) == 1 and not opts.remote
     for name, nodes in processes.items():
-        if len(nodes) == 1 and nodes[0] not in opts.components:
-            cmd = [str(executable(*NODE_EXES[nodes[0]]))]
+        role = graph[nodes[0]]
+        if len(nodes) == 1 and role.component == opts.graph[role.name].component and role.package and role.executable:
+            cmd = [str(node_executable(role.package, role.executable))]  # the node's own entry point
         else:
-            cmd = [str(executable(*CONTAINER_EXE))]
-            cmd += [f"{n}={opts.components[n]}" if n in opts.components else n for n in nodes]
+            cmd = [str(node_executable(*CONTAINER_EXE)), *(["--whole-graph"] if whole else [])]
+            # Named with its class where it is not the default graph's: the container then hosts it.
+            cmd += [n if n in GRAPH and graph[n].component == GRAPH[n].component else f"{n}={graph[n].component}"
+                    for n in nodes]
         remap = ["-r", f"__ns:={ns}"] if ns != "/" else []
         argv[name] = [*cmd, "--ros-args", *remap, "--params-file", str(node_params),
                       "--params-file", str(recorder_params)]
     timeout_s = opts.timeout_s if opts.timeout_s is not None else 60.0 + 60.0 * scenario.duration_s
     return Plan(scenario=scenario, numbers=scenario.numbers(), processes=processes, argv=argv, out=out, bag=bag,
-                 params=params, status_path=status_path, timeout_s=timeout_s, namespace=opts.namespace,
-                 remote=tuple(opts.remote))
+                 params=params, status=RecorderWatch(namespace=opts.namespace), timeout_s=timeout_s,
+                 namespace=opts.namespace, remote=tuple(opts.remote), graph=graph)
 
 
-def _check_component(role: str, target: str, *, remote: list[str]) -> None:
+def _check_component(role: str, target: str, *, remote: list[str], graph: Graph) -> None:
     """Raise ValueError (one line) unless ``--component role=target`` can be hosted in this run."""
     from fxts_bringup.container_main import load  # noqa: PLC0415 - imports rclpy
-    from fxts_bringup.lifecycle_manager import MANAGED  # noqa: PLC0415
     from fxts_ros.managed import ManagedComponent  # noqa: PLC0415
 
     if role in remote:
         msg = f"--component {role}=...: --remote puts {role} on another host"
         raise ValueError(msg)
     _role, cls = load(f"{role}={target}")  # SpecError (a ValueError) names what cannot be hosted
-    if role in MANAGED and not issubclass(cls, ManagedComponent):
+    if role in graph.managed and not issubclass(cls, ManagedComponent):
         msg = (f"--component {role}={target}: {role} is a managed node (the run configures and activates it): "
                "subclass fxts_ros.managed.ManagedComponent, not Component")
         raise ValueError(msg)
 
 
-def _start(group: Group, plan: Plan, *, env: dict[str, str], stop: StopSignals) -> Graph:
+def _start(group: Group, plan: Plan, *, env: dict[str, str], stop: StopSignals) -> Processes:
     """The recorder's process, then (once it is ready) the others. Raises RunFailed."""
     logs = plan.out / "logs"
-    graph = Graph(host={n: p for p, nodes in plan.processes.items() for n in nodes})
-    first = graph.host["fxts_recorder"]
-    recorder = graph.processes[first] = group.start(first, plan.argv[first], env=env, log_dir=logs)
-    deadline = time.monotonic() + RECORDER_READY_TIMEOUT_S
-    while (_read_status(plan.status_path) or {}).get("state") not in ("ready", "recording", "done"):
+    procs = Processes(host={n: p for p, nodes in plan.processes.items() for n in nodes},
+                      plant_name=plan.graph.plant.name)
+    first = procs.host[plan.graph.recorder.name]  # type: ignore[union-attr]
+    # Subscribed before the recorder exists: its READY (and everything after) reaches the launcher.
+    plan.status.connect(int(env["ROS_DOMAIN_ID"]), env=env)
+    recorder = procs.processes[first] = group.start(first, plan.argv[first], env=env, log_dir=logs)
+    ready = plan.status.wait_for(lambda st: st.state in ("ready", "recording", "done"), RECORDER_READY_TIMEOUT_S,
+                                 alive=lambda: "stopped" if recorder.returncode is not None or stop.requested else None)
+    if ready is None:
         if recorder.returncode is not None:
             msg = (f"{first} exited with code {recorder.returncode} before the recorder was ready "
                    f"(see {recorder.log_path}): {recorder.tail(1)}")
             raise RunFailed(msg)
-        if time.monotonic() > deadline or stop.raised:
-            msg = f"the recorder was not ready within {RECORDER_READY_TIMEOUT_S:g} s"
-            raise RunFailed(msg)
-        time.sleep(0.02)
-    graph.started_at = time.monotonic()
+        msg = f"the recorder was not ready within {RECORDER_READY_TIMEOUT_S:g} s"
+        raise RunFailed(msg)
+    procs.started_at = time.monotonic()
     for name in plan.processes:  # in start order (composition() orders them by their first node)
         if name != first:
-            graph.processes[name] = group.start(name, plan.argv[name], env=env, log_dir=logs)
-    bring_up(graph, plan, env=env, stop=stop)
-    return graph
+            procs.processes[name] = group.start(name, plan.argv[name], env=env, log_dir=logs)
+    bring_up(procs, plan, env=env, stop=stop)
+    return procs
 
 
 def _say_live_view(plan: Plan) -> None:
     """Where the recorder serves the live view, and how to open it (once it is ready)."""
-    live = (_read_status(plan.status_path) or {}).get("live_view")
+    st = plan.status.latest()
+    live = None if st is None else st.live_view
     if live:
         say(f"live view: {live} (Foxglove WebSocket, this machine only)")
         say(f"  in the Foxglove app: Open connection -> Foxglove WebSocket -> {live}; the paper's views: "
             "Layouts -> Import from file -> docs/foxglove/fxts_layout.json")
 
 
-def _monitor(graph: Graph, plan: Plan, *, stop: StopSignals, quiet: bool) -> str | None:
+def _monitor(procs: Processes, plan: Plan, *, stop: StopSignals, quiet: bool) -> str | None:
     """Wait for the plant to finish, showing progress (:mod:`fxts_analysis.progress`: a bar on a
     terminal, a line a second elsewhere). Returns a failure or None."""
 
     with Progress(plan.scenario.duration_s, label="t", unit="s sim", count_text=lambda v: f"{v:.3f}",
                   total_text=f"{plan.scenario.duration_s:g}", prefix="[launch] ") as progress:
-        return _watch(graph, plan, stop=stop, progress=None if quiet else progress)
+        return _watch(procs, plan, stop=stop, progress=None if quiet else progress)
 
 
 STATUS_POLL_S = 0.2
-"""How often the recorder's status file is read for the progress and the plant's end (the
-recorder rewrites it every 0.1 s)."""
+"""How often the recorder's newest status is taken for the progress and the plant's end (it
+publishes one every 0.1 s)."""
 
 
-def _show(progress: Any, st: dict[str, Any], waited_s: float, rate: RateWindow, now: float) -> None:
+def _show(progress: Any, st: RecorderState | None, waited_s: float, rate: RateWindow) -> None:
     """The progress as the recorder's status ``st`` tells it."""
-    clock_ns = st.get("clock_ns")
-    if clock_ns is None:
+    clock_ns = None if st is None else st.clock_ns
+    if st is None or clock_ns is None:
         if waited_s >= 1.0:  # said once, and only when the wait is noticeable
             progress.waiting("waiting for the graph to connect")
         return
     sim = clock_ns / 1e9
-    # Timed by the recorder's own clock at the write (it rewrites the file every 0.1 s; timing by
-    # when we read it would add up to a poll's jitter to each sample). Its last write comes after
-    # the shutdown, which is not the loop's speed.
-    recording = st.get("state") == "recording"
-    rtf = rate.add(float(st.get("wall_elapsed_s", now)), sim) if recording else rate.rate()
+    # Timed by the recorder's own clock when it made the status (timing by when we take it would
+    # add a poll's jitter to each sample). Its last ones come after the shutdown, which is not the
+    # loop's speed.
+    rtf = rate.add(st.elapsed_s, sim) if st.state == "recording" else rate.rate()
     progress.update(sim, f"real-time factor {'…' if rtf is None else f'{rtf:.2f}'}, "
-                         f"{st.get('messages', 0):,} messages recorded")
+                         f"{st.messages:,} messages recorded")
 
 
-def _watch(graph: Graph, plan: Plan, *, stop: StopSignals, progress: Any) -> str | None:
-    plant = graph.plant
+def _watch(procs: Processes, plan: Plan, *, stop: StopSignals, progress: Any) -> str | None:
+    plant = procs.plant
     t0 = time.monotonic()
     next_poll = t0 + STATUS_POLL_S
     rate = RateWindow()
-    plant_name = f"{plan.namespace.rstrip('/')}/segway_sim"
+    plant_name = f"{plan.namespace.rstrip('/')}/{procs.plant_name}"
     while True:
         code = plant.returncode
         if code is not None:
             if code == 0:
                 return None
-            return f"{graph.host['segway_sim']} exited with code {code} (see {plant.log_path}): {plant.tail(1)}"
-        for name, child in graph.processes.items():
+            return f"{procs.host[procs.plant_name]} exited with code {code} (see {plant.log_path}): {plant.tail(1)}"
+        for name, child in procs.processes.items():
             if child is not plant and child.returncode is not None:
                 return (f"{name} exited with code {child.returncode} while the run was going "
                         f"(see {child.log_path}): {child.tail(1)}")
         now = time.monotonic()
-        if stop.raised:
+        if stop.requested:
             return "interrupted (SIGINT/SIGTERM); the recording up to now was kept"
         if now - t0 > plan.timeout_s:
             return f"the run did not finish within {plan.timeout_s:g} s of wall time (--timeout)"
-        if (progress is not None or graph.manager is not None) and now >= next_poll:
+        if (progress is not None or procs.manager is not None) and now >= next_poll:
             next_poll = now + STATUS_POLL_S
-            st = _read_status(plan.status_path) or {}
-            if graph.manager is not None and plant_name in st.get("final", ()):
+            st = plan.status.latest()
+            if procs.manager is not None and st is not None and plant_name in st.final:
                 # The plant has finished: the nodes on other hosts are released now, so that the
                 # recorder (which may be finishing in the plant's process) gets their final counts.
-                problem = release_remote(graph, plan)
+                problem = release_remote(procs, plan)
                 if problem is not None:
                     return problem
             if progress is not None:
-                _show(progress, st, now - t0, rate, now)
+                _show(progress, st, now - t0, rate)
         time.sleep(0.05)
 
 
-def _stop(graph: Graph, *, failure: str | None) -> str | None:
+def _stop(procs: Processes, graph: Graph, *, failure: str | None) -> str | None:
     """SIGINT to every process still running, the recorder's last (it drains and finalises).
 
     Returns ``failure``, or the first shutdown problem when there was none.
     """
     order: list[str] = []
-    for node in STOP_ORDER:
-        name = graph.host.get(node)
+    for node in graph.stop_order:
+        name = procs.host.get(node)
         if name is not None and name not in order:
             order.append(name)
-    recorder = order.pop(order.index(graph.host["fxts_recorder"]))
+    recorder = order.pop(order.index(procs.host[graph.recorder.name]))  # type: ignore[union-attr]
     for name in order:
-        graph.processes[name].signal(signal.SIGINT)
+        procs.processes[name].signal(signal.SIGINT)
     # A plant alone in its process exits 1 after its own failure, which _monitor reported already.
-    plant_alone = [n for n, p in graph.host.items() if p == graph.host["segway_sim"]] == ["segway_sim"]
+    plant = procs.plant_name
+    plant_alone = [n for n, p in procs.host.items() if p == procs.host[plant]] == [plant]
     for name in [*order, recorder]:
-        child = graph.processes[name]
+        child = procs.processes[name]
         timeout_s = RECORDER_STOP_TIMEOUT_S if name == recorder else STOP_TIMEOUT_S
         code = child.stop(timeout_s)
         if failure is not None:
             continue
         if child.killed:
             failure = f"{name} did not stop within {timeout_s:g} s of SIGINT and was killed"
-        elif code not in (0, -signal.SIGINT) and not (plant_alone and child is graph.plant):
+        elif code not in (0, -signal.SIGINT) and not (plant_alone and child is procs.plant):
             failure = f"{name} exited with code {code} at shutdown (see {child.log_path}): {child.tail(1)}"
     return failure
 
@@ -380,20 +328,26 @@ def _stop(graph: Graph, *, failure: str | None) -> str | None:
 def _report(plan: Plan, *, failure: str | None, interrupted: bool, wall_time_s: float, plots: bool) -> int:
     """Finalise (or repair) the recording, write the summary and plots; the exit code of the run."""
     bag = plan.bag
-    rec_status = _read_status(plan.status_path) or {}
+    rec_status = plan.status.latest()
+    plan.status.close()
+    done = rec_status is not None and rec_status.state == "done"
     aborted = None if failure is None else (INTERRUPTED if interrupted else failure)
-    finalised = bag.exists() and rec_status.get("state") == "done"
+    finalised = bag.exists() and done
     if bag.exists() and not finalised:
         finalised = repair_in_place(bag)
         if failure is None:
             failure = aborted = f"the recorder did not finalise {bag} (repaired: {finalised})"
     if finalised:
-        if rec_status.get("state") == "done":
-            say(f"recorded {rec_status.get('messages', 0)} messages on "
-                f"{len(rec_status.get('counts', {}))} topics")
+        if done:
+            say(f"recorded {rec_status.messages} messages on {len(rec_status.counts)} topics")
         try:
-            write_outputs(bag, plan.out, plan.numbers, wall_time_s=wall_time_s, plots=plots and aborted is None,
+            # A run that stopped early gets its figures and report too, for what it has (marked partial).
+            write_outputs(bag, plan.out, plan.numbers, wall_time_s=wall_time_s, plots=plots,
                           aborted=aborted, composition=plan.processes, namespace=plan.namespace)
+        except KeyboardInterrupt:  # Ctrl-C again while the figures were drawn
+            print(f"launch.py: interrupted again while writing the outputs: `launch.py report {plan.out}` makes "
+                  "the report and figures", file=sys.stderr)
+            return 130
         except Exception as exc:  # noqa: BLE001 - a broken summary must not hide the run's outcome
             if failure is None:
                 failure = aborted = f"the summary of {bag} failed: {type(exc).__name__}: {exc}"
@@ -403,6 +357,20 @@ def _report(plan: Plan, *, failure: str | None, interrupted: bool, wall_time_s: 
             failure = aborted = f"the recorder did not finalise {bag}"
         write_summary(plan.out, {"aborted": aborted, "summary_error": f"no readable recording at {bag}"})
     if failure is not None:
-        print(f"launch.py: run failed: {failure}", file=sys.stderr)
+        if interrupted:
+            print(f"launch.py: run {_stopped_text(plan)} (SIGINT/SIGTERM); what {plan.out} holds covers the "
+                  "partial run", file=sys.stderr)
+        else:
+            print(f"launch.py: run failed: {failure}", file=sys.stderr)
         return 130 if interrupted else 1
     return 0
+
+
+def _stopped_text(plan: Plan) -> str:
+    """``interrupted at t = 1.2 s of 5 s simulated`` from the summary just written."""
+    try:
+        summary = json.loads((plan.out / "summary.json").read_text())
+    except (OSError, ValueError):
+        summary = {}
+    at = summary.get("stopped_at_s")
+    return "interrupted" + ("" if at is None else f" at t = {at:.4g} s of {plan.scenario.duration_s:g} s simulated")
