@@ -163,13 +163,52 @@ def test_a_channel_not_in_the_fixed_layout_and_a_chunk_without_index_are_read_on
     assert summary.summarize(path, NUM, premises=PREM, wall_time_s=1.0) == want
 
 
-def test_the_schema_check_knows_the_three_layouts() -> None:
+def test_the_layouts_come_from_the_bags_own_schemas() -> None:
     from fxts_bag import msgdefs
 
-    for name in bagread.LAYOUTS:
-        assert bagread.fixed_layout(name, msgdefs.schema_text(name)) is not None, name
-    text = msgdefs.schema_text("fxts_msgs/msg/SegwayState").replace("float64 omega", "float32 omega")
-    assert bagread.fixed_layout("fxts_msgs/msg/SegwayState", text) is None
+    for name, first in (("fxts_msgs/msg/SegwayState", ("uint64", "step")),
+                        ("fxts_msgs/msg/VoltageCommand", ("uint64", "step")),
+                        ("fxts_msgs/msg/ControllerStatus", ("uint64", "step"))):
+        layout = bagread.fixed_layout(name, msgdefs.schema_text(name))
+        assert layout is not None and layout[0] == first, name
+    assert bagread.fixed_layout("fxts_msgs/msg/ControllerStatus", msgdefs.schema_text(
+        "fxts_msgs/msg/ControllerStatus"))[-2:] == (("uint8", "qp_status"), ("float64", "solve_time_s"))
+    # A string or an array after the header: not a fixed layout (decoded one by one).
+    for name in ("fxts_msgs/msg/PlannerReference", "diagnostic_msgs/msg/DiagnosticArray"):
+        assert bagread.fixed_layout(name, msgdefs.schema_text(name)) is None
+
+
+def test_another_version_of_a_message_is_read_by_its_own_schema(tmp_path: Path) -> None:
+    """A bag whose SegwayState has one field fewer (no u_applied, no lockstep): read in bulk by its
+    schema, the same states as the generic decoder gives."""
+    from mcap.writer import Writer
+
+    schema = ("std_msgs/Header header\nuint64 step\nfloat64 p\nfloat64 v\nfloat64 theta\nfloat64 omega\n"
+              + "=" * 80 + "\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+              + "=" * 80 + "\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n")
+    path = tmp_path / "old.mcap"
+    import struct as st
+
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema("fxts_msgs/msg/SegwayState", "ros2msg", schema.encode())
+        cid = w.register_channel("/segway/state", "cdr", sid, {})
+        for k in range(50):
+            body = st.pack("<4siII", b"\x00\x01\x00\x00", 0, k * 1000, 10) + b"base_link\x00" + b"\x00" * 2
+            body += st.pack("<Qdddd", k, 0.1 * k, -0.2 * k, 0.01 * k, 1.0)
+            w.add_message(cid, log_time=k, publish_time=k, data=body)
+        w.finish()
+    index = bagread.open_index(path)
+    assert bagread.fixed_layout(index.channels[cid].type_name, index.channels[cid].schema) is not None
+    (batch,) = list(bagread.iter_batches(index, ["/segway/state"]))
+    fixed = batch.fixed["/segway/state"]
+    np.testing.assert_array_equal(fixed["step"], np.arange(50))
+    np.testing.assert_array_equal(fixed["p"], 0.1 * np.arange(50))
+    assert fixed["plant"].all() and np.array_equal(fixed["t_ns"], np.arange(50) * 1000)
+    index.channels[cid].layout = None  # the generic decoder: the same values
+    (slow,) = list(bagread.iter_batches(index, ["/segway/state"]))
+    assert [m.p for _k, m in slow.decoded["/segway/state"]] == list(fixed["p"])
 
 
 def test_a_real_runs_bag_the_node_and_the_launchers_summary_agree(tmp_path: Path) -> None:
@@ -182,8 +221,11 @@ def test_a_real_runs_bag_the_node_and_the_launchers_summary_agree(tmp_path: Path
     numbers = load("paper1", duration_s=0.6).numbers()
     premises = Premises.for_run(out, numbers)
     _none, facts = summary.read_bag(out / "run.mcap", numbers, stats=False)
-    live = summary.summary_from(node_feed(out / "run.mcap", numbers, premises), facts, numbers,
-                                wall_time_s=written["wall_time_s"], composition=written["composition"])
+    from fxts_bringup.run_outputs import mark_partial  # what the launcher adds: whether the run is partial
+
+    live = mark_partial(summary.summary_from(node_feed(out / "run.mcap", numbers, premises), facts, numbers,
+                                             wall_time_s=written["wall_time_s"], composition=written["composition"]),
+                        numbers)
     assert json.dumps(live, sort_keys=True) == json.dumps(written, sort_keys=True)
     assert written["periods_completed"] == 3 and written["late_statuses"] == 0
     assert sum(written["guarantee"]["periods"].values()) == 3

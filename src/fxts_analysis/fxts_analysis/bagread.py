@@ -3,12 +3,13 @@
 It reads only what is needed: the summary section (channels, schemas, statistics, the chunk
 index), then, chunk by chunk, the message index of the wanted channels, and decodes the
 fixed-layout messages of the 10 kHz topics (``SegwayState``, ``VoltageCommand``,
-``ControllerStatus``) with numpy in bulk, every message of a channel at once: their CDR layout is
-plain (XCDR1, little endian, each primitive aligned to its size from the start of the body, a
-string as its ``uint32`` length with the NUL and the bytes), the one :mod:`fxts_ros.cdr` writes and
-rclpy reads. A channel whose schema is not the layout below (another version of the message) and
-the few variable-length messages (plans, diagnostics) are decoded one by one with
-``mcap_ros2``. A chunk without a message index is scanned record by record.
+``ControllerStatus``: a header and fixed-size primitives) with numpy in bulk, every message of a
+channel at once. Their layout is derived from the bag's own schema text (:func:`fixed_layout`),
+not written down here: plain CDR (XCDR1, little endian, each primitive aligned to its size from
+the start of the body, a string as its ``uint32`` length with the NUL and the bytes), what
+:mod:`fxts_ros.cdr` writes and rclpy reads. The few variable-length messages (plans,
+diagnostics) go through :mod:`fxts_analysis.cdr_plain` or, for a schema it does not know,
+``mcap_ros2`` one by one. A chunk without a message index is scanned record by record.
 
 Which messages are the run's, as :mod:`fxts_analysis.summary` has always judged it: a state,
 command or plan with another ``header.frame_id`` than the plant's is outside input (counted,
@@ -31,7 +32,7 @@ from typing import Any
 import numpy as np
 from mcap.reader import make_reader
 
-__all__ = ["BagIndex", "Batch", "PLANT_FRAMES", "iter_batches", "open_index"]
+__all__ = ["BagIndex", "Batch", "PLANT_FRAMES", "fixed_layout", "iter_batches", "open_index"]
 
 NS_PER_S = 1_000_000_000
 DECOMPRESS_THREADS = max(1, min(2, os.cpu_count() or 1))
@@ -40,16 +41,6 @@ PLANT_FRAMES = ("base_link", "")
 """segway_sim's ``header.frame_id`` (the controller and planner copy it); empty for recordings by
 other tools."""
 
-# The fields after ``std_msgs/Header header`` of each fixed-layout type, as its .msg declares them.
-LAYOUTS: dict[str, tuple[tuple[str, str], ...]] = {
-    "fxts_msgs/msg/SegwayState": (("uint64", "step"), ("float64", "p"), ("float64", "v"), ("float64", "theta"),
-                                  ("float64", "omega"), ("float64", "u_applied"), ("bool", "lockstep")),
-    "fxts_msgs/msg/VoltageCommand": (("uint64", "step"), ("float64", "u"), ("float64", "u_l"), ("float64", "u_m")),
-    "fxts_msgs/msg/ControllerStatus": (("uint64", "step"), ("uint32", "period"), ("uint8", "mode"), ("float64", "h"),
-                                       ("float64", "dist_to_target"), ("float64", "slack"), ("float64", "u_l"),
-                                       ("float64", "u_m"), ("float64", "u"), ("uint8", "qp_status"),
-                                       ("float64", "solve_time_s")),
-}
 _PRIMITIVES = {"uint64": "<u8", "int64": "<i8", "float64": "<f8", "uint32": "<u4", "int32": "<i4", "uint8": "u1",
                "bool": "u1", "int8": "i1", "float32": "<f4", "uint16": "<u2", "int16": "<i2"}
 _MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel id, sequence, log time, publish time
@@ -65,30 +56,26 @@ def constants(schema: str, prefix: str) -> dict[int, str]:
     return out
 
 
-def declared_fields(schema: str) -> list[tuple[str, str]]:
-    """``[(type, name)]`` of a ``.msg`` text's own fields (first part; constants and comments out)."""
-    first = schema.split("=" * 80, 1)[0]
-    out = []
-    for line in first.splitlines():
-        line = line.split("#", 1)[0].strip()
-        if not line or "=" in line:
-            continue
-        parts = line.split()
-        if len(parts) >= 2:
-            out.append((parts[0], parts[1]))
-    return out
+_HEADER_FIELDS = [("builtin_interfaces/Time", "stamp"), ("string", "frame_id")]
+_TIME_FIELDS = [("int32", "sec"), ("uint32", "nanosec")]
 
 
 def fixed_layout(type_name: str, schema: str) -> tuple[tuple[str, str], ...] | None:
-    """The fixed layout of ``type_name`` when its schema in the bag is the one we know, else None."""
-    layout = LAYOUTS.get(type_name)
-    if layout is None:
+    """The fields after ``std_msgs/Header header`` when the bag's own schema of ``type_name`` is a
+    header followed by fixed-size primitives only (``SegwayState``, ``VoltageCommand``,
+    ``ControllerStatus``): such a message has one CDR layout per ``frame_id`` length, read from
+    the schema itself; None for anything else (decoded one by one)."""
+    from fxts_analysis.cdr_plain import sections  # noqa: PLC0415
+
+    parts = sections(schema)
+    own = parts.get("", [])
+    if (not own or own[0] not in (("std_msgs/Header", "header"), ("Header", "header"))
+            or parts.get("std_msgs/Header") != _HEADER_FIELDS or parts.get("builtin_interfaces/Time") != _TIME_FIELDS):
         return None
-    have = declared_fields(schema)
-    header = have[0] if have else None
-    if header not in (("std_msgs/Header", "header"), ("Header", "header")) or tuple(have[1:]) != layout:
+    rest = tuple(own[1:])
+    if not rest or any(t not in _PRIMITIVES for t, _n in rest):
         return None
-    return layout
+    return rest
 
 
 def _dtype(layout: Sequence[tuple[str, str]], frame_len: int) -> tuple[np.dtype, int]:
@@ -427,6 +414,9 @@ def _decode_fixed(g: _Gather, at: np.ndarray, layout: tuple[tuple[str, str], ...
         fl = int(view["frame_len"][~mine][0])
     out["t_ns"] = out.pop("sec").astype(np.int64) * NS_PER_S + out.pop("nanosec").astype(np.int64)
     out["plant"] = plant
+    for name in want or ():  # a field this version of the message does not have: NaN (not given)
+        if name not in out:
+            out[name] = np.full(n, np.nan)
     return out
 
 

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from types import SimpleNamespace
 from typing import Any
 
-__all__ = ["first_status_name", "parser_for"]
+__all__ = ["first_status_name", "parser_for", "sections"]
 
 _U32 = struct.Struct("<I")
 _TIME = struct.Struct("<iI")
@@ -117,7 +117,7 @@ def first_status_name(raw: bytes) -> tuple[int, str]:
     return count, r.string()
 
 
-def _sections(schema: str) -> dict[str, list[tuple[str, str]]]:
+def sections(schema: str) -> dict[str, list[tuple[str, str]]]:
     """``{type: [(field type, name)]}`` of a ros2msg schema with its dependencies ('' = the type itself)."""
     out: dict[str, list[tuple[str, str]]] = {}
     name = ""
@@ -164,7 +164,7 @@ def parser_for(type_name: str, schema: str) -> Callable[[bytes, int], SimpleName
     if known is None:
         return None
     want, parse = known
-    have = _sections(schema)
+    have = sections(schema)
     if any(have.get(name) != fields for name, fields in want.items()):
         return None
     return parse
