@@ -20,6 +20,7 @@ offset), so that the accumulator can be fed as the recorder received them.
 
 from __future__ import annotations
 
+import mmap
 import os
 import re
 import struct
@@ -444,9 +445,11 @@ def iter_batches(index: BagIndex, topics: Sequence[str], *, batch_bytes: int = 4
         if size >= batch_bytes:
             plan.append([])
             size = 0
-    # Decompression (zstd lets go of the GIL) runs on worker threads, a batch ahead of the decoding;
-    # the file is read in order on this thread.
+    # Decompression (zstd lets go of the GIL) runs on worker threads, a batch ahead of the decoding.
+    # The file is mapped, not read: the chunks are decompressed from the page cache in place.
     with open(index.path, "rb") as f, ThreadPoolExecutor(max_workers=DECOMPRESS_THREADS) as pool:
+        mapped = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+        whole = memoryview(mapped)
 
         def start(batch: list[tuple[int, Any, set[int]]]) -> tuple[np.ndarray, list[Any]]:
             total = sum(ci.uncompressed_size for _o, ci, holds in batch if holds)
@@ -458,8 +461,7 @@ def iter_batches(index: BagIndex, topics: Sequence[str], *, batch_bytes: int = 4
                 if not holds:
                     jobs.append((ordinal, None, 0))
                     continue
-                f.seek(ci.chunk_start_offset)
-                block = f.read(ci.chunk_length + ci.message_index_length)
+                block = whole[ci.chunk_start_offset:ci.chunk_start_offset + ci.chunk_length + ci.message_index_length]
                 dest = view[base:base + ci.uncompressed_size]
                 jobs.append((ordinal, pool.submit(_prepare, block, ci, holds, dest), base))
                 base += ci.uncompressed_size
