@@ -19,7 +19,7 @@ from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, Volta
 
 from synthetic_bag import bag  # noqa: E402
 
-from fxts_analysis import plots, summary  # noqa: E402
+from fxts_analysis import plot_data, plots, summary  # noqa: E402
 from fxts_analysis.scenarios import Numbers  # noqa: E402
 from fxts_ros.timebase import stamp_from_ns  # noqa: E402
 
@@ -87,7 +87,8 @@ def _line(ax, label: str):
 
 def _shown(path: Path, **kw) -> plots.Shown:
     bag_path = _write(path, **kw)
-    return plots.Shown(summary.load_run(bag_path), NUM, summary.summarize(bag_path, NUM, wall_time_s=3.0))
+    s = summary.summarize(bag_path, NUM, wall_time_s=3.0)
+    return plots.Shown(plot_data.read(bag_path, s), NUM, s)
 
 
 def test_fig2_shows_h_u_u_m_the_bounds_and_the_period_boundaries(tmp_path: Path) -> None:
@@ -115,7 +116,7 @@ def test_fig2_shows_h_u_u_m_the_bounds_and_the_period_boundaries(tmp_path: Path)
 
 def test_the_h_axis_gives_h_above_0_only_its_room_and_its_tick_labels_do_not_overlap(tmp_path: Path) -> None:
     shown = _shown(tmp_path / "run.mcap")
-    shown.run.h = np.linspace(-2.0, NUM.c**2 / 2, shown.run.h.size)  # h reaches its maximum, c²/2, and -2
+    shown.data.h = np.linspace(-2.0, NUM.c**2 / 2, shown.data.h.size)  # h reaches its maximum, c²/2, and -2
     fig, ax = plt.subplots(figsize=(10, 3.5))
     plots.h_axis(ax, [shown])
     fig.canvas.draw()
@@ -134,12 +135,13 @@ def test_the_h_axis_gives_h_above_0_only_its_room_and_its_tick_labels_do_not_ove
 
 def test_fig3_plane_shows_the_trajectory_the_box_and_the_circles_of_each_target(tmp_path: Path) -> None:
     shown = _shown(tmp_path / "run.mcap", theta_at_20=0.01)
-    run = shown.run
+    data = shown.data
     fig, ax = plt.subplots()
     plots.plane_axis(ax, [shown])
     traj = _line(ax, "x(t)")
-    np.testing.assert_allclose(traj.get_xdata(), run.x[:, 0])
-    np.testing.assert_allclose(traj.get_ydata(), run.x[:, 2])
+    assert len(data.t) == STEPS + 1  # a short run is drawn whole
+    np.testing.assert_allclose(traj.get_xdata(), data.x[:, 0])
+    np.testing.assert_allclose(traj.get_ydata(), data.x[:, 2])
     (box,) = [p for p in ax.patches if p.get_label() == "X_T"]
     assert (box.get_x(), box.get_y(), box.get_width(), box.get_height()) == pytest.approx((-10.0, -0.3, 20.0, 0.6))
     # Targets z_1..z_3 (plans of periods 0..2) with circles of radius d and c around (p, theta).
@@ -171,7 +173,7 @@ def test_the_zoom_frames_x_iT_against_C_i_and_magnifies_a_close_call_at_the_edge
     assert plots.deciding_period(shown.summary) == 2
     fig, ax = plt.subplots(figsize=(6, 6))
     plots.zoom_axis(ax, [shown], 2)
-    x, z = shown.run.x[20], np.array(TARGETS[1])
+    x, z = shown.data.boundary[2], np.array(TARGETS[1])
     (lo_p, hi_p), (lo_th, hi_th) = ax.get_xlim(), ax.get_ylim()
     for p, th in ((x[0], x[2]), (z[0], z[2])):
         assert lo_p + NUM.c <= p <= hi_p - NUM.c and lo_th + NUM.c <= th <= hi_th - NUM.c
@@ -200,10 +202,10 @@ def test_the_states_over_time_with_the_planning_instants_and_the_targets(tmp_pat
     for j, ax in enumerate(axes):
         traj = _line(ax, "x(t)")
         np.testing.assert_allclose(traj.get_xdata(), t, atol=1e-12)
-        np.testing.assert_allclose(traj.get_ydata(), shown.run.x[:, j])
+        np.testing.assert_allclose(traj.get_ydata(), shown.data.x[:, j])
         at = _line(ax, "x(iT)")
         np.testing.assert_allclose(at.get_xdata(), [0.1, 0.2, 0.3])
-        np.testing.assert_allclose(at.get_ydata(), shown.run.x[[10, 20, 30], j])
+        np.testing.assert_allclose(at.get_ydata(), shown.data.x[[10, 20, 30], j])
         np.testing.assert_allclose(_line(ax, "z_i (target)").get_ydata(), [z[j] for z in TARGETS.values()])
     plt.close(fig)
 
@@ -223,10 +225,10 @@ def test_the_return_condition_per_period_is_the_verdicts_own_ratio_against_1(tmp
     plt.close(fig)
 
 
-def test_run_plots_write_four_figures(tmp_path: Path) -> None:
+def test_run_plots_write_five_figures(tmp_path: Path) -> None:
     shown = _shown(tmp_path / "run.mcap")
-    files = plots.run_plots(shown.run, NUM, tmp_path, shown.summary)
-    assert [f.name for f in files] == ["fig2.png", "fig3.png", "states.png", "periods.png"]
+    files = plots.run_plots(shown.data, NUM, tmp_path, shown.summary)
+    assert [f.name for f in files] == ["fig2.png", "fig3.png", "states.png", "periods.png", "guarantee.png"]
     for f in files:
         head = f.read_bytes()[:24]
         assert head[:8] == b"\x89PNG\r\n\x1a\n"
@@ -315,3 +317,76 @@ def test_launch_compare_command_line(tmp_path: Path) -> None:
     cp = subprocess.run([PY, str(LAUNCH), "compare", str(dirs[0]), str(tmp_path / "empty")], cwd=ROOT,
                         capture_output=True, text=True, timeout=120)
     assert cp.returncode == 2 and cp.stderr.startswith("launch.py: no summary.json in ") and "empty" in cp.stderr
+
+
+def _zoom_roles_summary(ratios: list[float], in_xt: list[bool] | None = None) -> dict:
+    in_xt = in_xt or [True] * len(ratios)
+    return {"periods": [{"i": k + 1, "dist_to_target": r * NUM.c, "within_c": r <= 1.0, "x_in_XT": ok}
+                        for k, (r, ok) in enumerate(zip(ratios, in_xt))]}
+
+
+def test_the_zoom_shows_the_worst_period_and_the_deciding_one_when_it_is_another() -> None:
+    # Period 1 fails first (1.10 c), period 3 is the worst (1.40 c): two panels, each saying why.
+    assert plots.zoom_roles(_zoom_roles_summary([1.10, 0.9, 1.40])) == [(3, "worst"), (1, "deciding")]
+    assert plots.zoom_roles(_zoom_roles_summary([0.5, 0.9, 0.4])) == [(2, "both")]  # none fails: the worst decides
+    assert plots.zoom_roles(_zoom_roles_summary([0.5, 0.9, 0.4], [True, True, False])) == [(2, "worst"), (3, "deciding")]
+    assert plots.zoom_roles({"periods": []}) == []
+
+
+def test_fig3_zooms_on_both_periods_with_every_line_labelled(tmp_path: Path, monkeypatch) -> None:
+    # x(0.2) 0.25 rad from z_2 fails and is the worst; make period 1 fail first and less.
+    shown = _shown(tmp_path / "run.mcap", theta_at_20=0.2)
+    p1 = shown.summary["periods"][0]
+    p1.update(dist_to_target=1.1 * NUM.c, within_c=False)
+    figures = []
+    monkeypatch.setattr(plots.plt, "close", figures.append)
+    shown = plots.Shown(plot_data.read(tmp_path / "run.mcap", shown.summary), NUM, shown.summary)
+    plots.run_plots(shown.data, NUM, tmp_path, shown.summary)
+    fig3 = next(f for f in figures if any("Zoom" in ax.get_title() for ax in f.get_axes()))
+    zooms = [ax for ax in fig3.get_axes() if ax.get_title().startswith("Zoom")]
+    assert [ax.get_title().split("\n")[0] for ax in zooms] == [
+        "Zoom on period 2 (the worst period: largest ‖x(iT) − z_i‖/c)",
+        "Zoom on period 1 (decides the verdict: the first period to end outside C_i or X_T)"]
+    for ax in zooms:
+        labels = [ln.get_label() for ln in ax.get_lines()]
+        assert labels and all(not lab.startswith("_") for lab in labels), labels
+        legend = {t.get_text() for t in ax.get_legend().get_texts()}
+        assert set(labels) <= legend, (set(labels) - legend)
+    period2 = _line(zooms[0], "x(t), t in [1T, 2.1T]")  # the period's own trajectory, at every step
+    np.testing.assert_allclose(period2.get_xdata(), [p_of(k) if k != 20 else 0.2 for k in range(10, 22)])
+
+
+def test_the_envelope_keeps_every_columns_extremes_and_the_window_every_step() -> None:
+    rng = np.random.default_rng(3)
+    t = np.arange(2_000_000) * 1e-4
+    y = np.cumsum(rng.normal(size=(t.size, 2)), axis=0)
+    env = plot_data.Envelope(t[-1], buckets=500)
+    for lo in range(0, t.size, 300_000):  # in pieces, as a bag is read
+        env.add(t[lo:lo + 300_000], y[lo:lo + 300_000])
+    tk, yk = env.result()
+    assert len(tk) <= 500 * 6 and np.all(np.diff(tk) >= 0)
+    b_full = np.clip((t / t[-1] * 500).astype(int), 0, 499)
+    b_kept = np.clip((tk / t[-1] * 500).astype(int), 0, 499)
+    for j in range(2):
+        np.testing.assert_array_equal(np.maximum.reduceat(y[:, j], np.flatnonzero(np.r_[True, np.diff(b_full) > 0])),
+                                      np.maximum.reduceat(yk[:, j], np.flatnonzero(np.r_[True, np.diff(b_kept) > 0])))
+        np.testing.assert_array_equal(np.minimum.reduceat(y[:, j], np.flatnonzero(np.r_[True, np.diff(b_full) > 0])),
+                                      np.minimum.reduceat(yk[:, j], np.flatnonzero(np.r_[True, np.diff(b_kept) > 0])))
+    assert tk[0] == t[0] and tk[-1] == t[-1]  # first and last points kept
+    short = plot_data.Envelope(1.0, buckets=500)
+    short.add(np.linspace(0, 1, 100), np.arange(100.0))
+    assert len(short.result()[0]) == 100  # fewer points than buckets: all of them
+
+
+def test_fig2s_band_colours_each_period_by_its_class(tmp_path: Path) -> None:
+    shown = _shown(tmp_path / "run.mcap", theta_at_20=0.2)
+    classes = [p["guarantee"] for p in shown.summary["periods"]]
+    fig, ax = plt.subplots()
+    plots.class_band(ax, [shown])
+    spans = sorted(ax.patches, key=lambda p: p.get_x()) if ax.patches else []
+    polys = [c for c in ax.collections] + spans
+    assert len(polys) == 3
+    colours = [matplotlib.colors.to_hex(p.get_facecolor()) for p in polys]
+    assert colours == [matplotlib.colors.to_hex(plots.CLASS_COLOURS[c]) for c in classes]
+    assert {t.get_text().split(" (")[0] for t in ax.get_legend().get_texts()} == set(plots.CLASS_COLOURS)
+    plt.close(fig)

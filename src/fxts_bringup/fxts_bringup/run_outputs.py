@@ -43,9 +43,11 @@ def summary_after_repair(bag: Path) -> None:
     if not params.is_file() or summary_path.exists():
         return
     from fxts_analysis import scenarios, summary  # noqa: PLC0415
+    from fxts_analysis.guarantee import Premises  # noqa: PLC0415
 
     numbers = scenarios.load(str(params)).numbers()
-    result = summary.summarize(bag, numbers, aborted=NOT_FINISHED, namespace=run_namespace(run_dir))
+    result = summary.summarize(bag, numbers, aborted=NOT_FINISHED, namespace=run_namespace(run_dir),
+                               premises=Premises.for_run(run_dir, numbers))
     write_summary(run_dir, mark_partial(result, numbers))
     print(f"[repair] summary: {summary_path}; `launch.py report {run_dir}` makes its report and figures")
 
@@ -99,19 +101,21 @@ def write_summary(out: Path, result: dict[str, Any]) -> None:
 
 
 def write_outputs(bag: Path, out: Path, numbers: Numbers, *, wall_time_s: float, plots: bool,
-                  aborted: str | None, composition: dict[str, list[str]], namespace: str = "/") -> None:
+                  aborted: str | None, composition: dict[str, list[str]], namespace: str = "/",
+                  stats: Any = None) -> None:
     """``summary.json`` of the finalised ``bag``, the verdict on stdout, and (``plots``) the figures
-    and ``report.md``; the run's nodes were under ``namespace``."""
-    from fxts_analysis import report, summary  # noqa: PLC0415 - rosbags/numpy only after the run
+    and ``report.md``; the run's nodes were under ``namespace``. ``stats``: the
+    :class:`fxts_analysis.period_stats.RunStats` a node accumulated during the run (None: from the bag)."""
+    from fxts_analysis import outputs, report  # noqa: PLC0415 - numpy only after the run
 
-    run_data = summary.load_run(bag, namespace)
-    result = summary.summarize(bag, numbers, wall_time_s=wall_time_s, run=run_data, aborted=aborted,
-                               composition=composition, namespace=namespace)
+    result = outputs.summary_of_run(bag, out, numbers, wall_time_s=wall_time_s, aborted=aborted,
+                                    composition=composition, namespace=namespace, stats=stats)
     result = mark_partial(result, numbers)
     write_summary(out, result)
     say(f"bag:     {bag}")
     say(f"summary: {out / 'summary.json'}")
     say(verdict_line(result))
+    say(f"guarantee: {report.guarantee_text(result)}")
     if result["commands_without_reference"]:
         say(f"WARNING: {result['commands_without_reference']:,} commands were sent with u = 0 before the first "
             "plan arrived (see report.md)")
@@ -119,19 +123,17 @@ def write_outputs(bag: Path, out: Path, numbers: Numbers, *, wall_time_s: float,
         say(f"WARNING: published but not recorded: {result['messages_missing']}")
     if plots:
         try:
-            _figures_and_report(run_data, numbers, out, result)
+            _figures_and_report(bag, numbers, out, result, namespace)
         except Exception as exc:  # a partial run's figures must not cost its summary
             if not result["partial"]:
                 raise
             say(f"no figures or report for this partial run ({type(exc).__name__}: {exc})")
 
 
-def _figures_and_report(run_data: Any, numbers: Numbers, out: Path, result: dict[str, Any]) -> None:
-    from fxts_analysis import plots as plotting  # noqa: PLC0415 - matplotlib is slow to import
-    from fxts_analysis import report  # noqa: PLC0415
+def _figures_and_report(bag: Path, numbers: Numbers, out: Path, result: dict[str, Any], namespace: str) -> None:
+    from fxts_analysis import outputs  # noqa: PLC0415 - matplotlib is slow to import
 
-    files = plotting.run_plots(run_data, numbers, out, result)
-    written = report.write_report(out, result, files)
+    files, written = outputs.figures_and_report(bag, out, numbers, result, namespace=namespace)
     for f in files:
         say(f"plot:    {f}")
     say(f"report:  {written}")
@@ -144,6 +146,7 @@ def remake_report(run_dir: Path) -> int:
     import sys  # noqa: PLC0415
 
     from fxts_analysis import scenarios, summary  # noqa: PLC0415
+    from fxts_analysis.guarantee import Premises  # noqa: PLC0415
     from fxts_bag.repair import is_finalised  # noqa: PLC0415
 
     def refuse(text: str) -> int:
@@ -169,12 +172,13 @@ def remake_report(run_dir: Path) -> int:
     namespace = run_namespace(run_dir)
     if not isinstance(kept, dict) or "periods" not in kept:
         aborted = kept.get("aborted") if isinstance(kept, dict) else None
-        kept = summary.summarize(bag, numbers, aborted=aborted or NOT_FINISHED, namespace=namespace)
+        kept = summary.summarize(bag, numbers, aborted=aborted or NOT_FINISHED, namespace=namespace,
+                                 premises=Premises.for_run(run_dir, numbers))
         write_summary(run_dir, mark_partial(kept, numbers))
         say(f"summary: {run_dir / 'summary.json'} (written from the recording)")
     if kept.get("scenario"):  # params.yaml is named params; the run knew its scenario's name
         numbers = dataclasses.replace(numbers, name=str(kept["scenario"]))
     result = mark_partial(kept, numbers)
     say(verdict_line(result))
-    _figures_and_report(summary.load_run(bag, kept.get("namespace") or namespace), numbers, run_dir, result)
+    _figures_and_report(bag, numbers, run_dir, result, kept.get("namespace") or namespace)
     return 0
