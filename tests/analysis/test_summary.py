@@ -18,7 +18,7 @@ NUM = Numbers(name="synthetic", controller_mode="fxt", period_s=0.2, dt_s=0.1, c
 
 
 def _write(path: Path, *, u_peak: float, theta_at_04: float, foreign: bool = False, plant_wall_s: float | None = None,
-           no_reference_steps: int = 0) -> None:
+           no_reference_steps: int = 0, plant: dict[str, str] | None = None) -> None:
     """Three periods of dt = 0.1 s. ``foreign``: an outside publisher adds two states (one with a
     step the plant also sends, one with another frame) and three commands of another frame.
     ``plant_wall_s``: the plant's final diagnostics say its loop took that long; with
@@ -59,6 +59,7 @@ def _write(path: Path, *, u_peak: float, theta_at_04: float, foreign: bool = Fal
         values = [KeyValue(key="published:segway/state", value="7"), KeyValue(key="published:/diagnostics", value="1")]
         if plant_wall_s is not None:
             values += [KeyValue(key="wall_s", value=str(plant_wall_s)), KeyValue(key="steps", value="6")]
+        values += [KeyValue(key=k, value=v) for k, v in (plant or {}).items()]
         add("/diagnostics", DiagnosticArray(status=[DiagnosticStatus(name="/segway_sim", values=values)]))
 
 
@@ -148,3 +149,24 @@ def test_commands_sent_before_the_first_plan_are_counted(tmp_path: Path) -> None
     assert s["controller_status_counts"] == {"no_reference": 3, "solved": 4}
     _write(bag, u_peak=1.0, theta_at_04=0.0)
     assert summary.summarize(bag, NUM)["commands_without_reference"] == 0
+
+
+def test_a_realtime_run_says_whether_it_kept_the_wall_clock(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from fxts_analysis.report import mode_text
+
+    realtime = replace(NUM, mode="realtime")
+    bag = tmp_path / "run.mcap"
+    _write(bag, u_peak=1.0, theta_at_04=0.0, plant={"lag_s": "0.0421", "max_lag_s": "0.25", "missed_steps": "1234",
+                                                    "missed_commands": "5"})
+    wc = summary.summarize(bag, realtime)["wall_clock"]
+    assert wc == {"lag_at_end_s": 0.0421, "max_lag_s": 0.25, "missed_steps": 1234, "missed_commands": 5,
+                  "kept_wall_clock": False}
+    assert "**not kept**" in mode_text("realtime", wc) and "1,234 steps taken after their period" in mode_text(
+        "realtime", wc)
+    _write(bag, u_peak=1.0, theta_at_04=0.0, plant={"lag_s": "0.00002", "max_lag_s": "0.00009", "missed_steps": "0",
+                                                    "missed_commands": "0"})
+    wc = summary.summarize(bag, realtime)["wall_clock"]
+    assert wc["kept_wall_clock"] is True and "kept the wall clock" in mode_text("realtime", wc)
+    assert summary.summarize(bag, NUM)["wall_clock"] is None  # lockstep: simulated time only

@@ -122,9 +122,25 @@ def guarantee_section(summary: dict[str, Any]) -> list[str]:
     return lines
 
 
-def mode_text(mode: str | None) -> str:
-    return {"lockstep": "lockstep (the plant waits for each command: deterministic, simulated time)",
-            "realtime": "realtime (the plant follows the wall clock)"}.get(mode or "", mode or "unknown")
+def wall_clock_text(wc: dict[str, Any]) -> str:
+    """How a realtime run kept the wall clock: its missed steps and commands, and its lag."""
+    lag = (f"{1e3 * (wc.get('lag_at_end_s') or 0.0):.2f} ms behind the wall clock at the end, "
+           f"{1e3 * (wc.get('max_lag_s') or 0.0):.2f} ms at worst")
+    return (f"{wc.get('missed_steps') or 0:,} steps taken after their period and {wc.get('missed_commands') or 0:,} "
+            f"without their command; {lag}")
+
+
+def mode_text(mode: str | None, wall_clock: dict[str, Any] | None = None) -> str:
+    """The mode in words; in realtime whether the plant kept the wall clock, as it reported."""
+    if mode == "realtime":
+        wc = wall_clock or {}
+        if wc.get("kept_wall_clock") is None:
+            return "realtime (the plant paces itself by the wall clock)"
+        if wc["kept_wall_clock"]:
+            return f"realtime: the plant kept the wall clock ({wall_clock_text(wc)})"
+        return f"realtime, **not kept**: the plant fell behind the wall clock ({wall_clock_text(wc)})"
+    return {"lockstep": "lockstep (the plant waits for each command: deterministic, simulated time)"}.get(
+        mode or "", mode or "unknown")
 
 
 def _without_reference(summary: dict[str, Any]) -> list[str]:
@@ -154,7 +170,7 @@ def write_report(out: Path, summary: dict[str, Any], files: list[Path]) -> Path:
         f"{yes_no(summary['left_safe_set'])}, {first_infeasible_text(summary['first_mpc_infeasible_period'])}.",
         "",
         *_without_reference(summary),
-        f"- mode: {mode_text(summary.get('mode'))}",
+        f"- mode: {mode_text(summary.get('mode'), summary.get('wall_clock'))}",
         f"- simulated {summary['sim_time_s']:.4f} s ({summary['steps']:,} steps of {params['dt_s']:g} s); "
         f"periods completed: {summary['periods_completed']}",
         f"- real-time factor of the loop: {number(summary.get('real_time_factor'), 3)}; of the whole run "

@@ -564,6 +564,29 @@ def loop_speed(facts: BagFacts, stats: RunStats) -> tuple[float | None, float | 
     return sim_s / wall_s, steps / wall_s
 
 
+def wall_clock(facts: BagFacts, mode: str | None) -> dict[str, Any] | None:
+    """``summary.json``'s ``wall_clock`` (realtime runs): how far the plant's simulated time was
+    behind the wall clock at its last step and at worst, the steps taken after their period had
+    ended and the steps that went ahead without the command answering the state before them, and
+    whether the run kept the wall clock (no step missed its period). None in lockstep."""
+    if mode != "realtime":
+        return None
+    plant = next((v for name, v in facts.diagnostics.items() if name.rsplit("/", 1)[-1] == "segway_sim"), {})
+
+    def number(key: str) -> float | None:
+        try:
+            return float(plant[key])
+        except (KeyError, ValueError):
+            return None
+
+    missed_steps, missed_commands = number("missed_steps"), number("missed_commands")
+    out = {"lag_at_end_s": number("lag_s"), "max_lag_s": number("max_lag_s"),
+           "missed_steps": None if missed_steps is None else int(missed_steps),
+           "missed_commands": None if missed_commands is None else int(missed_commands)}
+    out["kept_wall_clock"] = None if missed_steps is None else missed_steps == 0
+    return out
+
+
 def guarantee_summary(stats: RunStats) -> dict[str, Any]:
     """``summary.json``'s ``guarantee``: the premises' parameters and the classes of the periods."""
     counts = {name: 0 for name in CLASSES}
@@ -650,6 +673,7 @@ def summary_from(stats: RunStats, facts: BagFacts, numbers: Numbers, *, wall_tim
         "real_time_factor": loop_rtf,
         # The same over the whole run, start-up and shutdown included.
         "run_real_time_factor": (sim_time_s / wall_time_s) if wall_time_s else None,
+        "wall_clock": wall_clock(facts, numbers.mode),
         "steps": stats.last_step if stats.last_step is not None else 0,
         # No completed period is no evidence of safety (all() of nothing would say True).
         "periodic_safety": bool(stats.records and periods_ok and not left_safe and u_ok),

@@ -245,8 +245,31 @@ STATUS_POLL_S = 0.2
 publishes one every 0.1 s)."""
 
 
-def _show(progress: Any, st: RecorderState | None, waited_s: float, rate: RateWindow) -> None:
-    """The progress as the recorder's status ``st`` tells it."""
+class WallClock:
+    """How far a realtime run's simulated time falls behind the wall clock, as the progress shows it:
+    both measured from the first status that had a simulated time (the recorder's own clock)."""
+
+    BEHIND_S = 0.01
+    """Said once the run is this far behind (a few steps' jitter is not falling behind)."""
+
+    def __init__(self, realtime: bool) -> None:
+        self.realtime = realtime
+        self._first: tuple[float, float] | None = None
+
+    def text(self, elapsed_s: float, sim_s: float) -> str:
+        if not self.realtime:
+            return ""
+        if self._first is None:
+            self._first = (elapsed_s, sim_s)
+            return ""
+        behind = (elapsed_s - self._first[0]) - (sim_s - self._first[1])
+        return f", {behind * 1e3:,.0f} ms behind the wall clock" if behind > self.BEHIND_S else ""
+
+
+def _show(progress: Any, st: RecorderState | None, waited_s: float, rate: RateWindow,
+          wall: WallClock | None = None) -> None:
+    """The progress as the recorder's status ``st`` tells it (in realtime, also how far behind the
+    wall clock the run is, once it is)."""
     clock_ns = None if st is None else st.clock_ns
     if st is None or clock_ns is None:
         if waited_s >= 1.0:  # said once, and only when the wait is noticeable
@@ -257,7 +280,8 @@ def _show(progress: Any, st: RecorderState | None, waited_s: float, rate: RateWi
     # add a poll's jitter to each sample). Its last ones come after the shutdown, which is not the
     # loop's speed.
     rtf = rate.add(st.elapsed_s, sim) if st.state == "recording" else rate.rate()
-    progress.update(sim, f"real-time factor {'…' if rtf is None else f'{rtf:.2f}'}, "
+    behind = wall.text(st.elapsed_s, sim) if wall is not None and st.state == "recording" else ""
+    progress.update(sim, f"real-time factor {'…' if rtf is None else f'{rtf:.2f}'}{behind}, "
                          f"{st.messages:,} messages recorded")
 
 
@@ -266,6 +290,7 @@ def _watch(procs: Processes, plan: Plan, *, stop: StopSignals, progress: Any) ->
     t0 = time.monotonic()
     next_poll = t0 + STATUS_POLL_S
     rate = RateWindow()
+    wall = WallClock(plan.scenario.params[procs.plant_name].get("mode") == "realtime")
     plant_name = f"{plan.namespace.rstrip('/')}/{procs.plant_name}"
     while True:
         code = plant.returncode
@@ -292,7 +317,7 @@ def _watch(procs: Processes, plan: Plan, *, stop: StopSignals, progress: Any) ->
                 if problem is not None:
                     return problem
             if progress is not None:
-                _show(progress, st, now - t0, rate)
+                _show(progress, st, now - t0, rate, wall)
         time.sleep(0.05)
 
 

@@ -76,9 +76,13 @@ def verdict_line(result: dict[str, Any]) -> str:
 
     partial = report.partial_text(result)
     head = f"none (partial run: {partial}); so far," if partial else report.verdict_text(result["periodic_safety"]) + ";"
-    return (f"verdict: {head} max ‖x(iT) − z_i‖/c {report.number(result['max_dist_ratio'])}, max |u| "
+    line = (f"verdict: {head} max ‖x(iT) − z_i‖/c {report.number(result['max_dist_ratio'])}, max |u| "
             f"{report.number(result['max_abs_u'])} V, left X: {report.yes_no(result['left_safe_set'])}, "
             f"{report.first_infeasible_text(result['first_mpc_infeasible_period'])}")
+    wall = result.get("wall_clock") or {}
+    if wall.get("kept_wall_clock") is False:
+        line += f"\n[launch] realtime not kept: {report.wall_clock_text(wall)}"
+    return line
 
 
 def run_namespace(run_dir: Path) -> str:
