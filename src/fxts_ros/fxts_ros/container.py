@@ -139,6 +139,10 @@ class Container:
             return
         keep: list[_Request] = []
         for req in self._foreign_watch:
+            # A count first (one call into rcl); the endpoints' QoS only once there is someone new.
+            if req.node.count_publishers(req.topic) <= len(self.bus.outlets(req.topic)):
+                keep.append(req)
+                continue
             infos = req.node.get_publishers_info_by_topic(req.topic)
             if len(infos) <= len(self.bus.outlets(req.topic)):
                 keep.append(req)
