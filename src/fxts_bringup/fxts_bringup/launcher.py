@@ -172,6 +172,8 @@ def _prepare(opts: Options) -> Plan:
             cmd += [n if n in GRAPH and graph[n].component == GRAPH[n].component else f"{n}={graph[n].component}"
                     for n in nodes]
         remap = ["-r", f"__ns:={ns}"] if ns != "/" else []
+        for node in nodes:  # the graph's own remappings of each node (rcl's NODE:FROM:=TO)
+            remap += [a for frm, to in graph[node].remaps for a in ("-r", f"{node}:{frm}:={to}")]
         argv[name] = [*cmd, "--ros-args", *remap, "--params-file", str(node_params),
                       "--params-file", str(recorder_params)]
     timeout_s = opts.timeout_s if opts.timeout_s is not None else 60.0 + 60.0 * scenario.duration_s

@@ -55,6 +55,10 @@ class Role:
     publishes: tuple[Stream, ...] = ()
     subscribes: tuple[str, ...] = ()
     """Topics it reads (relative names, as it subscribes them before any remapping)."""
+    remaps: tuple[tuple[str, str], ...] = ()
+    """``(from, to)`` topic remappings of this node in this graph (the controller reading an
+    estimate in place of the true state, say): the launcher passes them as the node's own
+    ``-r NODE:FROM:=TO`` rules, and the graph's readers follow them."""
     managed: bool = True
     """A lifecycle node: the run configures and activates it through its services."""
     activation_wave: int = 0
@@ -68,6 +72,11 @@ class Role:
     parameters: str | None = None
     """The ROS-free module of its parameter table (``PARAMS``, and ``settings_from`` for the
     scenario check); None: no scenario section."""
+
+    def reads(self) -> tuple[str, ...]:
+        """The topics it reads in its graph, its remappings applied."""
+        remap = dict(self.remaps)
+        return tuple(remap.get(t, t) for t in self.subscribes)
 
 
 @dataclass(frozen=True)
@@ -145,7 +154,7 @@ class Graph:
 
     def readers(self, topic: str) -> tuple[str, ...]:
         """The nodes that must read ``topic`` before its publisher sends anything (the recorder too)."""
-        return tuple(r.name for r in self.roles if topic in r.subscribes or r.records)
+        return tuple(r.name for r in self.roles if topic in r.reads() or r.records)
 
     def streams(self) -> tuple[Stream, ...]:
         """Every topic some role publishes (what the recorder expects), in table order."""
