@@ -7,6 +7,7 @@
   <maintainer email="fxts@example.com">fxts maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>fxts_kernels</exec_depend>
   <exec_depend>segway_sim</exec_depend>
   <exec_depend>fxts_controller</exec_depend>
   <exec_depend>fxts_planner</exec_depend>

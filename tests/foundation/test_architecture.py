@@ -1,8 +1,8 @@
 """The packages' import directions (docs/architecture.md), checked with import-linter.
 
-The contracts live in ``.importlinter``: the analysis imports no ROS (not even through another
-module), the bag tools import neither the controller nor the planner, the mathematics imports no
-ROS and the ROS plumbing knows no node. A second check makes sure the tool really reads our
+The contracts live in ``.importlinter``: the kernels import nothing of the project and no ROS, the
+analysis imports no ROS (not even through another module), the bag tools import neither the
+controller nor the planner, the mathematics imports no ROS and the ROS plumbing knows no node. A second check makes sure the tool really reads our
 imports: a contract that the code breaks (the launcher importing no analysis) is reported broken.
 """
 
@@ -23,7 +23,7 @@ def _lint(*args: str) -> subprocess.CompletedProcess[str]:
 def test_every_import_contract_of_the_architecture_is_kept() -> None:
     cp = _lint()
     assert cp.returncode == 0, cp.stdout + cp.stderr
-    assert "0 broken" in cp.stdout and "4 kept" in cp.stdout, cp.stdout
+    assert "0 broken" in cp.stdout and "5 kept" in cp.stdout, cp.stdout
 
 
 def test_a_contract_the_code_breaks_is_reported(tmp_path: Path) -> None:

@@ -27,9 +27,9 @@ def test_manifest_parses(name: str) -> None:
         assert (SRC / name / "setup.py").is_file()
         assert (SRC / name / "setup.cfg").is_file()
         assert (SRC / name / "resource" / name).is_file()
-        # Every Python package runs on rclpy but the analysis, which imports no ROS (its contract
-        # is in .importlinter).
-        assert ("rclpy" in {d.name for d in pkg.exec_depends}) == (name != "fxts_analysis")
+        # Every Python package runs on rclpy but the analysis and the kernels, which import no ROS
+        # (their contracts are in .importlinter).
+        assert ("rclpy" in {d.name for d in pkg.exec_depends}) == (name not in {"fxts_analysis", "fxts_kernels"})
     else:
         assert build_type == "ament_cmake"
         assert (SRC / name / "CMakeLists.txt").is_file()

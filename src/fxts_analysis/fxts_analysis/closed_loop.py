@@ -6,6 +6,11 @@ step the controller answers ``x_k`` with the plan's ``z_target`` and ``u_m`` (an
 and the time since the plan's state, which only the moving-reference barrier uses); the plant applies
 the saturated command for one ``dt``. Used by the regression tests and the sweeps, and as the
 reference the ROS graph must reproduce.
+
+The controller's step and the plant's RK4 are the nodes' own (:meth:`LowLevelController.step`,
+:func:`segway_sim.integrator.rk4_step`: the kernels of :mod:`fxts_kernels.segway`, compiled where
+numba is installed). By default the steps between two plans go further: one call of the compiled
+kernel :func:`fxts_kernels.segway.advance` runs the whole period (:mod:`fxts_analysis.compiled_loop`).
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 from fxts_controller.controller import ControllerSettings, LowLevelController
+from fxts_kernels import segway
 from fxts_planner.mpc import MpcPlanner, MpcSettings
 from segway_sim.integrator import rk4_step
 from segway_sim.model import linearization
@@ -101,16 +107,26 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
                     compiled: bool | None = None) -> LoopResult:
     """Run the stack for ``settings.duration_s``; ``planner`` may be passed to reuse its build.
 
-    ``compiled``: the steps between plans run compiled (:mod:`fxts_analysis.compiled_loop`, bit-identical
-    and about 20 times faster: 0.5 against 11 us a step), or in Python; ``None`` (default) compiles
-    when numba is installed and the controller is one the compiled steps cover, else runs Python.
+    ``compiled``: ``True``, each period's steps in one call of the compiled kernel (bit-identical and
+    about 20 times faster than Python, docs/performance.md); ``False``, everything in Python (the plain
+    kernels, what runs where numba is not installed); ``None`` (default), compiled when numba is
+    available and the compiled steps cover the controller (:func:`compiled_loop.supports`), else Python.
     """
     s = settings.validate()
     if planner is None:
         a, b = linearization()
         planner = MpcPlanner(s.planner, a, b)
     planner.reset()
-    ctrl = LowLevelController(s.controller)
+    if compiled is None:
+        compiled = compiled_loop.supports(s.controller) and compiled_loop.available()
+    if compiled and not compiled_loop.supports(s.controller):
+        msg = "the compiled loop covers the Segway with the closed-form QP only (not solver=osqp)"
+        raise ValueError(msg)
+    if compiled and not compiled_loop.available():
+        msg = "the compiled loop needs numba (not installed here, or FXTS_KERNELS=python)"
+        raise ValueError(msg)
+    ctrl = LowLevelController(s.controller, compiled=compiled)
+    rk4 = rk4_step if compiled else segway.rk4_step
     dt = s.plant.dt
     n = s.steps_per_period
     steps = round(s.duration_s / dt)
@@ -142,28 +158,24 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
             hs[k] = res.h
             slacks[k] = res.slack
             stats[k] = res.status
-            x = rk4_step(x, u, dt)  # type: ignore[arg-type]
+            x = rk4(x, u, dt)  # type: ignore[arg-type]
             xs[k + 1] = x
         return x
 
     advance = python_steps
-    if compiled is None:
-        compiled = compiled_loop.supports(s.controller) and compiled_loop.available()
     if compiled:
-        if not compiled_loop.supports(s.controller):
-            msg = "the compiled loop covers the closed-form QP on the end-point barrier only"
-            raise ValueError(msg)
         kernel = compiled_loop.compiled_advance()
-        law = ctrl.constants
+        tables = ctrl.tables
+        moving = ctrl.moving
 
         def compiled_steps(x: State, k0: int, k1: int, plan: PeriodRecord, plan_ns: int) -> State:
             z_target = tuple(float(v) for v in plan.z_target)
-            while k0 < k1:
-                k0, x = kernel(x, k0, k1, z_target, plan.u_m, dt, u_max, *law, *arrays)
-                if k0 < k1:  # a step the controller answers specially: Python runs exactly that one
-                    x = python_steps(x, k0, k0 + 1, plan, plan_ns)
-                    k0 += 1
-            return x
+            z_reset = tuple(float(v) for v in plan.z_reset)
+            try:
+                return kernel(x, k0, k1, z_target, z_reset, plan.u_m, moving, plan_ns, dt_ns, dt, u_max,  # type: ignore[no-any-return]
+                              *tables, *arrays)
+            except Exception:  # noqa: BLE001 - a kernel raised (as Python would): the period again, step by step
+                return python_steps(x, k0, k1, plan, plan_ns)
 
         advance = compiled_steps
     for k0 in range(0, steps, n):

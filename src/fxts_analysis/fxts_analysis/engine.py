@@ -206,8 +206,7 @@ def loop_choice(name: str, controllers: Sequence[Any]) -> bool | None:
     from fxts_analysis.compiled_loop import supports  # noqa: PLC0415
 
     if name == "compiled" and not all(supports(c) for c in controllers):
-        msg = ("--loop compiled covers the closed-form QP on the end-point barrier only (not reference=moving "
-               "or solver=osqp): use --loop auto or python")
+        msg = "--loop compiled covers the closed-form QP only (not solver=osqp): use --loop auto or python"
         raise EngineError(msg)
     return LOOPS[name]
 

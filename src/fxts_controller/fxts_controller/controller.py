@@ -17,6 +17,13 @@ squared error of 1e300) and the QP's answer would mean nothing.
 Barrier reference (:attr:`ControllerSettings.reference`): ``"target"`` is the paper's ``h_i`` on
 the fixed end point ``z_i``; ``"moving"`` (a DEVIATION) puts the same barrier on the planner's
 reference ``z(t)`` inside the period, which needs ``step(..., z_reset=, t_s=)``.
+
+The step itself is the kernel :func:`fxts_kernels.segway.control_target` (or ``control_moving``): for
+the Segway with the closed-form QP, :meth:`LowLevelController.step` puts its arguments in the kernel's
+types (tuples of four floats, floats), makes one call and names the answer. Where numba is installed
+that call is compiled (bit-identical, and faster from Python however the call is counted:
+docs/performance.md); ``compiled=False`` or ``FXTS_KERNELS=python`` runs the same functions in Python.
+The OSQP solver and models other than the Segway run the same steps in Python, around the kernels' pieces.
 """
 
 from __future__ import annotations
@@ -27,15 +34,18 @@ from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
-from segway_sim.model import SegwayModel, dynamics
+from fxts_kernels import jit
+from fxts_kernels import segway as kernels
+from fxts_kernels.segway import OFF, plausible, qp_coefficients, segway_lie
+from segway_sim.model import SegwayModel
 
 from fxts_controller.controller_settings import MODES, PLAUSIBLE_ABS, ControllerSettings
 from fxts_controller.errors import ConfigError
-from fxts_controller.fxt_qp import solve_closed_form
 from fxts_controller.reference import ReferenceFlow
 from fxts_controller.status import BAD_INPUT, FALLBACK, SOLVED
 
-__all__ = ["MODES", "PLAUSIBLE_ABS", "ControlResult", "ControllerSettings", "LowLevelController"]
+__all__ = ["MODES", "MODE_CODES", "PLAUSIBLE_ABS", "ControlResult", "ControllerSettings", "LowLevelController"]
+
 
 class ControlResult(NamedTuple):
     """Outcome of one :meth:`LowLevelController.step`."""
@@ -53,86 +63,43 @@ class ControlResult(NamedTuple):
     status: int
     """A code of :mod:`fxts_controller.status`."""
     solve_time_s: float
-    """Wall time of the QP solve (s)."""
+    """Wall time of the QP solve (s); for the kernel's step, of the whole step it makes (0 when no QP ran)."""
 
 
-_PLAUSIBLE_SQ = PLAUSIBLE_ABS * PLAUSIBLE_ABS
 _new = tuple.__new__
 _isfinite = math.isfinite
 _perf = time.perf_counter
 
-MODE_CODES = {"fxt": 0, "exponential": 1, "off": 2}
-"""``mode`` as the integer the plain-float functions below take."""
-_FXT, _EXPONENTIAL, _OFF = 0, 1, 2
+MODE_CODES = {"fxt": kernels.FXT, "exponential": kernels.EXPONENTIAL, "off": kernels.OFF}
+"""``mode`` as the integer the kernels take."""
+
+
 _NO_ZDOT = (0.0, 0.0, 0.0, 0.0)  # subtracting 0.0 is exact: the end-point barrier is unchanged
 
 
-def segway_lie(
-    p: float, v: float, th: float, om: float, zp: float, zv: float, zth: float, zom: float,
-    zd0: float, zd1: float, zd2: float, zd3: float, half_c2: float, wts: tuple[float, float, float, float],
-) -> tuple[float, float, float]:
-    """``(h, L_f h, L_g h)`` of the weighted barrier on the Segway, on plain floats (the 10 kHz path).
-
-    ``z`` is the barrier's reference and ``zd`` its rate (zeros for the period's end point, ``z'(t)``
-    for the moving reference: ``h' = -e'W (x' - z')``). Module-level and free of Python objects so
-    that the single-process loop can run the same function compiled (``fxts_analysis.compiled_loop``).
-    """
-    e0 = p - zp
-    e1 = v - zv
-    e2 = th - zth
-    e3 = om - zom
-    w0, w1, w2, w3 = wts
-    we0 = w0 * e0
-    we1 = w1 * e1
-    we2 = w2 * e2
-    we3 = w3 * e3
-    h = half_c2 - 0.5 * (we0 * e0 + we1 * e1 + we2 * e2 + we3 * e3)
-    f0, f1, f2, f3 = dynamics(p, v, th, om, 0.0)
-    _, gv, _, gom = dynamics(p, v, th, om, 1.0)
-    # g has no p and theta components: p' = v and theta' = omega do not see u.
-    lgh = -(we1 * (gv - f1) + we3 * (gom - f3))
-    lfh = -(we0 * (f0 - zd0) + we1 * (f1 - zd1) + we2 * (f2 - zd2) + we3 * (f3 - zd3))
-    return h, lfh, lgh
-
-
-def qp_coefficients(
-    h: float, lfh: float, lgh: float, um: float, mode: int, alpha: float, gamma1: float, gamma2: float,
-    lam: float, h_floor: float,
-) -> tuple[float, float]:
-    """``(e, b)`` of the QP's constraint ``L_g h u_l + e delta >= b`` (:mod:`fxts_controller.fxt_qp`).
-
-    ``b`` is the mode's demand (fixed-time power terms or the exponential rate) less ``L_f h + L_g h u_m``;
-    ``e = max(|h|, h_floor)`` is the slack's coefficient. ``mode`` is a :data:`MODE_CODES` value, not ``off``.
-    """
-    if mode == _FXT:
-        if h < 0.0:
-            vv = -h
-            rhs = alpha * (vv**gamma1 + vv**gamma2)
-        else:
-            rhs = 0.0
-    else:
-        rhs = -lam * h
-    b = rhs - lfh - lgh * um
-    e_slack = abs(h)
-    if e_slack < h_floor:
-        e_slack = h_floor
-    return e_slack, b
+def _four(v: Sequence[float]) -> tuple[float, ...]:
+    """A sequence as the kernels' tuple (an array's ``tolist`` makes Python floats in one call, not four numpy scalars)."""
+    return tuple(v.tolist()) if v.__class__ is np.ndarray else tuple(v)  # type: ignore[attr-defined]
 
 
 class LowLevelController:
     """Barrier-QP low-level controller; ``step`` never raises and always returns a bounded ``u``."""
 
-    def __init__(self, settings: ControllerSettings | None = None, model: Any = None) -> None:
+    def __init__(self, settings: ControllerSettings | None = None, model: Any = None, *,
+                 compiled: bool | None = None) -> None:
         """Validate ``settings`` and precompute the constants of the hot path.
 
         ``model`` needs ``f(x)`` and ``g(x)`` (arrays, shape (n,)); the default, a
-        :class:`segway_sim.model.SegwayModel`, takes a float-only fast path.
+        :class:`segway_sim.model.SegwayModel`, runs the kernels. ``compiled``: their compiled versions
+        (``True``; refused where numba is not available or the kernels do not cover the settings), the
+        plain Python ones (``False``), or compiled where available (``None``, the default).
         """
         self.settings = (settings if settings is not None else ControllerSettings()).validate()
         self.model = model if model is not None else SegwayModel()
         s = self.settings
         p = s.fxt
         self._mode_code = MODE_CODES[s.mode]
+        self._off = self._mode_code == OFF
         self._u_max = float(s.u_max)
         self._half_c2 = 0.5 * p.c * p.c
         self._demand = (p.alpha, p.gamma1, p.gamma2, s.exp_rate, float(s.slack_floor) * self._half_c2)
@@ -158,13 +125,48 @@ class LowLevelController:
 
             self._solve = OsqpQpSolver().solve
         else:
-            self._solve = solve_closed_form
+            self._solve = kernels.solve_closed_form
+        covered = self._segway and s.solver == "closed_form"
+        self._law = kernels.law(
+            mode=self._mode_code, u_max=self._u_max, half_c2=self._half_c2, weights=self._wts, alpha=p.alpha,
+            gamma1=p.gamma1, gamma2=p.gamma2, lam=s.exp_rate, h_floor=self._demand[4], s_hi=self._s_hi,
+            w=self._w, q=self._q, t_max=self._flow.t_max if self._flow is not None else PLAUSIBLE_ABS,
+        ) if covered else ()
+        """The kernels' constants (:func:`fxts_kernels.segway.law`)."""
+        if compiled and not covered:
+            msg = "the compiled step covers the Segway with the closed-form QP only (not solver=osqp or another model)"
+            raise ConfigError(msg)
+        if compiled and not jit.available():
+            msg = "compiled=True, but numba is not available here (not installed, or FXTS_KERNELS=python)"
+            raise ConfigError(msg)
+        self.compiled = covered and (jit.available() if compiled is None else compiled)
+        """Whether :meth:`step` runs the compiled kernels."""
+        self._target: Any = None
+        self._moving: Any = None
+        if covered:
+            if self.compiled:
+                self._target = jit.compiled(kernels.control_target)
+                self._moving = jit.compiled(kernels.control_moving) if self._flow is not None else None
+                self._law_arg, self._modal_arg, self._real_arg = self.tables
+            else:
+                self._target = kernels.control_target
+                self._moving = kernels.control_moving if self._flow is not None else None
+                self._law_arg = self._law
+                self._modal_arg, self._real_arg = self._flow.tables if self._flow is not None else ([], [])
 
     @property
-    def constants(self) -> tuple[int, float, tuple[float, ...], tuple[float, ...], float, float, float]:
-        """``(mode code, c^2/2, W, demand, delta_max, w_delta, c_delta)``: the constants :meth:`step` hands
-        to :func:`segway_lie`, :func:`qp_coefficients` and the QP (``demand`` as ``qp_coefficients`` takes it)."""
-        return self._mode_code, self._half_c2, self._wts, self._demand, self._s_hi, self._w, self._q
+    def tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(law, modal, real)`` as the compiled kernels take them (:func:`fxts_kernels.segway.law`, and the
+        moving reference's tables of :func:`~fxts_kernels.segway.flow_tables`, empty for the target barrier)."""
+        modal, real = self._flow.tables if self._flow is not None else ([], [])
+        n = len(modal)
+        return (np.array(self._law, dtype=np.float64), np.array(modal, dtype=np.complex128).reshape(n, 2 * n + 2),
+                np.array(real, dtype=np.float64).reshape(n, n + 2))
+
+    @property
+    def moving(self) -> bool:
+        """Whether the barrier is on the plan's moving reference (``reference="moving"``)."""
+        return self._flow is not None
 
     def step(
         self, x: Sequence[float], z_target: Sequence[float], u_m: float,
@@ -176,35 +178,69 @@ class LowLevelController:
         the plan's boundary) give the barrier's moving reference; without ``z_reset`` the target is
         used. Both are ignored with ``reference="target"``.
         """
+        if self._target is None:
+            return self._step_python(x, z_target, u_m, z_reset, t_s)
+        # The kernels take tuples of four floats and floats: a tuple passes as it is (numba converts
+        # integers and numpy floats and refuses anything else with TypeError, where the plain function
+        # fails too: step() answers both alike), an array is converted in one call.
+        try:
+            um = u_m + 0.0  # a number (a string would pass float())
+            if um.__class__ is not float:
+                um = float(um)
+            xs = x if x.__class__ is tuple else _four(x)
+            if z_reset is not None and self._moving is not None:
+                try:
+                    zr = z_reset if z_reset.__class__ is tuple else _four(z_reset)
+                    ts = t_s if t_s.__class__ is float else float(t_s)
+                    bad = len(zr) != 4
+                except (TypeError, ValueError):  # not numbers: not a reference
+                    bad = True
+                if bad:
+                    return self._bad_input(u_m)
+                t0 = _perf()
+                out = self._moving(xs, zr, um, ts, self._law_arg, self._modal_arg, self._real_arg)
+            else:
+                zs = z_target if z_target.__class__ is tuple else _four(z_target)
+                t0 = _perf()
+                out = self._target(xs, zs, um, self._law_arg)
+            dt = _perf() - t0
+        except Exception:  # noqa: BLE001 - step() must never raise; the caller sees FALLBACK
+            return self._fallback_any(u_m)
+        if self._off or out[5] == BAD_INPUT:
+            dt = 0.0
+        return _new(ControlResult, out + (dt,))
+
+    def _step_python(
+        self, x: Sequence[float], z_target: Sequence[float], u_m: float, z_reset: Sequence[float] | None,
+        t_s: float,
+    ) -> ControlResult:
+        """The step for what the kernels' step does not cover (the OSQP solver, another model), from their parts."""
         u_max = self._u_max
         try:
             flow = self._flow
             zdot = None
             if flow is not None and z_reset is not None:
                 um = u_m + 0.0
-                if not (self._all_plausible(z_reset, (t_s,), um) and len(z_reset) == flow.n):
+                if not (self._all_plausible(z_reset, (t_s,), um) and len(z_reset) == flow.n
+                        and abs(float(t_s)) < flow.t_max):
                     return self._bad_input(u_m)
                 z_target, zdot = flow.at(z_reset, um, t_s)
             if self._segway:
                 p, v, th, om = x
                 zp, zv, zth, zom = z_target
                 um = u_m + 0.0
-                # One sum of squares is below PLAUSIBLE_ABS^2 whenever every entry is plausible, and
-                # inf or nan when one is not finite (um - um is nan for a non-finite u_m); only
-                # when it is not does the exact per-entry check run.
-                ss = (p * p + v * v + th * th + om * om + zp * zp + zv * zv + zth * zth + zom * zom
-                      + (um - um))
-                if not ss < _PLAUSIBLE_SQ and not self._all_plausible(x, z_target, um):
+                if not plausible(p, v, th, om, zp, zv, zth, zom, um):
                     return self._bad_input(u_m)
                 zd = _NO_ZDOT if zdot is None else zdot
+                w0, w1, w2, w3 = self._wts
                 h, lfh, lgh = segway_lie(p, v, th, om, zp, zv, zth, zom, zd[0], zd[1], zd[2], zd[3],
-                                         self._half_c2, self._wts)
+                                         self._half_c2, w0, w1, w2, w3)
             else:
                 um = u_m + 0.0
                 if not self._all_plausible(x, z_target, um):
                     return self._bad_input(u_m)
                 h, lfh, lgh = self._generic_lie(x, z_target, zdot)
-            if self._mode_code == _OFF:
+            if self._mode_code == OFF:
                 return self._passthrough(um, h)
             e_slack, b = qp_coefficients(h, lfh, lgh, um, self._mode_code, *self._demand)
             t0 = _perf()

@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from fxts_kernels.segway import PLAUSIBLE_ABS
+
 from fxts_controller.errors import ConfigError
 from fxts_controller.fxt_params import FxtParams, r_bar_at
 
@@ -15,8 +17,6 @@ MODES = ("fxt", "exponential", "off")
 REFERENCES = ("target", "moving")
 SLACK_BOUNDS = ("none", "assumption3")
 SOLVERS = ("closed_form", "osqp")
-PLAUSIBLE_ABS = 1e6
-"""A state or target entry at or beyond this magnitude is bad input, not a state to control."""
 
 
 @dataclass(frozen=True)

@@ -9,15 +9,17 @@ and ``z(T)`` is the period's target ``z_i``. :class:`ReferenceFlow` evaluates bo
 through the eigen-decomposition ``A = V diag(lam) V^-1`` (complex modes allowed): per call ``n``
 complex exponentials and two ``n x n`` products on plain floats, a few microseconds, so the
 10 kHz loop can afford it. A defective or badly conditioned ``A`` is refused at construction.
+The decomposition is made here, once; the per-step evaluation is the kernel
+:func:`fxts_kernels.segway.reference_flow`, which the controller's compiled step runs as well.
 """
 
 from __future__ import annotations
 
-import cmath
 from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
+from fxts_kernels.segway import EXP_SAFE, PLAUSIBLE_ABS, flow_tables, reference_flow
 
 from fxts_controller.errors import ConfigError
 
@@ -45,38 +47,24 @@ class ReferenceFlow:
             raise ConfigError(msg)
         vinv = np.linalg.inv(vec)
         self.n = n
-        self._lam = [complex(v) for v in lam]
-        self._v = [[complex(vec[i, j]) for j in range(n)] for i in range(n)]
-        self._vinv = [[complex(vinv[i, j]) for j in range(n)] for i in range(n)]
-        self._vinv_b = [complex(v) for v in vinv @ bv]
-        self._a = [[float(am[i, j]) for j in range(n)] for i in range(n)]
-        self._b = [float(v) for v in bv]
+        lams = [complex(v) for v in lam]
+        self._modal, self._real = flow_tables(
+            lams, [[complex(vec[i, j]) for j in range(n)] for i in range(n)],
+            [[complex(vinv[i, j]) for j in range(n)] for i in range(n)], [complex(v) for v in vinv @ bv],
+            [[float(am[i, j]) for j in range(n)] for i in range(n)], [float(v) for v in bv],
+            [abs(v) > _ZERO_EIG for v in lams])
+        fastest = max(abs(v.real) for v in lams)
+        self.t_max = min(PLAUSIBLE_ABS, EXP_SAFE / fastest) if fastest > 0.0 else PLAUSIBLE_ABS
+        """The largest ``|t|`` :meth:`at` is asked for: beyond it ``e^{lam t}`` nears double precision's range."""
+
+    @property
+    def tables(self) -> tuple[list[list[complex]], list[list[float]]]:
+        """``(modal, real)``: what :func:`fxts_kernels.segway.reference_flow` reads (plain Python lists)."""
+        return self._modal, self._real
 
     def at(self, z_reset: Sequence[float], u_m: float, t_s: float) -> tuple[list[float], list[float]]:
         """``(z(t), z'(t))`` at ``t = t_s`` seconds after the reset ``z_reset`` under ``u_m``."""
-        n = self.n
-        modes = []
-        for j in range(n):
-            lam = self._lam[j]
-            q = 0j
-            row = self._vinv[j]
-            for k in range(n):
-                q += row[k] * z_reset[k]
-            el = cmath.exp(lam * t_s)
-            integral = (el - 1.0) / lam if abs(lam) > _ZERO_EIG else complex(t_s)
-            modes.append(el * q + integral * self._vinv_b[j] * u_m)
-        z = []
-        for i in range(n):
-            acc = 0j
-            row = self._v[i]
-            for j in range(n):
-                acc += row[j] * modes[j]
-            z.append(acc.real)
-        zdot = []
-        for i in range(n):
-            acc = self._b[i] * u_m
-            row = self._a[i]
-            for k in range(n):
-                acc += row[k] * z[k]
-            zdot.append(acc)
+        z = [0.0] * self.n
+        zdot = [0.0] * self.n
+        reference_flow(z_reset, u_m, t_s, self._modal, self._real, z, zdot)
         return z, zdot

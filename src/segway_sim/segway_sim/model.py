@@ -4,6 +4,13 @@ State ``x = [p, v, theta, omega]`` (m, m/s, rad, rad/s), input ``u`` = motor vol
 The equations are those of Gurriet et al. 2018 (Sec. IV.B) as used by Garg et al. 2021 (and
 their MATLAB reference). The model is control affine, ``x' = f(x) + g(x) u``.
 
+The equations themselves are :func:`dynamics`, written once in the kernel module
+:func:`fxts_kernels.segway.dynamics` (the plant integrates them and the controller's barrier
+evaluates them there, compiled where numba is installed) and read here: ``f(x)`` is ``dynamics``
+at ``u = 0`` and ``g(x)`` its increase from ``u = 0`` to ``u = 1`` (both the very numbers the
+controller's step uses); the Jacobians below are derived from them by hand and checked against
+their finite differences (``tests/segway_sim/test_segway_model.py``).
+
 Linearisation: :func:`linearization` differentiates the model at the origin. The authors'
 MATLAB reference hard-codes ``B[1] = 12.8/23.7``; the exact Jacobian of ``g`` at 0 is
 ``(1.8 + 10.9)/23.7 = 12.7/23.7``. We use the exact value (the planner plans for the model the
@@ -19,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 import scipy.linalg
+from fxts_kernels.segway import dynamics
 
 __all__ = [
     "MATLAB_A",
@@ -58,36 +66,22 @@ MATLAB_B = np.array([0.0, 12.8 / 23.7, 0.0, -47.9 / 23.7])
 """The authors' MATLAB ``B``; its second entry is 12.8/23.7, the exact value is 12.7/23.7."""
 
 
-def dynamics(p: float, v: float, theta: float, omega: float, u: float) -> tuple[float, float, float, float]:
-    """Return ``x' = f(x) + g(x) u`` on plain floats (the integrator's hot path)."""
-    c = math.cos(theta)
-    s = math.sin(theta)
-    w2 = omega * omega
-    v_dot = (c * (-1.8 * u + 11.5 * v + 9.8 * s) - 10.9 * u + 68.4 * v - 1.2 * w2 * s) / (c - _D1)
-    omega_dot = ((9.3 * u - 58.8 * v) * c + 38.6 * u - 234.5 * v - s * (208.3 + w2 * c)) / (c * c - _D2)
-    return v, v_dot, omega, omega_dot
-
-
 def f(x: FloatArray) -> FloatArray:
-    """Drift ``f(x)`` of the control-affine model, shape (4,)."""
-    _, v, theta, omega = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
-    c = math.cos(theta)
-    s = math.sin(theta)
-    w2 = omega * omega
-    return np.array(
-        [
-            v,
-            (c * (11.5 * v + 9.8 * s) + 68.4 * v - 1.2 * w2 * s) / (c - _D1),
-            omega,
-            (-58.8 * v * c - 234.5 * v - s * (208.3 + w2 * c)) / (c * c - _D2),
-        ]
-    )
+    """Drift ``f(x)`` of the control-affine model, shape (4,): :func:`dynamics` at ``u = 0``."""
+    return np.array(dynamics(float(x[0]), float(x[1]), float(x[2]), float(x[3]), 0.0))
 
 
 def g(x: FloatArray) -> FloatArray:
-    """Input vector field ``g(x)`` of the control-affine model, shape (4,) (one input)."""
-    c = math.cos(float(x[2]))
-    return np.array([0.0, (-1.8 * c - 10.9) / (c - _D1), 0.0, (9.3 * c + 38.6) / (c * c - _D2)])
+    """Input vector field ``g(x)`` of the control-affine model, shape (4,) (one input).
+
+    :func:`dynamics` at ``u = 1`` less at ``u = 0``, the difference the controller's barrier takes
+    (``fxts_kernels.segway.segway_lie``); at the origin it is ``(-1.8 - 10.9)/(1 - 24.7)`` and
+    ``(9.3 + 38.6)/(1 - 24.7)`` exactly, the linearisation's ``B``.
+    """
+    p, v, th, om = float(x[0]), float(x[1]), float(x[2]), float(x[3])
+    f0 = dynamics(p, v, th, om, 0.0)
+    f1 = dynamics(p, v, th, om, 1.0)
+    return np.array([0.0, f1[1] - f0[1], 0.0, f1[3] - f0[3]])
 
 
 def jacobian_f(x: FloatArray) -> FloatArray:

@@ -1,0 +1,1 @@
+"""The numerical step of fxts (no ROS): the kernels (:mod:`fxts_kernels.segway`) and numba for them (:mod:`fxts_kernels.jit`)."""
