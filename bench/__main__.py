@@ -36,7 +36,9 @@ def _machine() -> dict:
 
 
 def main() -> int:
-    from bench import bench_graph, bench_live, bench_mpc, bench_qp, bench_recorder, bench_sim, bench_sweep  # noqa: PLC0415
+    from bench import (  # noqa: PLC0415
+        bench_graph, bench_kernels, bench_live, bench_mpc, bench_qp, bench_recorder, bench_sim, bench_sweep,
+    )
 
     t0 = time.monotonic()
     res: dict = {"machine": _machine()}
@@ -44,6 +46,7 @@ def main() -> int:
         ("qp", "QP solve: closed form / OSQP / cvxpy", bench_qp.run),
         ("mpc", "MPC solve: parametrised vs naive rebuild", bench_mpc.run),
         ("sim", "plant RK4 integration", lambda: {"rk4_steps_per_s": bench_sim.core_steps_per_s()}),
+        ("kernels", "the nodes' kernels per call from Python, plain / compiled, and loading them", bench_kernels.run),
         ("sweep", "single-process loop compiled / Python (paper1, 5 s), and launch.py sweep --n 50", bench_sweep.run),
         ("recorder", "recorder throughput", bench_recorder.run),
         ("lockstep", "lockstep through the launcher, composed (5 s sim) / isolated (1 s) / bare ping-pong, "
@@ -81,6 +84,7 @@ def table(r: dict) -> str:
         ("MPC naive rebuild (cvxpy)", f"p50 {m['naive_cvxpy']['p50_ms']:.1f} ms, p99 {m['naive_cvxpy']['p99_ms']:.1f} ms"
                                       f" ({m['naive_cvxpy_over_clarabel_p50']:.0f}x clarabel)"),
         ("plant RK4", f"{r['sim']['rk4_steps_per_s']:,.0f} steps/s"),
+        *kernel_rows(r["kernels"]),
         ("one run of paper1, 5 s, one process", f"compiled {r['sweep']['loop']['compiled_run_s']:.3f} s, Python "
                                                  f"{r['sweep']['loop']['python_run_s']:.3f} s "
                                                  f"({r['sweep']['loop']['python_over_compiled']:.1f}x)"),
@@ -111,6 +115,18 @@ def table(r: dict) -> str:
             f"{mach['loadavg_start'][0]:.2f} -> {mach['loadavg_end'][0]:.2f}")
     w = max(len(a) for a, _ in rows)
     return "\n".join([head, *(f"  {a:<{w}}  {b}" for a, b in rows)])
+
+
+def kernel_rows(k: dict) -> list[tuple[str, str]]:
+    """The kernels' rows: per call from Python, plain against compiled (medians), and their start-up."""
+    rows = [(name, f"Python {v['python_us']:.2f} us, compiled {v['compiled_us']:.2f} us "
+                   f"(x{v['python_over_compiled']:.1f})") for name, v in k["per_call"].items() if "python_us" in v]
+    s = k["startup"]
+    if s:
+        rows.append(("kernels' start-up, per process", f"import numba {s['import_numba_s']:.2f} s + load RK4 "
+                     f"{s['load_rk4_s']:.2f} s, the control steps {s['load_controller_s']:.2f} s, the period "
+                     f"{s['load_advance_s']:.2f} s"))
+    return rows
 
 
 def live_rows(live: dict) -> list[tuple[str, str]]:
