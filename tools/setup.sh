@@ -94,4 +94,8 @@ if ! workspace_ok; then
   say "the workspace does not import; rebuilding it"
   FXTS_REBUILD=1 exec bash "${BASH_SOURCE[0]}"
 fi
+# --- 3. the compiled kernels ----------------------------------------------------------------
+# numba compiles fxts_kernels once per version of them (a minute on a busy machine) into
+# ~/.cache/fxts/numba/<digest>; done here, no node compiles during a run. Prints only when it compiles.
+"$VENV/bin/python" -m fxts_kernels || die "compiling the kernels with numba failed (FXTS_KERNELS=python runs them in Python)"
 say "ready (${SECONDS} s)"

@@ -7,7 +7,8 @@ CDR through DDS, docs/performance.md) only change how messages move; every numbe
 the one the ROS-free core computes
 (``fxts_analysis.closed_loop``, the same cores as function calls). The graph's controller also
 answers the final state, so the single-process loop runs one step more and its extra state is
-ignored.
+ignored. A run of the robust profile checks the same for the barrier on the moving reference: the
+nodes' compiled kernels, one call a step, against the compiled loop's one call a period.
 """
 
 from __future__ import annotations
@@ -108,3 +109,18 @@ def test_graph_runs_are_bit_identical(graph_runs, other: int) -> None:
     for i in ref_a:
         for key in ("z_reset", "z_target", "u_m", "feasible", "status"):
             assert ref_a[i][key] == ref_b[i][key], (i, key)
+
+
+def test_graph_on_the_moving_reference_is_the_single_process_trajectory(tmp_path) -> None:
+    """The robust profile (the barrier on the plan's moving reference): the nodes' compiled kernels, step
+    by step through the graph, give the compiled loop's trajectory, one call a period, bit for bit."""
+    argv = [sys.executable, str(ROOT / "launch.py"), "run", "--scenario", "robust1", "--duration", str(DURATION),
+            "--out", str(tmp_path / "run"), "--no-plots", "--quiet", "--timeout", "120"]
+    cp = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=180, check=False)
+    assert cp.returncode == 0, f"exit {cp.returncode}\n{cp.stdout}\n{cp.stderr}"
+    g = _series(load_run(tmp_path / "run" / "run.mcap"))
+    core = run_closed_loop(loop_settings("robust1", duration_s=DURATION + 1e-4))
+    assert np.array_equal(g["state_step"], np.arange(STEPS + 1))
+    for key, want in (("x", core.x[: STEPS + 1]), ("u", core.u), ("u_l", core.u_l), ("h", core.h),
+                      ("qp_status", core.qp_status)):
+        assert np.array_equal(g[key], want), key

@@ -23,7 +23,6 @@ import numpy.typing as npt
 from fxts_controller.controller import ControllerSettings, LowLevelController
 from fxts_kernels import segway
 from fxts_planner.mpc import MpcPlanner, MpcSettings
-from segway_sim.integrator import rk4_step
 from segway_sim.model import linearization
 from segway_sim.settings import PlantSettings
 
@@ -126,7 +125,11 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
         msg = "the compiled loop needs numba (not installed here, or FXTS_KERNELS=python)"
         raise ValueError(msg)
     ctrl = LowLevelController(s.controller, compiled=compiled)
-    rk4 = rk4_step if compiled else segway.rk4_step
+    if compiled:
+        # Here, not at import: a process that only sends runs elsewhere (a sweep's) loads no numba.
+        from segway_sim.integrator import rk4_step as rk4  # noqa: PLC0415
+    else:
+        rk4 = segway.rk4_step
     dt = s.plant.dt
     n = s.steps_per_period
     steps = round(s.duration_s / dt)

@@ -44,7 +44,7 @@ from fxts_controller.errors import ConfigError
 from fxts_controller.reference import ReferenceFlow
 from fxts_controller.status import BAD_INPUT, FALLBACK, SOLVED
 
-__all__ = ["MODES", "MODE_CODES", "PLAUSIBLE_ABS", "ControlResult", "ControllerSettings", "LowLevelController"]
+__all__ = ["MODES", "MODE_CODES", "PLAUSIBLE_ABS", "ControlResult", "ControllerSettings", "LowLevelController", "preload"]
 
 
 class ControlResult(NamedTuple):
@@ -75,6 +75,20 @@ MODE_CODES = {"fxt": kernels.FXT, "exponential": kernels.EXPONENTIAL, "off": ker
 
 
 _NO_ZDOT = (0.0, 0.0, 0.0, 0.0)  # subtracting 0.0 is exact: the end-point barrier is unchanged
+
+
+def preload() -> bool:
+    """Load the compiled control steps now (numba, then its cache; a compile if the kernels changed), so that
+    building a :class:`LowLevelController` later waits for nothing; whether they are compiled here.
+
+    The controller node calls it when it is built, before it offers its lifecycle services: its
+    configure is then answered at once, as the launcher expects (within 5 s).
+    """
+    if not jit.available():
+        return False
+    jit.compiled(kernels.control_target)
+    jit.compiled(kernels.control_moving)
+    return True
 
 
 def _four(v: Sequence[float]) -> tuple[float, ...]:

@@ -44,7 +44,7 @@ import time
 
 from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, VoltageCommand
 
-from fxts_controller.controller import ControllerSettings, LowLevelController
+from fxts_controller.controller import ControllerSettings, LowLevelController, preload
 from fxts_controller.parameters import PARAMS, settings_from
 from fxts_controller.status import BAD_INPUT, NAMES, NO_REFERENCE, STALE_REFERENCE
 from fxts_ros import container, diagnostics, qos, topics
@@ -71,6 +71,7 @@ class ControllerNode(ManagedComponent):
     """Answers each SegwayState with a VoltageCommand and a ControllerStatus."""
 
     def __init__(self, *, host: Container) -> None:
+        preload()  # the compiled step before the lifecycle services exist: configure then waits for nothing
         super().__init__("fxts_controller", host=host)
         self.declare_table(PARAMS, settings_from, self._apply)  # type: ignore[arg-type]
         self._cmd_pub = self.stream_publisher(VoltageCommand, topics.VOLTAGE, qos.STREAM)

@@ -9,15 +9,16 @@ the entry itself. Nothing is recompiled from bytecode and no global is rebound: 
 the plain functions, which is also what runs wherever numba is missing or switched off.
 
 Why the signatures. An entry compiles eagerly, for exactly the types it declares, when :func:`compiled`
-is first asked for it (a node's configure, a worker's first run), never on a call in a 10 kHz loop; a call
-with other argument types is refused by numba (``TypeError``) instead of compiling a new version then.
+is first asked for it (the plant's import of its integrator, the controller node's construction, a
+sweep worker's first run), never on a call in a 10 kHz loop; a call with other argument types is refused
+by numba (``TypeError``) instead of compiling a new version then.
 
-The cache. Compiling all entries takes 5-10 s; the machine code is kept on disk in
-``$XDG_CACHE_HOME/fxts/numba/<digest>`` (``~/.cache/fxts/numba/<digest>``), the digest covering numba's
-and llvmlite's versions, Python's and the bytes of every module compiled (the kernels and this one), so
-an edited kernel is never served stale (numba's own check looks at the entry's file only, which would
-miss nothing here, but also not a change of numba's version in place). Loading from it is what every
-process pays (docs/performance.md).
+The cache. Compiling all entries takes about 25 s of CPU (minutes of wall time on a busy machine), so
+the machine code is kept on disk in ``$XDG_CACHE_HOME/fxts/numba/<digest>`` (``~/.cache/fxts/numba/<digest>``),
+the digest covering numba's and llvmlite's versions, Python's and the bytes of every module compiled (the
+kernels and this one): an edited kernel is never served stale, and numba's own index (the source file's
+time stamp) never has to be trusted across versions. ``make setup`` fills it (:func:`warm`, ``python -m
+fxts_kernels``); loading from it is what every process pays (docs/performance.md).
 
 Switched off: ``FXTS_KERNELS=python`` in the environment, numba's own ``NUMBA_DISABLE_JIT=1``, or numba
 not installed; :func:`available` says which applies, and :func:`compiled` then returns the plain function.
@@ -26,13 +27,15 @@ not installed; :func:`available` says which applies, and :func:`compiled` then r
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
 import os
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
-__all__ = ["available", "cache_dir", "compiled", "entry", "kernel"]
+__all__ = ["available", "cache_dir", "compiled", "entry", "kernel", "warm"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -95,15 +98,33 @@ def compiled(fn: F) -> F:
 
 
 def cache_dir() -> Path:
-    """Where the compiled code is kept: one directory per version of numba, Python and the compiled sources."""
-    import llvmlite  # noqa: PLC0415
-    import numba  # noqa: PLC0415
+    """Where the compiled code is kept: one directory per version of numba, Python and the compiled sources
+    (found without importing numba)."""
+    from fxts_kernels import segway  # noqa: F401, PLC0415 - the kernels: what is compiled, whoever asks first
 
-    digest = hashlib.sha256(f"{numba.__version__} {llvmlite.__version__} {sys.version}".encode())
+    versions = " ".join(importlib.metadata.version(d) for d in ("numba", "llvmlite"))
+    digest = hashlib.sha256(f"{versions} {sys.version}".encode())
     for name in sorted({fn.__module__ for fn in _KERNELS} | {__name__}):
         digest.update(Path(sys.modules[name].__file__ or "").read_bytes())
     root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return root / "fxts" / "numba" / digest.hexdigest()[:16]
+
+
+def warm() -> list[str]:
+    """Compile (or load) every entry and mark the cache complete; the entries that were not complete in it.
+
+    What ``make setup`` runs (``python -m fxts_kernels``), so that no node compiles during a run: a
+    cold compile takes seconds, and a node's lifecycle transition is answered within 5 s.
+    """
+    done = cache_dir() / ".complete"
+    if done.exists() or not available():  # a warm cache is found without importing numba: set-up stays quick
+        return []
+    names = [fn.__name__ for fn in _SIGNATURES]
+    for fn in _SIGNATURES:
+        compiled(fn)
+    if _STATE["cache"]:
+        done.touch()
+    return names
 
 
 def _build(fn: Callable[..., Any]) -> Any:
@@ -128,3 +149,13 @@ def _build(fn: Callable[..., Any]) -> Any:
         return numba.njit(list(_SIGNATURES[fn]), cache=bool(where))(fn)
     finally:
         numba.config.CACHE_DIR = before
+
+
+def main() -> int:
+    """``python -m fxts_kernels``: :func:`warm`, saying what it did."""
+    t = time.perf_counter()
+    names = warm()
+    if names:
+        print(f"compiled the kernels {', '.join(names)} with numba in {time.perf_counter() - t:.0f} s "
+              f"(cached in {cache_dir()})")
+    return 0

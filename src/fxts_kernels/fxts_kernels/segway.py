@@ -81,7 +81,7 @@ EXP_SAFE = 700.0
 _D1 = 24.7  # v' denominator: cos(theta) - 24.7
 _D2 = 24.7  # omega' denominator: cos(theta)^2 - 24.7
 
-_STATE = "UniTuple(float64, 4)"
+_X4 = "UniTuple(float64, 4)"  # a state, a target, a reset: the entries' tuple type
 
 
 # -- the plant ---------------------------------------------------------------------------------------------
@@ -110,7 +110,7 @@ def dynamics(p: float, v: float, theta: float, omega: float, u: float) -> tuple[
     return v, v_dot, omega, omega_dot
 
 
-@entry(f"({_STATE}, float64, float64)")
+@entry(f"({_X4}, float64, float64)")
 def rk4_step(x: tuple[float, float, float, float], u: float, dt: float) -> tuple[float, float, float, float]:
     """One classical Runge-Kutta step of length ``dt`` (s) with the voltage ``u`` (V) held (zero-order hold)."""
     p, v, th, om = x
@@ -415,7 +415,7 @@ def control_law(
     return u, u_l, um, h, slack, status
 
 
-@entry(f"({_STATE}, {_STATE}, float64, float64[::1])")
+@entry(f"({_X4}, {_X4}, float64, float64[::1])")
 def control_target(
     x: tuple[float, float, float, float], z: tuple[float, float, float, float], u_m: float, lw: Sequence[float],
 ) -> tuple[float, float, float, float, float, int]:
@@ -433,7 +433,7 @@ def control_target(
     return control_law(p, v, th, om, zp, zv, zth, zom, 0.0, 0.0, 0.0, 0.0, um, lw)
 
 
-@entry(f"({_STATE}, {_STATE}, float64, float64, float64[::1], complex128[:, ::1], float64[:, ::1])")
+@entry(f"({_X4}, {_X4}, float64, float64, float64[::1], complex128[:, ::1], float64[:, ::1])")
 def control_moving(
     x: tuple[float, float, float, float], z_reset: tuple[float, float, float, float], u_m: float, t_s: float,
     lw: Sequence[float], modal: Sequence[Sequence[complex]], real: Sequence[Sequence[float]],
@@ -461,7 +461,7 @@ def control_moving(
 
 
 # -- the single-process loop between two plans -------------------------------------------------------------
-@entry(f"({_STATE}, int64, int64, {_STATE}, {_STATE}, float64, boolean, int64, int64, float64, float64, "
+@entry(f"({_X4}, int64, int64, {_X4}, {_X4}, float64, boolean, int64, int64, float64, float64, "
        "float64[::1], complex128[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], "
        "float64[::1], float64[::1], int64[::1])")
 def advance(
