@@ -83,8 +83,8 @@ else
   say "workspace up to date"
 fi
 
-workspace_ok() {
-  "$VENV/bin/python" -c 'import fxts_msgs.msg, rclpy, segway_sim.node, fxts_controller.node, fxts_planner.node, fxts_bringup.launcher, fxts_bag.recorder_node, fxts_analysis.summary' 2>/dev/null \
+workspace_ok() {  # (FXTS_KERNELS=python: whether it imports, not numba's start-up; step 3 is about numba)
+  FXTS_KERNELS=python "$VENV/bin/python" -c 'import fxts_msgs.msg, rclpy, segway_sim.node, fxts_controller.node, fxts_planner.node, fxts_bringup.launcher, fxts_bag.recorder_node, fxts_analysis.summary' 2>/dev/null \
     && [[ -x "$VENV/lib/segway_sim/segway_sim" && -x "$VENV/lib/fxts_controller/fxts_controller" \
           && -x "$VENV/lib/fxts_planner/fxts_planner" && -x "$VENV/lib/fxts_bag/fxts_recorder" ]]
 }
