@@ -36,7 +36,9 @@ def _machine() -> dict:
 
 
 def main() -> int:
-    from bench import bench_graph, bench_live, bench_mpc, bench_qp, bench_recorder, bench_sim, bench_sweep  # noqa: PLC0415
+    from bench import (  # noqa: PLC0415
+        bench_graph, bench_kernels, bench_live, bench_mpc, bench_qp, bench_recorder, bench_sim, bench_sweep,
+    )
 
     t0 = time.monotonic()
     res: dict = {"machine": _machine()}
@@ -44,6 +46,7 @@ def main() -> int:
         ("qp", "QP solve: closed form / OSQP / cvxpy", bench_qp.run),
         ("mpc", "MPC solve: parametrised vs naive rebuild", bench_mpc.run),
         ("sim", "plant RK4 integration", lambda: {"rk4_steps_per_s": bench_sim.core_steps_per_s()}),
+        ("kernels", "the nodes' kernels per call from Python, plain / compiled, and loading them", bench_kernels.run),
         ("sweep", "single-process loop compiled / Python (paper1, 5 s), and launch.py sweep --n 50", bench_sweep.run),
         ("recorder", "recorder throughput, and its bag writers per message (old and new, interleaved)",
          bench_recorder.run),
@@ -89,6 +92,7 @@ def table(r: dict) -> str:
         ("MPC naive rebuild (cvxpy)", f"p50 {m['naive_cvxpy']['p50_ms']:.1f} ms, p99 {m['naive_cvxpy']['p99_ms']:.1f} ms"
                                       f" ({m['naive_cvxpy_over_clarabel_p50']:.0f}x clarabel)"),
         ("plant RK4", f"{r['sim']['rk4_steps_per_s']:,.0f} steps/s"),
+        *kernel_rows(r["kernels"]),
         ("one run of paper1, 5 s, one process", f"compiled {r['sweep']['loop']['compiled_run_s']:.3f} s, Python "
                                                  f"{r['sweep']['loop']['python_run_s']:.3f} s "
                                                  f"({r['sweep']['loop']['python_over_compiled']:.1f}x)"),
@@ -133,6 +137,18 @@ def work_text(work: dict | None) -> str:
         return "not reported (the plant's process has no step loop)"
     return (f"p50 {work['p50_us']} us, p99 {work['p99_us']} us (goal <= 40 us), p99.9 {work['p999_us']} us, "
             f"max {work['max_us']} us over {work['steps']:,} steps")
+
+
+def kernel_rows(k: dict) -> list[tuple[str, str]]:
+    """The kernels' rows: per call from Python, plain against compiled (medians), and their start-up."""
+    rows = [(name, f"Python {v['python_us']:.2f} us, compiled {v['compiled_us']:.2f} us "
+                   f"(x{v['python_over_compiled']:.1f})") for name, v in k["per_call"].items() if "python_us" in v]
+    s = k["startup"]
+    if s:
+        rows.append(("kernels' start-up, per process", f"import numba {s['import_numba_s']:.2f} s + load RK4 "
+                     f"{s['load_rk4_s']:.2f} s, the control steps {s['load_controller_s']:.2f} s, the period "
+                     f"{s['load_advance_s']:.2f} s"))
+    return rows
 
 
 def live_rows(live: dict) -> list[tuple[str, str]]:

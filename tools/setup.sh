@@ -83,8 +83,8 @@ else
   say "workspace up to date"
 fi
 
-workspace_ok() {
-  "$VENV/bin/python" -c 'import fxts_msgs.msg, rclpy, segway_sim.node, fxts_controller.node, fxts_planner.node, fxts_bringup.launcher, fxts_bag.recorder_node, fxts_analysis.summary' 2>/dev/null \
+workspace_ok() {  # (FXTS_KERNELS=python: whether it imports, not numba's start-up; step 3 is about numba)
+  FXTS_KERNELS=python "$VENV/bin/python" -c 'import fxts_msgs.msg, rclpy, segway_sim.node, fxts_controller.node, fxts_planner.node, fxts_bringup.launcher, fxts_bag.recorder_node, fxts_analysis.summary' 2>/dev/null \
     && [[ -x "$VENV/lib/segway_sim/segway_sim" && -x "$VENV/lib/fxts_controller/fxts_controller" \
           && -x "$VENV/lib/fxts_planner/fxts_planner" && -x "$VENV/lib/fxts_bag/fxts_recorder" ]]
 }
@@ -94,4 +94,8 @@ if ! workspace_ok; then
   say "the workspace does not import; rebuilding it"
   FXTS_REBUILD=1 exec bash "${BASH_SOURCE[0]}"
 fi
+# --- 3. the compiled kernels ----------------------------------------------------------------
+# numba compiles fxts_kernels once per version of them (a minute on a busy machine) into
+# ~/.cache/fxts/numba/<digest>; done here, no node compiles during a run. Prints only when it compiles.
+"$VENV/bin/python" -m fxts_kernels || die "compiling the kernels with numba failed (FXTS_KERNELS=python runs them in Python)"
 say "ready (${SECONDS} s)"

@@ -7,13 +7,13 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from fxts_kernels.segway import PLAUSIBLE_ABS
+
 __all__ = ["MODES", "PLAUSIBLE_ABS", "PlantSettings"]
 
 MODES = ("lockstep", "realtime")
-
-PLAUSIBLE_ABS = 1e6
-"""A state (or a plan's state) entry of this magnitude or more is garbage, not a Segway state
-(metres, radians): every reader of states and plans refuses it by this one rule."""
+"""(``PLAUSIBLE_ABS``, the kernels' bound beyond which an entry is no Segway state, is re-exported
+for the nodes: every reader of states and plans refuses by that one rule.)"""
 
 
 @dataclass(frozen=True)
