@@ -20,6 +20,9 @@ class _Graph:
     def get_topic_names_and_types(self):  # noqa: ANN201
         return [(name, [type_name]) for name, (type_name, _ns) in self._topics.items()]
 
+    def count_publishers(self, name: str) -> int:
+        return len(self.get_publishers_info_by_topic(name))
+
     def get_publishers_info_by_topic(self, name: str):  # noqa: ANN201
         _type, ns = self._topics[name]
         return [SimpleNamespace(node_namespace=ns, qos_profile=SimpleNamespace(

@@ -34,7 +34,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +67,13 @@ class BagTopic:
     """Called with every message after it was written (the live view, the final diagnostics)."""
     first_ns: int = 0
     """Log time of the first message (the rosbag2 record's start)."""
+    local: list[tuple[Any, int]] = field(default_factory=list)
+    """In-process publishers (``fxts_ros.intra.Outlet``) whose messages are written straight by
+    :attr:`log`, uncounted: ``(outlet, its count before the first)``; :meth:`written` adds them."""
+
+    def written(self) -> int:
+        """Messages written: those counted, and those of the in-process publishers since they began."""
+        return self.count + sum(o.count - base for o, base in self.local)
 
 
 class BagWriter:
@@ -116,10 +123,10 @@ class BagWriter:
         if self._closed:
             return
         self._closed = True
-        topics = [t for t in self.topics.values() if t.count]
+        topics = [t for t in self.topics.values() if t.written()]
         start = min((t.first_ns for t in topics if t.first_ns), default=self.started_ns)
         record = rosbag2_metadata(
-            [(t.name, t.type_name, t.qos, t.type_hash, t.count) for t in topics],
+            [(t.name, t.type_name, t.qos, t.type_hash, t.written()) for t in topics],
             starting_ns=start, duration_ns=max(0, time.time_ns() - start), file_name=self.path.name)
         self._writer.write_metadata("rosbag2", record)
         self._writer.close()

@@ -118,7 +118,7 @@ class Recorder(Component):
         self._by_outlet: dict[Outlet, BagTopic] = {}
         self._t_start = time.monotonic()
         self._finished = False
-        self._bus.taps.append(Tap(self._on_local, self.full_name))
+        self._bus.taps.append(Tap(self._on_local, self.full_name, writer=self._writer_for))
         now = time.monotonic()
         self._next_drain = self._next_graph = now
         self._idle_polls = 0
@@ -153,6 +153,23 @@ class Recorder(Component):
         lane.count += 1
         if lane.after is not None:
             lane.after(lane, data, t_ns)
+
+    def _writer_for(self, outlet: Outlet) -> Any:
+        """How this process's ``outlet`` writes into the bag: the channel's own writing call where
+        nothing else is done with its messages (counted from the outlet's count), else :meth:`_on_local`'s work."""
+        lane = self._by_outlet.get(outlet)
+        if lane is None:
+            lane = self._by_outlet[outlet] = self._lane(outlet.topic, outlet.type_name, time.time_ns())
+        if lane.after is None:
+            lane.local.append((outlet, outlet.count - 1))  # the message being published is the first
+            return lane.log
+
+        def write(data: bytes, t_ns: int) -> None:
+            lane.log(data, t_ns)
+            lane.count += 1
+            lane.after(lane, data, t_ns)  # type: ignore[misc]
+
+        return write
 
     def _lane(self, name: str, type_name: str, first_ns: int) -> BagTopic:
         """The bag's topic ``name`` (its channel is created at the first message, whoever
@@ -193,7 +210,7 @@ class Recorder(Component):
     def counts(self) -> dict[str, int]:
         """``{topic: messages written}``."""
         bag = self._bag
-        return {} if bag is None else {n: t.count for n, t in bag.topics.items() if t.count}
+        return {} if bag is None else {n: w for n, t in bag.topics.items() if (w := t.written())}
 
     def owed(self) -> dict[str, int]:
         """Messages the nodes' final diagnostics say they published on a recorded topic, beyond

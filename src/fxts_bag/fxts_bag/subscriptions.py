@@ -125,6 +125,8 @@ class Subscriptions:
         self._node = node
         self._guests = guests
         self._known = set(known_topics(namespace))
+        self._seen: dict[str, int] = {}
+        """Publishers of each topic when it was last looked at."""
         self._bus = bus
         self._host = host
         self._namespace = namespace
@@ -204,11 +206,21 @@ class Subscriptions:
             topic.dedupe.retired()
 
     def poll_graph(self) -> None:
-        """Subscribe to new topics; re-subscribe where a publisher's offer is incompatible."""
+        """Subscribe to new topics; re-subscribe where a publisher's offer is incompatible.
+
+        A topic whose publishers are the same as last time (by count; nothing is retiring) is not
+        looked at again: the endpoints' QoS lists cost far more than the count (a 10 kHz loop in
+        the same process waits for them)."""
         node, ns = self._node, self._namespace
+        seen = self._seen
         for name, types in node.get_topic_names_and_types():
             if len(types) != 1 or name in self.skipped or name in self._exclude or not in_namespace(name, ns):
                 continue
+            count = node.count_publishers(name)
+            known = self.topics.get(name)
+            if seen.get(name) == count and (known is None or not known.retired):
+                continue
+            seen[name] = count
             outlets = self._bus.outlets(name)
             if name not in self.topics and outlets and publishers_in(
                     node.get_publishers_info_by_topic(name), ns) <= len(outlets):

@@ -76,9 +76,40 @@ def clock_ns(data: bytes) -> int:
     return stamp_ns(data)
 
 
+def _whole(body: struct.Struct) -> Callable[[str], struct.Struct]:
+    """``frame_id -> struct`` of a whole message (header and ``body``) in one format, compiled once
+    per frame: one ``pack`` a message instead of three pieces joined."""
+    cache: dict[str, struct.Struct] = {}
+
+    def of(frame_id: str) -> struct.Struct:
+        st = cache.get(frame_id)
+        if st is None:
+            n = len(frame_id.encode()) + 1
+            pad = -(12 + n) % 8
+            st = cache[frame_id] = struct.Struct(f"<4siII{n}s{pad}x" + body.format.lstrip("<"))
+        return st
+
+    return of
+
+
+_STATE_OF, _COMMAND_OF, _STATUS_OF = _whole(_STATE), _whole(_COMMAND), _whole(_STATUS)
+_ENCODED: dict[str, bytes] = {}
+
+
+def _frame(frame_id: str) -> bytes:
+    b = _ENCODED.get(frame_id)
+    if b is None:
+        b = _ENCODED[frame_id] = frame_id.encode()
+    return b
+
+
 # -- SegwayState --------------------------------------------------------------------------------
 def _pack_state(s: StateSample) -> bytes:
-    return _header(s.t_ns, s.frame_id) + _STATE.pack(s.step, s.p, s.v, s.theta, s.omega, s.u_applied, s.lockstep)
+    sec, nanosec = divmod(s.t_ns, NS_PER_S)
+    f = s.frame_id
+    frame = _frame(f)
+    return _STATE_OF(f).pack(_ENCAPSULATION, sec, nanosec, len(frame) + 1, frame,
+                             s.step, s.p, s.v, s.theta, s.omega, s.u_applied, s.lockstep)
 
 
 def _unpack_state(data: bytes) -> StateSample:
@@ -103,7 +134,10 @@ def _state_sample(m: SegwayState) -> StateSample:
 
 # -- VoltageCommand -----------------------------------------------------------------------------
 def _pack_command(s: CommandSample) -> bytes:
-    return _header(s.t_ns, s.frame_id) + _COMMAND.pack(s.step, s.u, s.u_l, s.u_m)
+    sec, nanosec = divmod(s.t_ns, NS_PER_S)
+    f = s.frame_id
+    frame = _frame(f)
+    return _COMMAND_OF(f).pack(_ENCAPSULATION, sec, nanosec, len(frame) + 1, frame, s.step, s.u, s.u_l, s.u_m)
 
 
 def _unpack_command(data: bytes) -> CommandSample:
@@ -125,8 +159,11 @@ def _command_sample(m: VoltageCommand) -> CommandSample:
 
 # -- ControllerStatus ---------------------------------------------------------------------------
 def _pack_status(s: StatusSample) -> bytes:
-    return _header(s.t_ns, s.frame_id) + _STATUS.pack(
-        s.step, s.period, s.mode, s.h, s.dist_to_target, s.slack, s.u_l, s.u_m, s.u, s.qp_status, s.solve_time_s)
+    sec, nanosec = divmod(s.t_ns, NS_PER_S)
+    f = s.frame_id
+    frame = _frame(f)
+    return _STATUS_OF(f).pack(_ENCAPSULATION, sec, nanosec, len(frame) + 1, frame, s.step, s.period, s.mode, s.h,
+                              s.dist_to_target, s.slack, s.u_l, s.u_m, s.u, s.qp_status, s.solve_time_s)
 
 
 def _unpack_status(data: bytes) -> StatusSample:

@@ -75,10 +75,15 @@ class Route:
 @dataclass(frozen=True)
 class Tap:
     """An in-process recorder: ``callback((outlet, data, publish_time_ns))`` for every publication,
-    called inside ``publish`` (it only writes, and publishes nothing)."""
+    called inside ``publish`` (it only writes, and publishes nothing).
+
+    ``writer``, when given, is asked once per outlet for a ``write(data, publish_time_ns)`` of its
+    own, which the outlet then calls instead of ``callback``: a recorder can hand back its file's
+    own writing call for the topic, with nothing of Python between the loop and the writer."""
 
     callback: Callable[[tuple[Outlet, bytes, int]], None]
     owner: str
+    writer: Callable[[Outlet], Callable[[bytes, int], None]] | None = None
 
 
 FORWARD_DEPTH = 4096
@@ -269,6 +274,8 @@ class Outlet:
         self._routes = bus.routes(self.topic)
         self._direct = bus.direct_routes(self.topic)
         self._taps = bus.taps
+        self._writes: list[tuple[Callable[..., None], Tap, bool]] | None = None
+        """Per tap: its writer for this outlet, or its callback (built at the first message)."""
         self._handle = publisher.handle
         self.layout = layout_of(publisher.msg_type)
         """How the type travels as a sample (:mod:`fxts_ros.cdr`), or None: as messages only."""
@@ -341,10 +348,17 @@ class Outlet:
             return
         data = serialize(value)
         if taps:
-            item = (self, data, time.time_ns())
-            for tap in taps:
+            writes = self._writes
+            if writes is None or len(writes) != len(taps):
+                writes = self._writes = [(t.writer(self), t, True) if t.writer is not None else (t.callback, t, False)
+                                         for t in taps]
+            t_ns = time.time_ns()
+            for write, tap, direct in writes:
                 try:
-                    tap.callback(item)
+                    if direct:
+                        write(data, t_ns)
+                    else:
+                        write((self, data, t_ns))
                 except Exception as exc:
                     raise ComponentError(tap.owner, exc) from exc
         if outside:

@@ -107,6 +107,7 @@ class SegwaySimNode(ManagedComponent):
         self._lockstep = settings.mode == "lockstep"
         self._dt_ns = settings.dt_ns
         self._period_ns = settings.period_ns
+        self._last_step = settings.steps  # a property that divides: once, not every step
 
     # -- messages --------------------------------------------------------------------------
     def _publish_state(self) -> None:
@@ -239,7 +240,7 @@ class SegwaySimNode(ManagedComponent):
 
     def _at_the_end(self) -> bool:
         """After the duration's last step: report the rate and end (the run ends with it)."""
-        last = self.settings.steps
+        last = self._last_step
         if not (last and self._k >= last):
             return False
         self._finished()
