@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 import pytest
 import rclpy
 from fxts_msgs.msg import SegwayState, VoltageCommand
@@ -10,7 +12,7 @@ from rclpy.serialization import deserialize_message
 
 from fxts_ros import qos
 from fxts_ros.cdr import LAYOUTS
-from fxts_ros.intra import Bus, ComponentError, Outlet, Route, Tap
+from fxts_ros.intra import Bus, ComponentError, Forwarder, Outlet, Route, Tap
 from fxts_ros.samples import FRAME_ID, StateSample
 
 
@@ -109,3 +111,29 @@ def test_bytes_sent_to_dds_are_recognised_as_echoes_within_the_writers_depth() -
         bus.sent_to_dds("/t", k.to_bytes(8, "little"))
     assert not bus.is_echo("/t", b"one")  # forgotten once the writer's history is past it too
     assert bus.is_echo("/t", (qos.STREAM_DEPTH - 1).to_bytes(8, "little"))
+
+
+class _GatedPublisher:
+    """A publisher whose ``publish`` blocks until ``release`` is set (a DDS write that takes long)."""
+
+    def __init__(self) -> None:
+        self.release = threading.Event()
+        self.published: list[bytes] = []
+
+    def publish(self, data: bytes) -> None:
+        self.release.wait()
+        self.published.append(data)
+
+
+def test_the_forwarder_flush_returns_once_everything_put_is_handed_to_dds() -> None:
+    fwd = Forwarder()
+    pub = _GatedPublisher()
+    for k in range(3):
+        fwd.put(pub, bytes([k]))  # type: ignore[arg-type]
+    # Not handed over yet: a wait for acknowledgements now would cover none of them.
+    assert not fwd.flush(0.05)
+    pub.release.set()
+    assert fwd.flush(5.0)
+    assert pub.published == [b"\x00", b"\x01", b"\x02"]
+    fwd.close()
+    assert Forwarder().flush(0.0)  # nothing put: nothing to wait for

@@ -29,7 +29,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.utilities import get_default_context
 
-from fxts_ros import lifecycle_sequence
+from fxts_ros import diagnostics, lifecycle_sequence, topics
 from fxts_ros.cdr import layout_of
 from fxts_ros.component import Component
 from fxts_ros.graph import GRAPH, Graph
@@ -249,6 +249,9 @@ class Container:
                       + traceback.format_exc(), file=sys.stderr, flush=True)
                 if self.failure is None:
                     self.failure = f"{node.full_name} raised while finishing: {type(exc).__name__}: {exc}"
+        if self.outside_are_tools:
+            # The nodes waited for no outside subscriber; their final statuses must reach those too.
+            diagnostics.deliver_to_tools(self.bus.outlets(topics.DIAGNOSTICS))
         fwd = self.bus.forwarder
         fwd.close()
         if fwd.dropped or fwd.errors:

@@ -6,8 +6,9 @@ launcher's summary compares with what the recorder wrote.
 
 from __future__ import annotations
 
+import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from typing import TYPE_CHECKING
 
@@ -112,3 +113,26 @@ class Diagnostics:
                     f"a subscriber of {pub.topic} did not acknowledge everything within {timeout_s:g} s: "
                     "messages not yet delivered to it are lost"
                 )
+
+
+def deliver_to_tools(outlets: Sequence[Outlet], *, timeout_s: float = ACK_TIMEOUT_S) -> bool:
+    """In a process that hosts the whole graph, once every node has finished: wait until the
+    outside subscribers of ``outlets`` (the nodes' /diagnostics) have acknowledged everything,
+    the final statuses included; False, said on stderr, if one did not within ``timeout_s``.
+
+    The nodes themselves do not wait for such subscribers (tools: a monitor, an echo, a second
+    recorder), which may lose their copies of the streams; but a final status handed to the
+    forwarder and never acknowledged is lost when the process exits, and it is the one message
+    every listener needs. A tool that lags behind a burst of the streams acknowledges it within
+    seconds; one that left is not waited for; one wait for all the nodes together keeps the cost
+    of a tool that was killed without a word to one ``timeout_s``.
+    """
+    deadline = time.monotonic() + timeout_s
+    acked = True
+    for outlet in outlets:
+        if not outlet.wait_for_all_acked(max(0.0, deadline - time.monotonic()), tools=True):
+            acked = False
+    if not acked:
+        print(f"fxts container: an outside subscriber of /diagnostics did not acknowledge the final statuses "
+              f"within {timeout_s:g} s (killed?): it may lack them", file=sys.stderr, flush=True)
+    return acked

@@ -105,9 +105,12 @@ class Forwarder:
         """Messages outside tools lost because they lagged (the oldest were dropped)."""
         self.forwarded = 0
         self.errors = 0
+        self._put = 0
         self._thread: threading.Thread | None = None
         self._wake = threading.Event()
         self._stopping = False
+        self._flushed = threading.Condition()
+        self._flushing = 0
 
     def put(self, publisher: Publisher, data: bytes) -> None:
         q = self._queue
@@ -119,6 +122,7 @@ class Forwarder:
             else:
                 self.dropped += 1
         q.append((publisher, data))
+        self._put += 1
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name="fxts-forwarder", daemon=True)
             self._thread.start()
@@ -142,9 +146,27 @@ class Forwarder:
                         self.errors += 1
                     else:
                         self.forwarded += 1
+                if self._flushing:
+                    with self._flushed:
+                        self._flushed.notify_all()
                 time.sleep(0.0005)  # gives the interpreter back to the loop
             if self._stopping:
                 return
+
+    def flush(self, timeout_s: float) -> bool:
+        """Wait until everything put so far has been handed to DDS (or dropped); False if that
+        took longer than ``timeout_s``. Only then can a wait for acknowledgements cover it."""
+        target = self._put
+
+        def handed() -> bool:
+            return self.forwarded + self.errors + self.dropped >= target
+
+        with self._flushed:
+            self._flushing += 1
+            try:
+                return self._flushed.wait_for(handed, timeout_s)
+            finally:
+                self._flushing -= 1
 
     def close(self, timeout_s: float = 2.0) -> None:
         """Forward what is queued (within ``timeout_s``; what is left then counts as dropped),
@@ -355,15 +377,22 @@ class Outlet:
             else:  # graph nodes (the recorder) in other processes: everything, as from rclpy
                 self.publisher.publish(data)
 
-    def wait_for_all_acked(self, timeout_s: float) -> bool:
+    def wait_for_all_acked(self, timeout_s: float, *, tools: bool = False) -> bool:
         """Wait until outside reliable subscribers acknowledged everything (in-process ones have it).
 
         When this process hosts the whole graph the bag has every message already, and an
-        outside subscriber is a tool that may lose its own copies: a slow one must not hold up
-        the end of the run, so there is nothing to wait for.
+        outside subscriber is a tool that may lose its own copies of the streams: a slow one must
+        not hold up the end of the run, so there is nothing to wait for, unless ``tools`` (a
+        node's final status, which every matched subscriber must get). What the forwarder still
+        holds is then published first: a sample the writer has not sent yet is not waited for.
         """
         if self._to_tools:
-            return True
+            if not tools:
+                return True
+            deadline = time.monotonic() + timeout_s
+            if not self._bus.forwarder.flush(timeout_s):
+                return False
+            timeout_s = max(0.0, deadline - time.monotonic())
         return self.publisher.wait_for_all_acked(timeout=Duration(seconds=timeout_s))
 
 
