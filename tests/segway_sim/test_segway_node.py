@@ -25,21 +25,28 @@ DT = 1e-4
 STEPS = 500  # duration_s = 0.05 at dt = 1e-4
 
 
-def _run(processes, out: Path, *, profile: str, last: int, params: list[str], timeout: float = 40.0):
+PLANT_TIMEOUT_S = 300.0
+"""Bounds only a plant that hangs: a loaded machine ran 6 lockstep steps a second (500 in 80 s)."""
+CONTROLLER_AFTER_PLANT_S = 60.0
+"""The scripted controller ends on the plant's own events (its final status, its leaving the
+graph) and then only takes what is queued; still running this long after the plant, it hung."""
+
+
+def _run(processes, out: Path, *, profile: str, last: int, params: list[str]):
     """Start the scripted controller, then the plant; return (controller record, plant output)."""
     ctl = processes.start(sys.executable, CONTROLLER, "--out", out, "--profile", profile, "--last", str(last))
     plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", *(a for p in params for a in ("-p", p)))
-    plant_out, _ = plant.communicate(timeout=timeout)
+    plant_out, _ = plant.communicate(timeout=PLANT_TIMEOUT_S)
     try:
-        ctl_out, _ = ctl.communicate(timeout=timeout)
+        ctl_out, _ = ctl.communicate(timeout=CONTROLLER_AFTER_PLANT_S)
     except subprocess.TimeoutExpired:
         ctl.kill()
         ctl_out, _ = ctl.communicate()
-        msg = (f"the scripted controller never saw the plant finish; the plant exited with {plant.returncode}:\n"
-               f"{plant_out}\ncontroller:\n{ctl_out}")
+        msg = (f"the scripted controller was still running {CONTROLLER_AFTER_PLANT_S:g} s after the plant exited "
+               f"with {plant.returncode}:\n{plant_out}\ncontroller:\n{ctl_out}")
         raise AssertionError(msg) from None
     assert plant.returncode == 0, plant_out
-    assert ctl.returncode == 0, ctl_out
+    assert ctl.returncode == 0, f"{ctl_out}\nplant:\n{plant_out}"
     return json.loads(out.read_text()), plant_out
 
 
@@ -139,7 +146,7 @@ def test_lockstep_without_controller_fails_clearly_within_the_command_timeout(pr
     # error. The process start (rclpy import: 0.5 s, 5 s on a loaded machine) is not counted.
     plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", "-p", f"command_timeout_s:={timeout_s}",
                             "-p", f"start_timeout_s:={timeout_s}", "--log-level", "rcl:=debug")
-    out, _ = plant.communicate(timeout=60)
+    out, _ = plant.communicate(timeout=PLANT_TIMEOUT_S)
     assert plant.returncode not in (0, None), out
     assert "no valid command for step 0 within 1.0 s" in out
     assert "Traceback" not in out
@@ -159,7 +166,7 @@ def test_lockstep_without_controller_fails_clearly_within_the_command_timeout(pr
 )
 def test_configuration_error_exits_2_with_one_line_naming_the_parameter(processes, param: str, value: str) -> None:
     plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", "-p", f"{param}:={value}")
-    out, _ = plant.communicate(timeout=20)
+    out, _ = plant.communicate(timeout=PLANT_TIMEOUT_S)
     lines = [line for line in out.splitlines() if line.strip()]
     assert plant.returncode == 2, out
     assert len(lines) == 1, out
@@ -214,7 +221,7 @@ def test_plant_starts_only_when_expected_subscribers_match(processes, tmp_path: 
     # No subscriber: the start timeout expires before step 0 and the plant exits non-zero.
     plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", "-p", "expected_subscribers:=1", "-p", "start_timeout_s:=0.5")
     try:
-        out, _ = plant.communicate(timeout=20)
+        out, _ = plant.communicate(timeout=PLANT_TIMEOUT_S)
     except subprocess.TimeoutExpired:
         pytest.fail("plant did not give up waiting for subscribers")
     assert plant.returncode == 1, out
@@ -226,7 +233,7 @@ def test_named_readers_are_waited_for_and_an_outsider_does_not_stand_in(processe
     ctl = processes.start(sys.executable, CONTROLLER, "--out", tmp_path / "unused.json", "--timeout", "15")
     plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", "-p", "expected_subscribers:=1",
                             "-p", "expected_readers:=[fxts_planner]", "-p", "start_timeout_s:=2.0")
-    out, _ = plant.communicate(timeout=30)
+    out, _ = plant.communicate(timeout=PLANT_TIMEOUT_S)
     ctl.kill()
     assert plant.returncode == 1, out
     assert "not subscribed: fxts_planner" in out
@@ -242,7 +249,7 @@ def test_lockstep_waits_for_the_answer_to_the_last_state(processes, tmp_path: Pa
                           "--timeout", "20")
     plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", "-p", "duration_s:=0.05", "-p", "expected_subscribers:=1",
                             "-p", "command_timeout_s:=1.0")
-    out, _ = plant.communicate(timeout=40)
+    out, _ = plant.communicate(timeout=PLANT_TIMEOUT_S)
     ctl.kill()
     assert plant.returncode == 1, out
     assert f"no valid command for step {STEPS} within 1.0 s" in out
