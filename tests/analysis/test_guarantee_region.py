@@ -20,7 +20,7 @@ C = 0.005
 def test_at_rest_an_error_in_the_p_theta_plane_is_out_of_reach_of_every_input(weights, e) -> None:
     z = (0.7, 0.0, -0.05, 0.0)  # any target at rest
     x = tuple(zi + ei for zi, ei in zip(z, e))
-    h, lfh, lgh = segway_lie(*x, *z, 0.0, 0.0, 0.0, 0.0, 0.5 * C * C, weights)
+    h, lfh, lgh = segway_lie(*x, *z, 0.0, 0.0, 0.0, 0.0, 0.5 * C * C, *weights)
     assert h < 0 and lfh == 0.0 and lgh == 0.0
     # The QP can only answer with the slack: exactly the rho of null_plane_rho, above r_bar near C_i.
     s = ControllerSettings(barrier_weights=weights)

@@ -15,7 +15,10 @@ H_TOPIC = "fxts/h"
 
 ROLE = Role("fxts_h_monitor", "h_monitor:HMonitor", publishes=(Stream(H_TOPIC, "std_msgs/msg/Float64"),),
             subscribes=(topics.CONTROLLER_STATUS,), managed=False, loop="none")
-"""Its entry of the graph table: not managed, driven by what it receives."""
+"""Its entry of the graph table: not managed, driven by what it receives. Outside the lifecycle it
+has no start gate of its own: it holds what it would publish until the graph's readers of
+``fxts/h`` (the recorder) are there, the number the launcher passes it as ``expected_subscribers``
+(in an isolated run the recorder finds ``fxts/h`` only once the monitor is up)."""
 
 
 class HMonitor(Component):
@@ -23,8 +26,20 @@ class HMonitor(Component):
 
     def __init__(self, *, host: Host) -> None:
         super().__init__("fxts_h_monitor", host=host)
+        self._readers = int(self.declare_parameter("expected_subscribers", 0).value)
+        self._held: list[float] | None = []
+        """Values received before the readers were there (None once they are)."""
         self._pub = self.stream_publisher(Float64, H_TOPIC, qos.STREAM)
         self.stream_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self._on_status, qos.STREAM_SUB_LATE)
 
     def _on_status(self, status: ControllerStatus) -> None:
+        held = self._held
+        if held is not None:
+            held.append(status.h)
+            if self._pub.subscriber_count() < self._readers:
+                return
+            self._held = None
+            for h in held:
+                self._pub.publish(Float64(data=h))
+            return
         self._pub.publish(Float64(data=status.h))

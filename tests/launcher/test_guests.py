@@ -52,3 +52,20 @@ def test_a_guests_topics_are_not_recorded_the_runs_own_and_the_graphs_are() -> N
 def test_record_guests_records_them_too(namespace: str) -> None:
     assert _subscribed(namespace, guests=True) == ["/my_tool/out", "/segway/voltage", "/shadow/fxts/controller_status",
                                                    "/shadow/segway/voltage"]
+
+
+def test_a_publisher_whose_node_is_not_discovered_yet_is_looked_at_again() -> None:
+    # DDS lists a participant's endpoints before the participant says which node they belong to:
+    # rmw reports them under an unknown namespace. The topic is neither the run's nor a guest's
+    # yet; once the node is known, it is recorded (it was never looked at again: a node added to
+    # the graph lost its whole topic in 3 of 6 isolated runs).
+    topics = {"/my_tool/out": ("std_msgs/msg/String", "_NODE_NAMESPACE_UNKNOWN_")}
+    subs = Subscriptions(_Graph(topics), bus=SimpleNamespace(outlets=lambda _name: []), host=None, namespace="/",
+                         depth=0, lane=None)
+    made: list[str] = []
+    subs._subscribe = lambda name, *_a: made.append(name)  # noqa: SLF001 - the rule, not DDS
+    subs.poll_graph()
+    assert made == []
+    topics["/my_tool/out"] = ("std_msgs/msg/String", "/")
+    subs.poll_graph()
+    assert made == ["/my_tool/out"]

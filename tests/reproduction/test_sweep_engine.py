@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 # 12 initial conditions x 2 modes of 0.4 s (2 periods): about 30 ms a run in the Python loop.
@@ -88,11 +89,14 @@ def test_a_results_file_of_another_sweep_is_refused(tmp_path: Path) -> None:
     assert "holds the results of another run" in last and "Traceback" not in cp.stderr
     cp = _sweep(tmp_path / "fresh", "--scheduler", "no-port-here")
     assert cp.returncode == 2 and "cannot reach the Dask scheduler at 'no-port-here'" in cp.stderr
-    # The robust profile's moving reference runs in Python: asked to compile it, the sweep refuses before it starts.
-    cp = _sweep(tmp_path / "moving", "--scenario", "robust1", "--loop", "compiled")
+    # OSQP is not compiled: asked to compile it, the sweep refuses before it starts.
+    osqp = tmp_path / "osqp.yaml"
+    scenario = yaml.safe_load((ROOT / "src/fxts_analysis/config/paper1.yaml").read_text())
+    scenario["fxts_controller"]["ros__parameters"]["solver"] = "osqp"
+    osqp.write_text(yaml.safe_dump(scenario))
+    cp = _sweep(tmp_path / "osqp", "--scenario", str(osqp), "--loop", "compiled")
     assert cp.returncode == 2 and cp.stderr.strip().splitlines() == [
-        "launch.py sweep: --loop compiled covers the closed-form QP on the end-point barrier only (not "
-        "reference=moving or solver=osqp): use --loop auto or python"]
+        "launch.py sweep: --loop compiled covers the closed-form QP only (not solver=osqp): use --loop auto or python"]
 
 
 def test_ctrl_c_stops_the_sweep_with_one_line_and_keeps_the_finished_runs(tmp_path: Path) -> None:

@@ -114,7 +114,7 @@ class Scenario:
         """The parameter file handed to every node (under ``namespace``, its sections are named
         ``/ns/node``: a plain ``node`` section matches only a node in the root namespace)."""
         ns = "" if namespace == "/" else namespace
-        doc = {f"{ns}/{n}" if ns else n: {"ros__parameters": self.params[n]} for n in NODES}
+        doc = {f"{ns}/{n}" if ns else n: {"ros__parameters": self.params[n]} for n in self.params}
         return yaml.safe_dump(doc, sort_keys=False, default_flow_style=False)
 
 
@@ -346,8 +346,7 @@ def load(
     # not be counted in its place). What the scenario or --set says itself is kept (a count at
     # least the graph's: a tool of your own may be waited for too).
     for node, gate in graph.start_gates().items():
-        if node not in params:
-            continue  # a node of your own without a scenario section
+        params.setdefault(node, {})  # a node of your own without a scenario section
         for key, value in gate.items():
             asked = params[node].get(key)
             if asked is None:

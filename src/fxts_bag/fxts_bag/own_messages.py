@@ -25,7 +25,7 @@ from rclpy.serialization import deserialize_message
 from fxts_bag.recorded_topics import SHARED_TOPICS
 from fxts_ros import topics
 
-__all__ = ["in_namespace", "owner_filter", "published_by_the_run", "publishers_in"]
+__all__ = ["in_namespace", "owner_filter", "owners_known", "published_by_the_run", "publishers_in"]
 
 SHARED = tuple(SHARED_TOPICS)
 
@@ -53,6 +53,16 @@ def published_by_the_run(infos: Iterable[Any], namespace: str) -> bool:
     guest's, not the run's."""
     ns = namespace.rstrip("/")
     return any(i.node_namespace.rstrip("/") == ns for i in infos)
+
+
+UNKNOWN_NAMESPACE = "_NODE_NAMESPACE_UNKNOWN_"
+"""What rmw reports as an endpoint's node namespace before that node's own announcement arrived."""
+
+
+def owners_known(infos: Iterable[Any]) -> bool:
+    """Whether every publisher of ``infos`` is known by its node (a participant's endpoints can be
+    discovered before the participant tells which node they belong to)."""
+    return not any(i.node_namespace.startswith(UNKNOWN_NAMESPACE) for i in infos)
 
 
 def owner_filter(topic: str, namespace: str, msg_type: Any) -> Callable[[bytes], bool] | None:

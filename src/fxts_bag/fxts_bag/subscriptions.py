@@ -28,7 +28,7 @@ from typing import Any
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from fxts_bag.bag_writer import BagTopic
-from fxts_bag.own_messages import in_namespace, owner_filter, published_by_the_run, publishers_in
+from fxts_bag.own_messages import in_namespace, owner_filter, owners_known, published_by_the_run, publishers_in
 from fxts_bag.recorded_topics import import_type, known_topics
 
 __all__ = ["DEDUPE_MARGIN_NS", "DEDUPE_PRUNE_AT", "DEDUPE_WINDOW_NS", "DdsTopic", "Dedupe", "Subscriptions"]
@@ -220,18 +220,22 @@ class Subscriptions:
             known = self.topics.get(name)
             if seen.get(name) == count and (known is None or not known.retired):
                 continue
-            seen[name] = count
-            outlets = self._bus.outlets(name)
-            if name not in self.topics and outlets and publishers_in(
-                    node.get_publishers_info_by_topic(name), ns) <= len(outlets):
-                continue  # published in this process only (in this namespace): the bus delivers it
             infos = node.get_publishers_info_by_topic(name)
+            # Marked as looked at only when the endpoint list agrees with the count: the two are read
+            # from discovery at different moments, and a publisher counted before its endpoint is
+            # listed would otherwise never be looked at again (its topic never recorded).
+            seen[name] = count if len(infos) == count else -1
+            outlets = self._bus.outlets(name)
+            if name not in self.topics and outlets and publishers_in(infos, ns) <= len(outlets):
+                continue  # published in this process only (in this namespace): the bus delivers it
             topic = self.topics.get(name)
             if topic is not None and topic.retired:
                 self._retire(topic, len(infos))
             if not infos:
                 continue
             if topic is None and not (self._guests or name in self._known or published_by_the_run(infos, ns)):
+                if not owners_known(infos):
+                    seen[name] = -1  # a publisher's node not discovered yet: whose it is is told later
                 continue  # a guest's own topic (another namespace's node publishes it, none of ours)
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
             latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)

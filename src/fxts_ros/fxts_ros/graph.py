@@ -161,15 +161,17 @@ class Graph:
         return tuple(s for r in self.roles for s in r.publishes)
 
     def start_gates(self) -> dict[str, dict[str, object]]:
-        """The start-gate parameters of each managed node, in the shapes the nodes declare them:
+        """The start-gate parameters of each managed node and of each unmanaged one that publishes
+        streams (it holds what it would publish until they are there), in the shapes the nodes
+        declare them:
         how many readers each of its streams waits for and, for the plant's state and boundary
         state, which nodes by name (a VOLATILE reader that matched after the first state would
         never see it, and an outside subscriber must not stand in for it)."""
         out: dict[str, dict[str, object]] = {}
         for role in self.roles:
-            if not role.managed:
-                continue
             streams = [s.topic for s in role.publishes if s.rate != "slow"]
+            if not role.managed and not streams:
+                continue
             if role.loop == "plant":
                 state, _clock, boundary = streams
                 out[role.name] = {"expected_subscribers": len(self.readers(state)),
