@@ -69,3 +69,27 @@ def test_a_publisher_whose_node_is_not_discovered_yet_is_looked_at_again() -> No
     topics["/my_tool/out"] = ("std_msgs/msg/String", "/")
     subs.poll_graph()
     assert made == ["/my_tool/out"]
+
+
+def test_a_remote_publisher_beside_this_process_ones_is_subscribed_once_its_node_is_known() -> None:
+    # A run under /robot: /diagnostics from this process's nodes comes over the in-process bus; a planner on another
+    # host adds a publisher, first listed under an unknown node: the topic is looked at again until
+    # it is known, then subscribed over DDS (a remote planner's diagnostics were never recorded).
+    class Two(_Graph):
+        def get_publishers_info_by_topic(self, name: str):  # noqa: ANN202
+            local = super().get_publishers_info_by_topic(name)
+            return [*local, *(SimpleNamespace(node_namespace=self.remote, qos_profile=local[0].qos_profile)
+                              for _ in range(1))]
+
+    node = Two({"/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", "/robot")})
+    node.remote = "_NODE_NAMESPACE_UNKNOWN_"
+    bus = SimpleNamespace(outlets=lambda name: ["local"] if name == "/diagnostics" else [])
+    subs = Subscriptions(node, bus=bus, host=None, namespace="/robot", depth=0, lane=None)
+    subs._known = set()  # noqa: SLF001 - the graph's own topics are subscribed up front elsewhere
+    made: list[str] = []
+    subs._subscribe = lambda name, *_a: made.append(name)  # noqa: SLF001 - the rule, not DDS
+    subs.poll_graph()
+    assert made == []
+    node.remote = "/robot"
+    subs.poll_graph()
+    assert made == ["/diagnostics"]

@@ -221,10 +221,11 @@ class Subscriptions:
             if seen.get(name) == count and (known is None or not known.retired):
                 continue
             infos = node.get_publishers_info_by_topic(name)
-            # Marked as looked at only when the endpoint list agrees with the count: the two are read
-            # from discovery at different moments, and a publisher counted before its endpoint is
-            # listed would otherwise never be looked at again (its topic never recorded).
-            seen[name] = count if len(infos) == count else -1
+            # Marked as looked at only when the endpoint list agrees with the count and names every
+            # publisher's node: the three are read from discovery at different moments (DDS lists a
+            # participant's endpoints before it says which node they belong to), and a publisher
+            # taken for a guest's or for one of this process's would never be looked at again.
+            seen[name] = count if len(infos) == count and owners_known(infos) else -1
             outlets = self._bus.outlets(name)
             if name not in self.topics and outlets and publishers_in(infos, ns) <= len(outlets):
                 continue  # published in this process only (in this namespace): the bus delivers it
@@ -234,8 +235,6 @@ class Subscriptions:
             if not infos:
                 continue
             if topic is None and not (self._guests or name in self._known or published_by_the_run(infos, ns)):
-                if not owners_known(infos):
-                    seen[name] = -1  # a publisher's node not discovered yet: whose it is is told later
                 continue  # a guest's own topic (another namespace's node publishes it, none of ours)
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
             latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
