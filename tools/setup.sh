@@ -9,6 +9,7 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="$ROOT/.venv"
 PY_SYSTEM="${FXTS_PYTHON:-python3.11}"
+UV_VERSION=0.13.8
 SECONDS=0
 
 say() { printf '[setup] %s\n' "$*"; }
@@ -36,9 +37,12 @@ if [[ "${FXTS_SETUP_FORCE:-0}" == 1 || ! -x "$VENV/bin/python" || "$(cat "$VENV/
     say "creating $VENV with $PY_SYSTEM"
     "$PY_SYSTEM" -m venv "$VENV"
   fi
-  say "installing pinned PyPI dependencies (ROS 2 Jazzy wheels, solvers, mcap; about a minute)"
-  "$VENV/bin/python" -m pip install --disable-pip-version-check --quiet --progress-bar off \
-    -r "$ROOT/requirements.txt" 2> >(grep -v "is ignored: it is neither a file nor a directory" >&2)
+  # uv installs the ~150 wheels in parallel (about 20 s against pip's 3 to 4 minutes, measured on
+  # one machine with empty caches); it is itself a pinned wheel, installed by pip.
+  say "installing pinned PyPI dependencies (ROS 2 Jazzy wheels, solvers, mcap) with uv $UV_VERSION"
+  "$VENV/bin/python" -m pip install --disable-pip-version-check --quiet --progress-bar off "uv==$UV_VERSION" \
+    2> >(grep -v "is ignored: it is neither a file nor a directory" >&2)
+  "$VENV/bin/uv" pip install --quiet --python "$VENV/bin/python" -r "$ROOT/requirements.txt"
   echo "$REQ_STAMP" > "$VENV/.fxts-requirements"
   rm -f "$VENV/.fxts-workspace"  # a new venv needs a new build
 else
