@@ -351,7 +351,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(f"[{args.command}] ROS domain {domain_id}: {why}", file=sys.stderr, flush=True)
     if args.command == "topics":
-        return inspect_cli.topics_list(domain_id=domain_id, verbose=args.verbose, wait_s=args.wait)
+        from fxts_bag.live import live_recorder
+
+        return inspect_cli.topics_list(domain_id=domain_id, verbose=args.verbose, wait_s=args.wait,
+                                       expect=live_recorder(domain_id, namespace))
     if args.command == "echo":
         return inspect_cli.echo(args.topic, domain_id=domain_id, count=args.count, timeout_s=args.timeout,
                                 history=args.history, field=args.field, full_length=args.full_length,

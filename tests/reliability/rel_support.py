@@ -30,14 +30,19 @@ NODES = ("segway_sim", "fxts_planner", "fxts_controller", "fxts_recorder")
 
 def free_domain_id() -> int:
     """A domain id nobody holds now (in 215..232: away from the ids 1..101 that runs and fixtures
-    pick for themselves, with DDS ports above Linux's ephemeral range)."""
-    for d in range(215, 233):
+    pick for themselves, with DDS ports above Linux's ephemeral range). The id is free when looked
+    at, not held: each pytest-xdist worker looks in a range of its own, so that two workers do not
+    both pick the same free id before either run has taken it."""
+    worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0)
+    workers = max(1, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")))
+    ids = [d for d in range(215, 233) if (d - 215) % workers == worker % workers]
+    for d in ids:
         try:
             with reserve_domain_id(d):
                 return d
         except RuntimeError:
             continue
-    raise RuntimeError("no free domain id in 215..232")
+    raise RuntimeError(f"no free domain id in {ids}")
 
 
 class LauncherRun:

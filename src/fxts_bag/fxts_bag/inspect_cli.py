@@ -53,9 +53,9 @@ def _fingerprint(graph: dict[str, tuple[list[str], list[Any], list[Any]]]) -> tu
     return tuple(sorted((n, tuple(t), ends(p), ends(s)) for n, (t, p, s) in graph.items()))
 
 
-def _settled_graph(node: Any, stop: Stop, wait_s: float) -> tuple[dict, bool]:
-    """The graph once discovery has settled (unchanged for SETTLE_S, every endpoint's node named),
-    or as it is after ``wait_s``; and whether it settled."""
+def _settled_graph(node: Any, stop: Stop, wait_s: float, expect: str | None = None) -> tuple[dict, bool]:
+    """The graph once discovery has settled (unchanged for SETTLE_S, every endpoint's node named,
+    the node ``expect`` among them when given), or as it is after ``wait_s``; and whether it settled."""
     start = time.monotonic()
     last, since = None, start
     while not stop.requested:
@@ -65,6 +65,9 @@ def _settled_graph(node: Any, stop: Stop, wait_s: float) -> tuple[dict, bool]:
         if mark != last:
             last, since = mark, now
         named = all(i.node_name != _UNKNOWN_NODE for _t, p, s in graph.values() for i in (*p, *s))
+        if expect is not None:
+            named = named and any(f"{i.node_namespace.rstrip('/')}/{i.node_name}" == expect
+                                  for _t, p, s in graph.values() for i in (*p, *s))
         # An empty graph is not settled: a fresh participant can take over a second to hear any.
         if graph and now - start >= MIN_DISCOVERY_S and now - since >= SETTLE_S and named:
             return graph, True
@@ -74,10 +77,12 @@ def _settled_graph(node: Any, stop: Stop, wait_s: float) -> tuple[dict, bool]:
     return _graph(node), False
 
 
-def topics_list(*, domain_id: int, verbose: bool = False, wait_s: float = 10.0) -> int:
+def topics_list(*, domain_id: int, verbose: bool = False, wait_s: float = 10.0, expect: str | None = None) -> int:
+    """``launch.py topics list``: the settled graph (with ``expect``, a node it must hold: the live
+    run's recorder)."""
     rclpy, node, stop = _start(domain_id, _SELF)
     try:
-        graph, settled = _settled_graph(node, stop, wait_s)
+        graph, settled = _settled_graph(node, stop, wait_s, expect)
         if not graph and not stop.requested:
             print(f"launch.py topics: nothing discovered on domain {domain_id} within {wait_s:g} s (--wait)",
                   file=sys.stderr)

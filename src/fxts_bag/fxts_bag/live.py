@@ -15,7 +15,7 @@ from pathlib import Path
 
 from fxts_ros.domain import live_notes
 
-__all__ = ["NoLiveRun", "resolve_domain", "resolve_run"]
+__all__ = ["NoLiveRun", "live_recorder", "resolve_domain", "resolve_run"]
 
 
 class NoLiveRun(ValueError):
@@ -44,7 +44,7 @@ def resolve_domain(domain_id: int | None, run_dir: Path | None) -> tuple[int, st
 
 def resolve_run(domain_id: int | None, run_dir: Path | None) -> tuple[int, str, str]:
     """``(domain id, why, namespace)``: as :func:`resolve_domain`, and the namespace of the run
-    found (``/`` when none was, or ``--domain-id`` chose)."""
+    found (``/`` when none was, or ``--domain-id`` chose; :func:`live_recorder` tells which)."""
     if domain_id is not None:
         return domain_id, "as given by --domain-id", "/"
     notes = live_notes()
@@ -65,3 +65,14 @@ def resolve_run(domain_id: int | None, run_dir: Path | None) -> tuple[int, str, 
     source = "$ROS_DOMAIN_ID" if "ROS_DOMAIN_ID" in os.environ else "the default, 0"
     return env, (f"{source}: no live fxts run on this machine (`launch.py run` prints its domain id; "
                  "pass --domain-id N or --run DIR)"), "/"
+
+
+def live_recorder(domain_id: int, namespace: str) -> str | None:
+    """The full name of the recorder of the live fxts run on ``domain_id`` under ``namespace``
+    (``/robot1/fxts_recorder``), or None when no such run holds the id: a tool that lists the
+    graph waits until discovery has found it (its endpoints can come seconds after another
+    participant's on a loaded machine)."""
+    for d, note in live_notes():
+        if d == domain_id and str(note.get("namespace", "/")) == namespace:
+            return f"{namespace.rstrip('/')}/fxts_recorder"
+    return None

@@ -110,9 +110,13 @@ class PlannerNode(ManagedComponent):
 
     # -- input (it stores; poll() plans) ----------------------------------------------------
     def _on_state(self, state: StateSample) -> None:
-        # Only the boundary states matter (all of them on segway/boundary_state; one in T/dt of a
-        # full-rate stream remapped onto it).
         self.diag.counters["states_in"] += 1  # type: ignore[operator]
+        self._take_state(state)
+
+    def _take_state(self, state: StateSample) -> None:
+        # Only the boundary states matter (all of them on segway/boundary_state; one in T/dt of a
+        # full-rate stream remapped onto it). A state held until the start gate opened comes here
+        # again then (counted once, on arrival).
         i, on_boundary = boundary(state.t_ns, self._period_ns)
         if i <= self._last_period or (self._lockstep and not on_boundary):
             return
@@ -142,7 +146,7 @@ class PlannerNode(ManagedComponent):
     def poll_active(self, now: float) -> float:
         """Open the start gate (then plan what came before it); plan the boundary states that came
         (lockstep: here and now; realtime: at the worker, publishing each plan when it is done)."""
-        wait = self.through_gate(self._gate, now, self._early, self._on_state)
+        wait = self.through_gate(self._gate, now, self._early, self._take_state)
         if wait is not None:
             return wait
         if self._worker is None:
