@@ -85,9 +85,11 @@ def test_a_slow_reliable_subscriber_joining_mid_run_neither_slows_nor_stalls_the
     assert {t: n for t, n in s["messages_recorded"].items() if t not in timed} == {
         t: n for t, n in base["messages_recorded"].items() if t not in timed}
     assert s["steps"] == base["steps"] == 100_000
-    # No stall (a reliable writer waiting for it would show as a gap), and no slow-down beyond
-    # the noise of a shared two-core machine, on which the tool's own process takes its share
-    # (the benchmark measures the rates side by side). A writer repairing a deep history for it
+    # No stall, and no slow-down beyond the noise of a shared two-core machine, on which the
+    # tool's own process takes its share (the benchmark measures the rates side by side). A
+    # writer waiting for the tool (it takes one message in 20 ms, KEEP_ALL) would stall for as
+    # long as the tool lives, seconds, or run at its 50 messages a second; the scheduler of a
+    # loaded machine alone left a gap of 0.55 s once. A writer repairing a deep history for it
     # had made the loop four times slower.
-    assert _clock_gaps_s(tmp_path / "watched" / "run.mcap") < 0.5
+    assert _clock_gaps_s(tmp_path / "watched" / "run.mcap") < 2.0
     assert s["exchanges_per_s"] > 0.35 * base["exchanges_per_s"], (s["exchanges_per_s"], base["exchanges_per_s"])
