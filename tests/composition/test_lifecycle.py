@@ -118,7 +118,7 @@ def test_realtime_plant_applies_zero_volts_once_commands_stop(processes, manager
     got: list[SegwayState] = []
     m.node.create_subscription(SegwayState, topics.STATE, got.append, qos.STREAM_SUB)
     commands = m.node.create_publisher(VoltageCommand, topics.VOLTAGE, qos.STREAM)
-    assert m.spin_until(lambda: len(got) > 50, 20.0), "no states"
+    assert m.spin_until(lambda: len(got) > 50, 60.0), "no states"
     m.spin_until(lambda: commands.get_subscription_count() > 0, 10.0)
     commands.publish(VoltageCommand(step=got[-1].step, u=99.0))  # saturated to u_max = 25
     assert m.spin_until(lambda: any(s.u_applied != 0.0 for s in got), 10.0), "the command was never applied"

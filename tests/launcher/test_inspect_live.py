@@ -151,7 +151,8 @@ def test_hz_says_what_it_lost_shows_the_periods_spread_and_keeps_to_its_duration
     pub = procs.start([PY, HERE / "history_pub.py", "0", str(RATE), "10"], domain_id=domain_id)
     assert pub.stdout.readline().strip() == "live"
     t0 = time.monotonic()
-    cp = _tool(domain_id, "hz", "/segway/state", "--duration", "5", "--domain-id", domain_id)
+    # Long enough for a window after a start-up that took 4 s at a load of 7.
+    cp = _tool(domain_id, "hz", "/segway/state", "--duration", "10", "--domain-id", domain_id)
     took = time.monotonic() - t0
     assert cp.returncode == 0, cp.stderr
     periods = re.findall(r"^\tmin: ([\d.]+)ms max: ([\d.]+)ms std dev: ([\d.]+)ms  window: (\d+)$", cp.stdout, re.M)
@@ -163,7 +164,7 @@ def test_hz_says_what_it_lost_shows_the_periods_spread_and_keeps_to_its_duration
     n_lost, n_all = int(lost.group(1)), int(lost.group(2))
     assert abs(n_lost / n_all - 0.1) < 0.03, cp.stdout
     # --duration counts from the command's start (start-up and discovery included).
-    assert took < 5 + 1.5, (took, cp.stdout)
+    assert took < 10 + 1.5, (took, cp.stdout)
 
 
 def test_loss_counting_by_the_numbers_messages_carry() -> None:

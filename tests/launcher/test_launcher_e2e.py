@@ -167,7 +167,7 @@ def test_inspection_tools_on_a_replay(runs, domain_id, procs) -> None:
         "echo": procs.start([PY, LAUNCH, "echo", "/segway/state", "--count", "3", "--timeout", "60",
                              "--domain-id", dom], domain_id=domain_id),
         # --duration counts from hz's own start: start-up and discovery included.
-        "hz": procs.start([PY, LAUNCH, "hz", "/clock", "--duration", "6", "--domain-id", dom],
+        "hz": procs.start([PY, LAUNCH, "hz", "/clock", "--duration", "15", "--domain-id", dom],
                           domain_id=domain_id),
     }
     out = {}

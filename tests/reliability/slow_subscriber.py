@@ -2,7 +2,8 @@
 (``SLOW_SUBSCRIBER_SLEEP_S``).
 
 Subscribes to /segway/state and /clock of the run on its domain, and prints how many messages it
-got as JSON when stopped (SIGINT) or after the seconds given as its argument.
+got as JSON when stopped (SIGINT) or after the seconds given as its argument. With ``--on-go`` it
+prints ``ready`` once started and subscribes when a line arrives on its standard input.
 """
 
 from __future__ import annotations
@@ -29,6 +30,9 @@ def main() -> None:
     rclpy.init()
     node = Node("slow_subscriber")
     got = {"states": 0, "clocks": 0}
+    if "--on-go" in sys.argv:  # started ahead (imports done), it joins the graph when told to
+        print("ready", flush=True)
+        sys.stdin.readline()
     node.create_subscription(SegwayState, topics.STATE, lambda _m: got.__setitem__("states", got["states"] + 1), QOS)
     node.create_subscription(Clock, topics.CLOCK, lambda _m: got.__setitem__("clocks", got["clocks"] + 1), QOS)
     print("subscribed", flush=True)

@@ -60,18 +60,25 @@ def test_a_slow_reliable_subscriber_joining_mid_run_neither_slows_nor_stalls_the
     finally:
         alone.kill()
     domain = free_domain_id()
-    run = LauncherRun(tmp_path / "watched", "--duration", duration, "--quiet", "--domain-id", str(domain))
-    sub = None
+    # The tool is started first and joins when told: its Python start-up (seconds on a loaded
+    # machine, once longer than the run) is not what joins mid-run.
+    sub = subprocess.Popen([PY, str(HERE / "slow_subscriber.py"), "120", "--on-go"], env=ros_env(domain),
+                           stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    run = None
     try:
+        assert sub.stdout.readline().strip() == "ready"
+        run = LauncherRun(tmp_path / "watched", "--duration", duration, "--quiet", "--domain-id", str(domain))
         run.wait_sim(0.3)
-        sub = subprocess.Popen([PY, str(HERE / "slow_subscriber.py"), "120"], env=ros_env(domain),
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        sub.stdin.write("go\n")
+        sub.stdin.flush()
+        assert sub.stdout.readline().strip() == "subscribed"
         code = run.wait(180)
         sub.send_signal(2)
         got = json.loads(sub.communicate(timeout=30)[0].strip().splitlines()[-1])
     finally:
-        run.kill()
-        if sub is not None and sub.poll() is None:
+        if run is not None:
+            run.kill()
+        if sub.poll() is None:
             sub.kill()
     assert code == 0, f"{run.stdout}\n{run.stderr}"
     s, base = run.summary(), alone.summary()

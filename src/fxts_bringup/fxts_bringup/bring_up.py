@@ -14,7 +14,7 @@ if TYPE_CHECKING:
 
 __all__ = ["NODES_READY_TIMEOUT_S", "RunFailed", "bring_up", "release_remote"]
 
-NODES_READY_TIMEOUT_S = 30.0
+NODES_READY_TIMEOUT_S = 90.0
 """How long the managed nodes have to offer their lifecycle services (process start-up)."""
 
 

@@ -49,7 +49,9 @@ from fxts_ros.graph import GRAPH, Graph
 from fxts_ros.stop import StopSignals
 from fxts_ros.workspace import node_executable
 
-RECORDER_READY_TIMEOUT_S = 20.0
+RECORDER_READY_TIMEOUT_S = 90.0
+"""A safety net for a recorder that hangs: a composed process imports everything first, which took
+over 20 s on a two-core machine at a load of 7."""
 STOP_TIMEOUT_S = 15.0
 RECORDER_STOP_TIMEOUT_S = 120.0
 RECORDER_CHUNK_BYTES = 256 << 10
