@@ -9,7 +9,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, VoltageCommand
 from synthetic_bag import bag
 
-from fxts_analysis import summary
+from fxts_analysis import report, summary
+from fxts_bringup.run_outputs import verdict_line
 from fxts_analysis.scenarios import Numbers
 from fxts_ros.timebase import stamp_from_ns
 
@@ -90,12 +91,16 @@ def test_input_bound_and_safe_set_violations(tmp_path: Path) -> None:
     assert s["periodic_safety"] is False
 
 
-def test_a_run_without_a_completed_period_is_not_called_safe(tmp_path: Path) -> None:
+def test_a_run_without_a_completed_period_gets_no_verdict(tmp_path: Path) -> None:
     bag = tmp_path / "short.mcap"
     _write(bag, u_peak=1.0, theta_at_04=0.0)
     short = Numbers(**{**NUM.__dict__, "period_s": 10.0})  # no boundary after t = 0 in 0.6 s
     s = summary.summarize(bag, short)
-    assert s["periods"] == [] and s["periodic_safety"] is False
+    # Neither safe nor unsafe: no period was completed (it was called "NOT periodically safe").
+    assert s["periods"] == [] and s["periodic_safety"] is None
+    assert verdict_line({**s, "partial": False}).startswith(
+        "verdict: none (no completed period: the run is shorter than one period T);")
+    assert report.verdict_text(None, partial=False) == "no verdict (no completed period)"
 
 
 def test_a_non_finite_command_is_no_evidence_of_bounded_input(tmp_path: Path) -> None:

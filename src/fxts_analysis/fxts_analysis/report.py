@@ -30,10 +30,11 @@ def first_infeasible_text(period: int | None) -> str:
     return "MPC feasible at every period" if period is None else f"MPC first infeasible at {period}T"
 
 
-def verdict_text(safe: bool | None) -> str:
-    """The verdict in words; None (a run that stopped early: ``summary.json`` ``partial``) is none."""
+def verdict_text(safe: bool | None, *, partial: bool = True) -> str:
+    """The verdict in words; None is none: a run that stopped early (``summary.json`` ``partial``)
+    or, ``partial`` False, one that completed no period (shorter than one period T)."""
     if safe is None:
-        return "no verdict (partial run)"
+        return "no verdict (partial run)" if partial else "no verdict (no completed period)"
     return "periodically safe" if safe else "NOT periodically safe"
 
 
@@ -165,7 +166,7 @@ def write_report(out: Path, summary: dict[str, Any], files: list[Path]) -> Path:
         + (", partial" if summary.get("partial") else ""),
         "",
         *_partial_lines(summary),
-        f"**Verdict: {verdict_text(summary['periodic_safety'])}** — {'so far: ' if summary.get('partial') else ''}max ‖x(iT) − z_i‖ / c = {number(ratio, 3)}, "
+        f"**Verdict: {verdict_text(summary['periodic_safety'], partial=bool(summary.get('partial')))}** — {'so far: ' if summary.get('partial') else ''}max ‖x(iT) − z_i‖ / c = {number(ratio, 3)}, "
         f"max |u| = {number(u)} V (bound {params['u_max']:g} V), left the safe set X: "
         f"{yes_no(summary['left_safe_set'])}, {first_infeasible_text(summary['first_mpc_infeasible_period'])}.",
         "",

@@ -675,8 +675,8 @@ def summary_from(stats: RunStats, facts: BagFacts, numbers: Numbers, *, wall_tim
         "run_real_time_factor": (sim_time_s / wall_time_s) if wall_time_s else None,
         "wall_clock": wall_clock(facts, numbers.mode),
         "steps": stats.last_step if stats.last_step is not None else 0,
-        # No completed period is no evidence of safety (all() of nothing would say True).
-        "periodic_safety": bool(stats.records and periods_ok and not left_safe and u_ok),
+        # No completed period is no evidence either way: no verdict (null), as for a partial run.
+        "periodic_safety": bool(periods_ok and not left_safe and u_ok) if stats.records else None,
         "max_dist_ratio": (max(dists) / c) if dists else None,
         "max_abs_u": max_abs_u,
         "left_safe_set": left_safe,

@@ -75,7 +75,12 @@ def verdict_line(result: dict[str, Any]) -> str:
     from fxts_analysis import report  # noqa: PLC0415
 
     partial = report.partial_text(result)
-    head = f"none (partial run: {partial}); so far," if partial else report.verdict_text(result["periodic_safety"]) + ";"
+    if partial:
+        head = f"none (partial run: {partial}); so far,"
+    elif result["periodic_safety"] is None:
+        head = "none (no completed period: the run is shorter than one period T);"
+    else:
+        head = report.verdict_text(result["periodic_safety"]) + ";"
     line = (f"verdict: {head} max ‖x(iT) − z_i‖/c {report.number(result['max_dist_ratio'])}, max |u| "
             f"{report.number(result['max_abs_u'])} V, left X: {report.yes_no(result['left_safe_set'])}, "
             f"{report.first_infeasible_text(result['first_mpc_infeasible_period'])}")
