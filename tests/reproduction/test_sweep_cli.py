@@ -38,6 +38,19 @@ def test_sweep_subcommand_help_and_errors() -> None:
     assert cp.returncode == 2 and "unrecognized arguments: --no-such-option" in cp.stderr
 
 
+@pytest.mark.parametrize(("args", "line"), [
+    (["--duration", "nan"], "--duration must be a positive, finite number of simulated seconds, got nan"),
+    (["--duration", "-1"], "--duration must be a positive, finite number of simulated seconds, got -1"),
+    (["--duration", "inf"], "--duration must be a positive, finite number of simulated seconds, got inf"),
+    (["--sub-box", "2", "0", "0", "0"], "--sub-box takes fractions of the X_T half-widths, each in [0, 1], got 2 0 0 0"),
+])
+def test_sweep_refuses_bad_numbers_before_it_starts(tmp_path: Path, args: list[str], line: str) -> None:
+    # They reached the workers: Dask's tracebacks, exit 1, and a results file that blocked --out.
+    cp = _launch("sweep", "--n", "4", *args, "--out", str(tmp_path / "s"))
+    assert cp.returncode == 2 and cp.stderr == f"launch.py sweep: {line}\n", cp.stderr
+    assert not (tmp_path / "s").exists()
+
+
 @pytest.mark.parametrize(("radius", "expected"), [(0.0, None), (0.003, 0.003)])
 def test_sweep_maps_the_reset_radius_parameter_like_the_node(tmp_path: Path, radius: float, expected) -> None:
     from fxts_analysis.sweep import loop_settings

@@ -251,6 +251,14 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "sweep") -> int:
     args = ap.parse_args(list(argv) if argv is not None else None)
     if args.n < 1 or args.workers < 1:
         ap.error("--n and --workers must be >= 1")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        print(f"{prog}: --duration must be a positive, finite number of simulated seconds, got {args.duration:g}",
+              file=sys.stderr)
+        return 2
+    if not all(0.0 <= f <= 1.0 for f in args.sub_box):
+        print(f"{prog}: --sub-box takes fractions of the X_T half-widths, each in [0, 1], got "
+              f"{' '.join(f'{f:g}' for f in args.sub_box)}", file=sys.stderr)
+        return 2
     try:
         base = loop_settings(args.scenario, duration_s=args.duration)
         compiled = loop_choice(args.loop, [base.controller])
