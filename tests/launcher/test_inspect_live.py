@@ -167,6 +167,17 @@ def test_hz_says_what_it_lost_shows_the_periods_spread_and_keeps_to_its_duration
     assert took < 10 + 1.5, (took, cp.stdout)
 
 
+def test_hz_with_a_short_duration_still_prints_a_rate(procs, domain_id) -> None:
+    # Start-up and discovery took most of a short --duration: it printed its header and nothing.
+    # Now a --duration that ends before the first once-a-second line prints what it received.
+    pub = procs.start([PY, HERE / "history_pub.py", "0", str(RATE), "0"], domain_id=domain_id)
+    assert pub.stdout.readline().strip() == "live"
+    cp = _tool(domain_id, "hz", "/segway/state", "--duration", "6", "--domain-id", domain_id)
+    assert cp.returncode == 0, cp.stderr
+    rates = re.findall(r"^average rate: ([\d.]+) Hz   \((\d+) messages in ", cp.stdout, re.M)
+    assert rates and 0.5 * RATE <= float(rates[-1][0]) <= 1.5 * RATE, cp.stdout
+
+
 def test_loss_counting_by_the_numbers_messages_carry() -> None:
     from fxts_msgs.msg import PlannerReference, SegwayState
     from rclpy.serialization import serialize_message

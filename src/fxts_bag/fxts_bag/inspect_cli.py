@@ -424,12 +424,16 @@ def hz(topic: str, *, domain_id: int, window_s: float = 1.0, duration_s: float =
         losses = Losses()
         deadline = start + duration_s if duration_s else math.inf
         next_print = time.monotonic() + 1.0
+        printed = False
+        first_ns = last_ns = 0
         print(f"[hz] {topic} [{type_name}] on domain {domain_id}", flush=True)
         while not stop.requested:
             got = take(cls, True)
             now = time.monotonic()
             if got is not None:
                 received = got[1]["received_timestamp"]
+                first_ns = first_ns or received
+                last_ns = received
                 stamps.append(received)
                 key, number = number_of(got[0], got[1])
                 gap = losses.add(key, number)
@@ -450,9 +454,19 @@ def hz(topic: str, *, domain_id: int, window_s: float = 1.0, duration_s: float =
                       f"{_lost_text(lost, n)}; {losses.received} in all, {_lost_text(losses.lost, losses.received)})",
                       flush=True)
                 print(_periods_text(stamps), flush=True)
+                printed = True
                 next_print = now + 1.0
             if now >= deadline:
                 break
+        if not printed and not stop.requested:  # --duration ended before the first window
+            if not losses.received:
+                print(f"[hz] no message of {topic} arrived before --duration {duration_s:g} s ended "
+                      "(start-up and discovery included)", file=sys.stderr, flush=True)
+                return 1
+            n = losses.received
+            rate = (n - 1) / ((last_ns - first_ns) / 1e9) if n > 1 and last_ns > first_ns else 0.0
+            print(f"average rate: {rate:.1f} Hz   ({n} messages in {(last_ns - first_ns) / 1e9:.3g} s, all it received "
+                  f"before --duration ended; {_lost_text(losses.lost, n)})", flush=True)
         if losses.lost:
             print(f"[hz] lost {losses.lost} of {losses.lost + losses.received} messages "
                   f"({losses.lost / (losses.lost + losses.received):.1%}), by the numbers they carry: not published, "
