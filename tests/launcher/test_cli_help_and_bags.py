@@ -71,6 +71,18 @@ def test_a_file_that_is_no_bag_and_a_topic_it_does_not_have_are_one_line_each(ru
     assert "/clock" not in missing.stderr.split("(it has")[0]  # only the absent one is named
 
 
+def test_a_replay_into_a_live_runs_domain_is_refused(run_dir: Path, tmp_path: Path) -> None:
+    # Its messages went into the live run's bag and summary (every topic "extra", a real-time
+    # factor of 121) without a word. A live run is a holder of the id that left its note.
+    note = {"scenario": "paper1", "out": str(tmp_path / "live"), "namespace": "/", "started": time.time()}
+    with reserve_domain_id(note=note) as domain:
+        cp = _cli("replay", run_dir, "--rate", "0", "--domain-id", str(domain), env=ros_env(domain))
+    assert cp.returncode == 2, cp.stderr
+    assert cp.stderr == (f"launch.py replay: ROS domain id {domain} is in use by a live fxts run (the run of paper1 "
+                         f"writing {tmp_path / 'live'}): replaying into it would mix this bag's messages into that "
+                         "run's recording; give another --domain-id\n")
+
+
 def test_an_interrupted_replay_says_so(run_dir: Path) -> None:
     with reserve_domain_id() as domain:
         # Paced by log time at 1/100 of the recording's speed: it would take minutes.

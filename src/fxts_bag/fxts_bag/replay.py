@@ -22,6 +22,7 @@ from pathlib import Path
 from mcap.reader import make_reader
 
 from fxts_bag.rosenv import Stop, use_domain
+from fxts_ros.domain import live_runs_text
 
 CLOCKS = ("log", "sim")
 CLOCK_TOPIC = "/clock"
@@ -68,6 +69,14 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
     problem = unreadable(bag)
     if problem is not None:
         print(f"launch.py replay: {problem}", file=sys.stderr)
+        return 2
+    live = live_runs_text(domain_id)
+    if live is not None:
+        # Its messages would go into that run's bag, summary and report as if the run's own nodes
+        # had published them.
+        print(f"launch.py replay: ROS domain id {domain_id} is in use by a live fxts run ({live}): replaying "
+              "into it would mix this bag's messages into that run's recording; give another --domain-id",
+              file=sys.stderr)
         return 2
     use_domain(domain_id)
     import rclpy  # noqa: PLC0415 - after the domain is set

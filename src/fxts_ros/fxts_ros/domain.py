@@ -189,6 +189,13 @@ def _holders_text(domain_id: int, namespace: str | None = None) -> str:
     return f" ({'; '.join(said)})"
 
 
+def live_runs_text(domain_id: int) -> str | None:
+    """``the run of paper1 writing /abs/runs/s1`` (``; ``-joined) for the live fxts runs on
+    ``domain_id``, None when none holds it (a tool that would disturb a run asks first)."""
+    text = _holders_text(domain_id)
+    return text[2:-1] if text else None
+
+
 def in_use_text(domain_id: int, namespace: str = "/") -> str:
     """Why ``--domain-id domain_id`` cannot be had now, naming the runs that hold it and the way out."""
     holders = _holders_text(domain_id) or " (it left no note: a test's or another tool's reservation)"
