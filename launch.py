@@ -375,3 +375,8 @@ if __name__ == "__main__":
         # The reader of our output went away (``| head``): stop quietly, as a shell tool does.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         sys.exit(141)
+    except KeyboardInterrupt:
+        # Ctrl-C before a command installed its own handling (while the libraries still load):
+        # nothing was started yet, and a traceback of the import under way says nothing useful.
+        print("launch.py: interrupted before anything started", file=sys.stderr)
+        sys.exit(130)

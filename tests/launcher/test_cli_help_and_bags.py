@@ -132,3 +132,15 @@ def test_one_mistake_one_exit_code_and_a_truncated_bag_points_at_repair(run_dir:
         assert cp.stderr == f"launch.py {cmd}: {ROOT / 'README.md'} is not an MCAP file (it is text)\n"
     fixed = _cli("repair", trunc)  # and repair does make it whole
     assert fixed.returncode == 0, fixed.stderr
+
+
+def test_ctrl_c_while_the_libraries_load_is_one_line(tmp_path: Path) -> None:
+    # It printed some 40 lines of the import under way (scipy's, say) ending in KeyboardInterrupt.
+    p = subprocess.Popen([sys.executable, str(LAUNCH), "run", "--out", str(tmp_path / "r"), "--duration", "1"],
+                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(0.3)  # launch.py is still importing (about 1 s before its first line)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    if out:  # the machine was fast enough to start the run: its own interruption handling answered
+        pytest.skip("the run had started before the signal")
+    assert p.returncode == 130 and err == "launch.py: interrupted before anything started\n", err
