@@ -33,10 +33,18 @@ from pathlib import Path
 STARTED = time.monotonic()
 """When this command began: ``hz --duration`` and ``echo --timeout`` count from here."""
 
-from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
-from fxts_analysis.helpfmt import DefaultsHelp
-from fxts_bag.inspect_cli import TRUNCATE_LENGTH
-from fxts_ros.graph import GRAPH
+INTERRUPTED = "launch.py: interrupted before anything started"
+"""Ctrl-C while the libraries still load: nothing was started, and a traceback of the import under
+way says nothing useful."""
+
+try:
+    from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
+    from fxts_analysis.helpfmt import DefaultsHelp
+    from fxts_bag.inspect_cli import TRUNCATE_LENGTH
+    from fxts_ros.graph import GRAPH
+except KeyboardInterrupt:
+    print(INTERRUPTED, file=sys.stderr)
+    sys.exit(130)
 
 
 def _builtin_scenarios() -> str:
@@ -375,8 +383,6 @@ if __name__ == "__main__":
         # The reader of our output went away (``| head``): stop quietly, as a shell tool does.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         sys.exit(141)
-    except KeyboardInterrupt:
-        # Ctrl-C before a command installed its own handling (while the libraries still load):
-        # nothing was started yet, and a traceback of the import under way says nothing useful.
-        print("launch.py: interrupted before anything started", file=sys.stderr)
+    except KeyboardInterrupt:  # before a command installed its own handling
+        print(INTERRUPTED, file=sys.stderr)
         sys.exit(130)

@@ -136,7 +136,8 @@ def test_one_mistake_one_exit_code_and_a_truncated_bag_points_at_repair(run_dir:
 
 def test_ctrl_c_while_the_libraries_load_is_one_line(tmp_path: Path) -> None:
     # It printed some 40 lines of the import under way (scipy's, say) ending in KeyboardInterrupt.
-    p = subprocess.Popen([sys.executable, str(LAUNCH), "run", "--out", str(tmp_path / "r"), "--duration", "1"],
+    p = subprocess.Popen([sys.executable, str(LAUNCH), "run", "--scenario", "paper1", "--out", str(tmp_path / "r"),
+                          "--duration", "1"],
                          cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(0.3)  # launch.py is still importing (about 1 s before its first line)
     p.send_signal(signal.SIGINT)
