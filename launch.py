@@ -47,6 +47,22 @@ except KeyboardInterrupt:
     sys.exit(130)
 
 
+def _bad_inspection_number(args: argparse.Namespace) -> str | None:
+    """What is wrong with a number given to topics, echo or hz (None: nothing)."""
+    import math  # noqa: PLC0415
+
+    checks = {"topics": [("--wait", getattr(args, "wait", None), "a positive, finite number of seconds")],
+              "echo": [("--count", getattr(args, "count", None), "a whole number >= 0 (0: never stop)")],
+              "hz": [("--window", getattr(args, "window", None), "a positive, finite number of seconds")]}
+    for option, value, want in checks.get(args.command, []):
+        if value is None:
+            continue
+        ok = value >= 0 if option == "--count" else (math.isfinite(value) and value > 0)
+        if not ok:
+            return f"{option} must be {want}, got {value:g}"
+    return None
+
+
 def _builtin_scenarios() -> str:
     """``paper1, paper2, robust1 or robust2``: the scenario files that are built in."""
     from fxts_analysis.scenarios import builtin_names  # noqa: PLC0415
@@ -349,6 +365,10 @@ def main(argv: list[str] | None = None) -> int:
                            clock=args.clock)
     from fxts_bag.live import NoLiveRun, resolve_run
 
+    bad = _bad_inspection_number(args)
+    if bad is not None:
+        print(f"launch.py {args.command}: {bad}", file=sys.stderr)
+        return 2
     if args.command == "echo" and args.truncate_length < 1:
         print(f"launch.py echo: --truncate-length must be >= 1, got {args.truncate_length}", file=sys.stderr)
         return 2

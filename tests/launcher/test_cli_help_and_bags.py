@@ -145,3 +145,17 @@ def test_ctrl_c_while_the_libraries_load_is_one_line(tmp_path: Path) -> None:
     if out:  # the machine was fast enough to start the run: its own interruption handling answered
         pytest.skip("the run had started before the signal")
     assert p.returncode == 130 and err == "launch.py: interrupted before anything started\n", err
+
+
+@pytest.mark.parametrize(("args", "line"), [
+    (["topics", "list", "--wait", "-1"], "launch.py topics: --wait must be a positive, finite number of seconds, got -1"),
+    (["echo", "/x", "--count", "-1"], "launch.py echo: --count must be a whole number >= 0 (0: never stop), got -1"),
+    (["hz", "/x", "--window", "0"], "launch.py hz: --window must be a positive, finite number of seconds, got 0"),
+    (["hz", "/x", "--window", "nan"], "launch.py hz: --window must be a positive, finite number of seconds, got nan"),
+    (["replay", "README.md", "--rate", "nan"],
+     "launch.py replay: --rate must be a finite number >= 0 (0: no waiting), got nan"),
+])
+def test_an_inspection_number_out_of_range_is_one_line_with_exit_2(args: list[str], line: str) -> None:
+    # They were taken as given (a wait of -1 s, a rate of nan).
+    cp = _cli(*args)
+    assert cp.returncode == 2 and cp.stderr == line + "\n", cp.stderr

@@ -63,8 +63,8 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
     if not bag.is_file():
         print(f"launch.py replay: no such file {bag}", file=sys.stderr)
         return 2
-    if rate < 0:
-        print("launch.py replay: --rate must be >= 0", file=sys.stderr)
+    if not (rate >= 0 and rate != float("inf")):  # NaN fails the first test
+        print(f"launch.py replay: --rate must be a finite number >= 0 (0: no waiting), got {rate:g}", file=sys.stderr)
         return 2
     problem = unreadable(bag)
     if problem is not None:
