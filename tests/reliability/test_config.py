@@ -59,7 +59,7 @@ def test_bad_configuration_is_one_line_naming_the_parameter_and_the_rule(overrid
 
 
 def test_unknown_scenario_and_the_good_ones() -> None:
-    with pytest.raises(scenarios.ScenarioError, match="unknown scenario 'paper3'.*paper1, paper2"):
+    with pytest.raises(scenarios.ScenarioError, match="unknown scenario 'paper3' \\(did you mean 'paper2'\\?\\).*paper1, paper2"):
         scenarios.load("paper3")
     for name in ("paper1", "paper2"):
         scenarios.load(name)

@@ -146,8 +146,8 @@ def _read(name_or_path: str) -> tuple[dict[str, Any], str]:
     if not (path.suffix in (".yaml", ".yml") or path.exists()):
         path = config_dir() / f"{name_or_path}.yaml"
         if not path.is_file():
-            msg = (f"unknown scenario {name_or_path!r}: built in are {', '.join(builtin_names())}, "
-                   "or give a path to a .yaml parameter file")
+            msg = (f"unknown scenario {name_or_path!r}{nearest(name_or_path, builtin_names())}: built in are "
+                   f"{', '.join(builtin_names())}, or give a path to a .yaml parameter file")
             raise ScenarioError(msg)
     if not path.exists():
         msg = f"scenario file {str(path)!r} does not exist"
