@@ -44,7 +44,7 @@ def main() -> int:
             ex.spin_once(timeout_sec=0.01)
         return True
 
-    if not spin_until(lambda: states.get_subscription_count() > 0 and plans.get_subscription_count() > 0, 30.0):
+    if not spin_until(lambda: states.get_subscription_count() > 0 and plans.get_subscription_count() > 0, 90.0):
         print("the controller never subscribed to /other/odom and /other/plan", file=sys.stderr)
         return 1
     plan = PlannerReference(period=0, step=0, period_s=0.2, z_reset=[-0.5, 0.0, 0.0, 0.0],

@@ -28,6 +28,15 @@ U_MAX = 25.0
 NODES = ("segway_sim", "fxts_planner", "fxts_controller", "fxts_recorder")
 
 
+def last_json(output: str) -> dict:
+    """The last line of a helper process's output that is a JSON object: its report. Its standard
+    error goes to the same pipe, and a line rclpy logs as it shuts down can come after the report."""
+    for line in reversed(output.strip().splitlines()):
+        if line.startswith("{"):
+            return json.loads(line)
+    raise AssertionError(f"no JSON report in the output:\n{output}")
+
+
 def free_domain_id() -> int:
     """A domain id nobody holds now (in 215..232: away from the ids 1..101 that runs and fixtures
     pick for themselves, with DDS ports above Linux's ephemeral range). The id is free when looked

@@ -9,7 +9,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from rel_support import HERE, PY, LauncherRun, bad_commands, bag_messages, free_domain_id
+from rel_support import HERE, PY, LauncherRun, bad_commands, bag_messages, free_domain_id, last_json
 
 from fxts_bringup.processes import ros_env
 from fxts_ros.workspace import node_executable
@@ -94,7 +94,7 @@ def injected_run(request, tmp_path_factory) -> tuple[LauncherRun, int, dict]:
     try:
         code = run.wait(120)
         inj.send_signal(2)
-        sent = json.loads(inj.communicate(timeout=20)[0].strip().splitlines()[-1])
+        sent = last_json(inj.communicate(timeout=20)[0])
     finally:
         run.kill()
         if inj.poll() is None:

@@ -8,7 +8,7 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-from rel_support import HERE, PY, LauncherRun, bad_commands, bag_messages, free_domain_id
+from rel_support import HERE, PY, LauncherRun, bad_commands, bag_messages, free_domain_id, last_json
 
 from fxts_bringup.processes import ros_env
 from fxts_bag.repair import is_finalised
@@ -74,7 +74,7 @@ def test_a_slow_reliable_subscriber_joining_mid_run_neither_slows_nor_stalls_the
         assert sub.stdout.readline().strip() == "subscribed"
         code = run.wait(180)
         sub.send_signal(2)
-        got = json.loads(sub.communicate(timeout=30)[0].strip().splitlines()[-1])
+        got = last_json(sub.communicate(timeout=30)[0])
     finally:
         if run is not None:
             run.kill()

@@ -87,8 +87,11 @@ def _client(scheduler: str | None, workers: int) -> tuple[Any, Any]:
         main = threading.current_thread() is threading.main_thread()
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
         try:
+            # The workers' own logs off too: a failed point is reported by its future, in one line
+            # (run_cli), and a worker losing its scheduler as Ctrl-C stops the cluster logged a
+            # traceback at ERROR level from its heartbeat.
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                                   silence_logs=logging.ERROR)
+                                   silence_logs=logging.CRITICAL)
         finally:
             if main:
                 signal.signal(signal.SIGINT, previous)

@@ -147,9 +147,11 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
                 if bag_ns is not None and first is None:
                     first = bag_ns
                 if rate > 0 and bag_ns is not None:
-                    delay = start + (bag_ns - first) / 1e9 / rate - time.monotonic()
-                    if delay > 0.0005:
-                        time.sleep(delay)
+                    due = start + (bag_ns - first) / 1e9 / rate
+                    # In slices: a signal does not cut a sleep short (PEP 475), and a slow --rate
+                    # makes a gap of the recording minutes long (a Ctrl-C waited for it).
+                    while not stop.requested and (delay := due - time.monotonic()) > 0.0005:
+                        time.sleep(min(delay, 0.05))
                 if pub is not None:
                     pub.publish(message.data)
                     sent += 1
