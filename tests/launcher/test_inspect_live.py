@@ -178,6 +178,25 @@ def test_hz_with_a_short_duration_still_prints_a_rate(procs, domain_id) -> None:
     assert rates and 0.5 * RATE <= float(rates[-1][0]) <= 1.5 * RATE, cp.stdout
 
 
+def test_echo_says_when_the_publisher_has_left_before_its_count(procs, domain_id) -> None:
+    # It waited silently, with the run long gone, until killed.
+    pub = procs.start([PY, HERE / "history_pub.py", "0", "20"], domain_id=domain_id)
+    assert pub.stdout.readline().strip() == "live"
+    echo = subprocess.Popen([PY, LAUNCH, "echo", "/segway/state", "--count", "100000", "--domain-id", str(domain_id)],
+                            env=ros_env(domain_id), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        assert echo.stdout.readline().startswith("header:")  # it receives
+        pub.send_signal(signal.SIGINT)
+        out, err = echo.communicate(timeout=60)
+    finally:
+        if echo.poll() is None:
+            echo.kill()
+    assert echo.returncode == 1, err
+    assert re.search(r"^launch.py echo: the publisher of /segway/state left the graph after \d+ of 100000 messages$",
+                     err, re.M), err
+
+
 def test_loss_counting_by_the_numbers_messages_carry() -> None:
     from fxts_msgs.msg import PlannerReference, SegwayState
     from rclpy.serialization import serialize_message

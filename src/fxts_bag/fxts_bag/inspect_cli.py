@@ -245,6 +245,10 @@ HISTORY_FIRST_S = 5.0
 """With ``--history``: how long the first stored message may take (the publisher must match echo first)."""
 
 
+PUBLISHER_LOOK_S = 1.0
+"""How often an idle ``echo`` looks whether its topic still has a publisher."""
+
+
 def echo(topic: str, *, domain_id: int, count: int = 0, timeout_s: float = 0.0, history: bool = False,
          field: str | None = None, full_length: bool = False, truncate_length: int = TRUNCATE_LENGTH,
          started: float | None = None) -> int:
@@ -308,9 +312,22 @@ def echo(topic: str, *, domain_id: int, count: int = 0, timeout_s: float = 0.0, 
                 show(msg)
         if pending is not None and (not count or seen < count):
             show(pending)
+        next_look, said_gone = time.monotonic() + PUBLISHER_LOOK_S, False
         while not stop.requested and (not count or seen < count) and not timed_out():
             got = take(cls, False)
             if got is None:
+                now = time.monotonic()
+                if now >= next_look:  # a run that ended takes its publishers along: say so
+                    next_look = now + PUBLISHER_LOOK_S
+                    gone = sub.get_publisher_count() == 0
+                    if gone and count:
+                        print(f"launch.py echo: the publisher of {topic} left the graph after {seen} of {count} "
+                              "messages", file=sys.stderr, flush=True)
+                        return 1
+                    if gone and not said_gone:
+                        print(f"[echo] no publisher of {topic} now (it left the graph); waiting for one",
+                              file=sys.stderr, flush=True)
+                    said_gone = gone
                 time.sleep(0.001)
                 continue
             show(got[0])
