@@ -6,6 +6,7 @@ meets a real run's.
 
 from __future__ import annotations
 
+import json
 import tempfile
 from contextlib import ExitStack
 from pathlib import Path
@@ -46,3 +47,17 @@ def test_namespaces_that_differ_only_in_their_separators_have_their_own_locks() 
     assert domain._lock_path(7, "/a_b") != domain._lock_path(7, "/a/b")  # noqa: SLF001
     with domain.reserve_domain_id(7, namespace="/a_b"), domain.reserve_domain_id(7, namespace="/a/c"):
         pass
+
+
+def test_a_dead_holders_note_does_not_pass_for_the_next_holder() -> None:
+    # A launcher killed with SIGKILL leaves its note in the lock file; a later holder without a
+    # note of its own (a test's reservation) passed for that dead run, and replay refused its id.
+    from fxts_ros import domain
+
+    with domain.reserve_domain_id() as d:
+        free = d
+    domain._lock_path(free).write_text(json.dumps({"out": "/gone", "scenario": "paper1"}))  # noqa: SLF001
+    assert all(d != free for d, _note in domain.live_notes())  # nobody holds it: not live
+    with domain.reserve_domain_id(free):
+        assert all(d != free for d, _note in domain.live_notes())
+        assert domain.live_runs_text(free) is None

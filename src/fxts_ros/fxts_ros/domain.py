@@ -160,8 +160,10 @@ def reserve_domain_id(preferred: int | None = None, *, note: dict[str, Any] | No
             os.close(base)
             continue
         try:
+            # A holder killed without a word leaves its note behind: cleared, or the next holder
+            # (a test's reservation, with no note of its own) would pass for that dead run.
+            os.ftruncate(own, 0)
             if note is not None:
-                os.ftruncate(own, 0)
                 os.pwrite(own, json.dumps(note).encode(), 0)
             yield domain_id
         finally:

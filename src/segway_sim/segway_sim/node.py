@@ -94,7 +94,7 @@ class SegwaySimNode(ManagedComponent):
         self._wait = CommandWait()  # lockstep: the command of the step published last
         self._latest_u = 0.0  # realtime: latest valid command, held for command_hold_s
         self._latest_step = -1  # realtime: the state it answered
-        self._latest_at = -math.inf  # realtime: wall time it came
+        self._latest_at = -math.inf  # realtime: when it came, on the plant's schedule
         self._next_boundary_ns = 0  # the first state at or after it goes out as a boundary state
         self._lag_s = 0.0
         self._t_first = time.monotonic()  # wall time of state 0, for the achieved rate
@@ -137,7 +137,10 @@ class SegwaySimNode(ManagedComponent):
         else:
             self._latest_u = u
             self._latest_step = cmd.step
-            self._latest_at = time.monotonic()
+            # On the plant's own schedule (the time step k is due), so that the hold is
+            # command_hold_s of simulated time even while a plant that fell behind catches up
+            # (in wall time it spanned more steps then: 54 for 50 at a load of 7).
+            self._latest_at = min(time.monotonic(), self._t_first + self._k * self.settings.dt)
 
     def _saturate(self, u: float) -> float:
         u_max = self.settings.u_max
@@ -221,7 +224,7 @@ class SegwaySimNode(ManagedComponent):
         if now < due:
             return due
         u = self._latest_u
-        if now - self._latest_at > self.settings.command_hold_s and self._latest_at > -math.inf:
+        if due - self._latest_at > self.settings.command_hold_s + 1e-9 and self._latest_at > -math.inf:
             u = 0.0  # the controller went quiet: no stale voltage
             self.diag.count("stale_steps")
         counters = self.diag.counters
