@@ -30,7 +30,7 @@ from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullLoca
 from fxts_analysis import plot_data  # noqa: E402
 from fxts_analysis.plot_data import CLASS_COLOURS, PlotData, Shown, boundary_state, targets, zoom_periods  # noqa: E402
 from fxts_analysis.plots_states import guarantee_figure, periods_axis, states_figure  # noqa: E402
-from fxts_analysis.report import first_infeasible_text, verdict_text  # noqa: E402
+from fxts_analysis.report import first_infeasible_text, summary_verdict_text  # noqa: E402
 from fxts_analysis.scenarios import Numbers  # noqa: E402
 
 MAX_CIRCLES = 60
@@ -343,7 +343,7 @@ def run_plots(data: PlotData, numbers: Numbers, out: Path, summary: dict[str, An
     plane_axis(panels[0], shown)
     for ax, (i, role) in zip(panels[1:], roles):
         zoom_axis(ax, shown, i, role)
-    fig.suptitle(f"{head}: {verdict_text(summary['periodic_safety'], partial=bool(summary.get('partial')))}")
+    fig.suptitle(f"{head}: {summary_verdict_text(summary)}")
     fig.tight_layout()
     files.append(_save(fig, out / "fig3.png"))
 
@@ -387,7 +387,7 @@ def compare(dirs: list[Path], out: Path) -> Path:
     h_axis(ax_h, shown)
     periods_axis(fig.add_subplot(grid[1, 1]), shown)
     u_axis(fig.add_subplot(grid[2, :], sharex=ax_h), shown)
-    fig.suptitle("; ".join(f"{s.label}: {verdict_text(s.summary['periodic_safety'], partial=bool(s.summary.get('partial')))}, "
+    fig.suptitle("; ".join(f"{s.label}: {summary_verdict_text(s.summary)}, "
                            f"{first_infeasible_text(s.summary['first_mpc_infeasible_period'])}" for s in shown),
                  fontsize=11)
     fig.tight_layout()

@@ -38,6 +38,11 @@ def verdict_text(safe: bool | None, *, partial: bool = True) -> str:
     return "periodically safe" if safe else "NOT periodically safe"
 
 
+def summary_verdict_text(summary: dict[str, Any]) -> str:
+    """:func:`verdict_text` of a ``summary.json``: its ``periodic_safety``, and why it is none."""
+    return verdict_text(summary["periodic_safety"], partial=bool(summary.get("partial")))
+
+
 def partial_text(summary: dict[str, Any]) -> str | None:
     """``interrupted at t = 1.234 s of 5 s simulated (6 of 25 periods)`` for a run that stopped
     early, None for a complete one."""
@@ -166,7 +171,7 @@ def write_report(out: Path, summary: dict[str, Any], files: list[Path]) -> Path:
         + (", partial" if summary.get("partial") else ""),
         "",
         *_partial_lines(summary),
-        f"**Verdict: {verdict_text(summary['periodic_safety'], partial=bool(summary.get('partial')))}** — {'so far: ' if summary.get('partial') else ''}max ‖x(iT) − z_i‖ / c = {number(ratio, 3)}, "
+        f"**Verdict: {summary_verdict_text(summary)}** — {'so far: ' if summary.get('partial') else ''}max ‖x(iT) − z_i‖ / c = {number(ratio, 3)}, "
         f"max |u| = {number(u)} V (bound {params['u_max']:g} V), left the safe set X: "
         f"{yes_no(summary['left_safe_set'])}, {first_infeasible_text(summary['first_mpc_infeasible_period'])}.",
         "",

@@ -15,6 +15,7 @@ Before exiting, replay waits until every reliable subscriber has acknowledged ev
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -63,7 +64,7 @@ def main(bag: Path, *, rate: float, domain_id: int, topics: list[str] | None = N
     if not bag.is_file():
         print(f"launch.py replay: no such file {bag}", file=sys.stderr)
         return 2
-    if not (rate >= 0 and rate != float("inf")):  # NaN fails the first test
+    if not (math.isfinite(rate) and rate >= 0):
         print(f"launch.py replay: --rate must be a finite number >= 0 (0: no waiting), got {rate:g}", file=sys.stderr)
         return 2
     problem = unreadable(bag)
