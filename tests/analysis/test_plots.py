@@ -19,7 +19,7 @@ from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState, Volta
 
 from synthetic_bag import bag  # noqa: E402
 
-from fxts_analysis import plot_data, plots, summary  # noqa: E402
+from fxts_analysis import figure_pool, outputs, plot_data, plots, summary  # noqa: E402
 from fxts_analysis.scenarios import Numbers  # noqa: E402
 from fxts_ros.timebase import stamp_from_ns  # noqa: E402
 
@@ -225,15 +225,34 @@ def test_the_return_condition_per_period_is_the_verdicts_own_ratio_against_1(tmp
     plt.close(fig)
 
 
-def test_run_plots_write_five_figures(tmp_path: Path) -> None:
+def test_a_runs_five_figures_drawn_side_by_side_are_the_ones_drawn_in_turn(tmp_path: Path) -> None:
     shown = _shown(tmp_path / "run.mcap")
-    files = plots.run_plots(shown.data, NUM, tmp_path, shown.summary)
-    assert [f.name for f in files] == ["fig2.png", "fig3.png", "states.png", "periods.png", "guarantee.png"]
-    for f in files:
-        head = f.read_bytes()[:24]
+    head = plot_data.figure_head(NUM, shown.data, shown.summary)
+    assert tuple(plots.FIGURES) == plot_data.FIGURE_FILES
+    for workers in (1, 2):
+        (tmp_path / str(workers)).mkdir()
+    serial, pooled = (
+        figure_pool.run([(outputs.FIGURE_DRAWER, (name, shown, head, tmp_path / str(w) / name))
+                         for name in plot_data.FIGURE_FILES], workers=w) for w in (1, 2))
+    assert [f.name for f in pooled] == ["fig2.png", "fig3.png", "states.png", "periods.png", "guarantee.png"]
+    for one, other in zip(serial, pooled):
+        assert one.read_bytes() == other.read_bytes(), other  # the workers draw what this process draws
+        head = other.read_bytes()[:24]
         assert head[:8] == b"\x89PNG\r\n\x1a\n"
         width, height = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
-        assert width > 800 and height > 400, (f, width, height)
+        assert width > 800 and height > 400, (other, width, height)
+
+
+def test_a_figure_that_fails_in_a_worker_fails_the_call(tmp_path: Path) -> None:
+    with pytest.raises(KeyError, match="nope.png"):
+        figure_pool.run([(outputs.FIGURE_DRAWER, ("nope.png", None, "", tmp_path / "x.png"))] * 2, workers=2)
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "two"])
+def test_a_bad_figure_workers_setting_is_named(monkeypatch: pytest.MonkeyPatch, value: str) -> None:
+    monkeypatch.setenv(figure_pool.ENV, value)
+    with pytest.raises(ValueError, match=f"{figure_pool.ENV} must be a whole number >= 1, got '{value}'"):
+        figure_pool.default_workers()
 
 
 @pytest.mark.parametrize(("theta_at_20", "verdict"), [(None, "periodically safe"), (0.2, "NOT periodically safe")])
@@ -333,16 +352,13 @@ def test_the_zoom_shows_the_worst_period_and_the_deciding_one_when_it_is_another
     assert plots.zoom_roles({"periods": []}) == []
 
 
-def test_fig3_zooms_on_both_periods_with_every_line_labelled(tmp_path: Path, monkeypatch) -> None:
+def test_fig3_zooms_on_both_periods_with_every_line_labelled(tmp_path: Path) -> None:
     # x(0.2) 0.25 rad from z_2 fails and is the worst; make period 1 fail first and less.
     shown = _shown(tmp_path / "run.mcap", theta_at_20=0.2)
     p1 = shown.summary["periods"][0]
     p1.update(dist_to_target=1.1 * NUM.c, within_c=False)
-    figures = []
-    monkeypatch.setattr(plots.plt, "close", figures.append)
     shown = plots.Shown(plot_data.read(tmp_path / "run.mcap", shown.summary), NUM, shown.summary)
-    plots.run_plots(shown.data, NUM, tmp_path, shown.summary)
-    fig3 = next(f for f in figures if any("Zoom" in ax.get_title() for ax in f.get_axes()))
+    fig3 = plots.fig3(shown, plot_data.figure_head(NUM, shown.data, shown.summary))
     zooms = [ax for ax in fig3.get_axes() if ax.get_title().startswith("Zoom")]
     assert [ax.get_title().split("\n")[0] for ax in zooms] == [
         "Zoom on period 2 (the worst period: largest ‖x(iT) − z_i‖/c)",
@@ -390,3 +406,13 @@ def test_fig2s_band_colours_each_period_by_its_class(tmp_path: Path) -> None:
     assert colours == [matplotlib.colors.to_hex(plots.CLASS_COLOURS[c]) for c in classes]
     assert {t.get_text().split(" (")[0] for t in ax.get_legend().get_texts()} == set(plots.CLASS_COLOURS)
     plt.close(fig)
+
+
+def test_a_run_with_no_completed_period_says_so_on_its_per_period_figures(tmp_path: Path) -> None:
+    shown = _shown(tmp_path / "run.mcap")
+    shown.summary["periods"] = [dict(shown.summary["periods"][0], dist_to_target=None, guarantee=None)]
+    for make in (plots.periods_figure, plots.FIGURES["guarantee.png"]):
+        fig = make(shown, "head")
+        texts = [t.get_text() for ax in fig.get_axes() for t in ax.texts]
+        assert "no completed period: the run ended before its first planning instant T" in texts, make
+        plt.close(fig)

@@ -22,7 +22,7 @@ import pytest
 from fxts_analysis.sweep import loop_settings
 from fxts_controller.controller import PLAUSIBLE_ABS, ControllerSettings, LowLevelController
 from fxts_controller.fxt_params import FxtParams
-from fxts_controller.status import BAD_INPUT, FALLBACK, RELAXED, SOLVED
+from fxts_controller.status import FALLBACK, RELAXED, SOLVED
 from fxts_kernels import jit, segway
 from fxts_planner.mpc import MpcPlanner
 from segway_sim.integrator import rk4_step

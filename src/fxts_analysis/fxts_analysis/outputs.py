@@ -19,7 +19,7 @@ from fxts_analysis.period_stats import RunStats
 from fxts_analysis.progress import Progress
 from fxts_analysis.scenarios import Numbers
 
-__all__ = ["LaterProgress", "figures_and_report", "summary_of_run"]
+__all__ = ["FIGURE_DRAWER", "LaterProgress", "figures_and_report", "summary_of_run", "warm_figures"]
 
 
 class LaterProgress:
@@ -63,13 +63,30 @@ def summary_of_run(bag: Path, out: Path, numbers: Numbers, *, wall_time_s: float
 
 def figures_and_report(bag: Path, out: Path, numbers: Numbers, result: dict[str, Any], *, namespace: str = "/",
                        prefix: str = "[launch] ") -> tuple[list[Path], Path]:
-    """``fig2.png``, ``fig3.png``, ``states.png``, ``periods.png``, ``guarantee.png`` and ``report.md``."""
-    from fxts_analysis import plot_data, plots, report  # noqa: PLC0415 - matplotlib is slow to import
+    """``fig2.png``, ``fig3.png``, ``states.png``, ``periods.png``, ``guarantee.png`` and ``report.md``.
+
+    The figures are drawn side by side by :mod:`fxts_analysis.figure_pool`'s workers, which have
+    matplotlib imported; this process reads the bag and never imports matplotlib."""
+    from fxts_analysis import figure_pool, plot_data, report  # noqa: PLC0415 - numpy only after the run
 
     progress = LaterProgress("figures", prefix=prefix)
     try:
         data = plot_data.read(bag, result, namespace=namespace, progress=progress)
     finally:
         progress.close()
-    files = plots.run_plots(data, numbers, out, result)
+    shown = plot_data.Shown(data, numbers, result)
+    head = plot_data.figure_head(numbers, data, result)
+    files = figure_pool.run([(FIGURE_DRAWER, (name, shown, head, out / name)) for name in plot_data.FIGURE_FILES])
     return files, report.write_report(out, result, files)
+
+
+FIGURE_DRAWER = "fxts_analysis.plots:draw"
+"""What draws one figure of a run (in a worker of :mod:`fxts_analysis.figure_pool`)."""
+
+
+def warm_figures() -> None:
+    """Have the figures' workers import matplotlib now, in the background (the launcher calls it as
+    the graph starts, so that drawing starts at once when the run ends)."""
+    from fxts_analysis import figure_pool  # noqa: PLC0415
+
+    figure_pool.warm([FIGURE_DRAWER.partition(":")[0]])

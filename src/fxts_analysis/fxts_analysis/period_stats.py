@@ -598,7 +598,7 @@ class PeriodAccumulator:
         return record if step == self._start else None
 
     def _close(self, x_end: tuple[float, ...] | None) -> PeriodRecord:
-        i, n = self._i, self._n
+        i = self._i
         self._sflat_flush()
         states = _rows(self._spieces, [], _STATE_W)
         self._spieces = []

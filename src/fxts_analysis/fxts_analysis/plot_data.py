@@ -26,7 +26,11 @@ from fxts_analysis import bagread
 if TYPE_CHECKING:
     from fxts_analysis.scenarios import Numbers
 
-__all__ = ["CLASS_COLOURS", "Envelope", "PlotData", "Shown", "boundary_state", "read", "targets", "zoom_periods"]
+__all__ = ["CLASS_COLOURS", "FIGURE_FILES", "Envelope", "PlotData", "Shown", "boundary_state", "figure_head", "read",
+           "targets", "zoom_periods"]
+
+FIGURE_FILES = ("fig2.png", "fig3.png", "states.png", "periods.png", "guarantee.png")
+"""The figures of a run, in the order they are listed (drawn by :data:`fxts_analysis.plots.FIGURES`)."""
 
 CLASS_COLOURS = {"guaranteed": "tab:green", "observed": "gold", "violated": "tab:red"}
 """The guarantee classes' colours in every figure."""
@@ -270,3 +274,12 @@ def targets(data: PlotData, numbers: Numbers) -> list[tuple[int, float, np.ndarr
 def boundary_state(data: PlotData, i: int) -> np.ndarray | None:
     """``x(iT)`` (None when it is not in the run)."""
     return data.boundary.get(i)
+
+
+def figure_head(numbers: Numbers, data: PlotData, summary: dict[str, Any]) -> str:
+    """The first words of every figure's title: the scenario, the low level, the mode and T, c, d."""
+    head = (f"{numbers.name}: controller {numbers.controller_mode}, {summary.get('mode') or ''}, "
+            f"T = {numbers.period_s:g} s, c = {numbers.c:g}, d = {numbers.d:g}").replace(", ,", ",")
+    if data.reduced:
+        head += " (series drawn as each pixel column's extremes)"
+    return head

@@ -16,6 +16,7 @@ extremes, not every point.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -300,6 +301,8 @@ def fig3_3d(data: PlotData, numbers: Numbers, ax: Any) -> None:
 
 
 def _save(fig: Any, path: Path, dpi: int = 110) -> Path:
+    # Laid out already (tight_layout): without an engine, savefig does not draw the figure twice.
+    fig.set_layout_engine(None)
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
@@ -315,22 +318,21 @@ def zoom_roles(*summaries: dict[str, Any]) -> list[tuple[int, str]]:
     return [(worst, "worst"), (deciding, "deciding")]
 
 
-def run_plots(data: PlotData, numbers: Numbers, out: Path, summary: dict[str, Any]) -> list[Path]:
-    """Write fig2.png, fig3.png, states.png, periods.png and guarantee.png into ``out``; return their paths."""
-    shown = [Shown(data, numbers, summary)]
-    head = (f"{numbers.name}: controller {numbers.controller_mode}, {summary.get('mode') or ''}, "
-            f"T = {numbers.period_s:g} s, c = {numbers.c:g}, d = {numbers.d:g}").replace(", ,", ",")
-    if data.reduced:
-        head += " (series drawn as each pixel column's extremes)"
+def fig2(shown: Shown, head: str) -> Any:
+    """h_i, the guarantee band and u over time."""
     fig, (ax_h, ax_band, ax_u) = plt.subplots(3, 1, figsize=(10, 7.6), sharex=True,
                                               gridspec_kw={"height_ratios": [3, 0.35, 3]})
-    h_axis(ax_h, shown)
-    class_band(ax_band, shown)
-    u_axis(ax_u, shown)
+    h_axis(ax_h, [shown])
+    class_band(ax_band, [shown])
+    u_axis(ax_u, [shown])
     fig.suptitle(head)
     fig.tight_layout()
-    files = [_save(fig, out / "fig2.png")]
+    return fig
 
+
+def fig3(shown: Shown, head: str) -> Any:
+    """The 3-D view, the p-θ plane and the zoom(s) on the worst and deciding periods."""
+    data, numbers, summary = shown.data, shown.numbers, shown.summary
     roles = zoom_roles(summary) or [(None, "worst")]
     if len(roles) == 1:  # one row: the 3-D view, the plane, the zoom
         fig = plt.figure(figsize=(18, 6))
@@ -340,21 +342,38 @@ def run_plots(data: PlotData, numbers: Numbers, out: Path, summary: dict[str, An
         fig = plt.figure(figsize=(14, 12))
         fig3_3d(data, numbers, fig.add_subplot(2, 2, 1, projection="3d"))
         panels = [fig.add_subplot(2, 2, k) for k in (2, 3, 4)]
-    plane_axis(panels[0], shown)
+    plane_axis(panels[0], [shown])
     for ax, (i, role) in zip(panels[1:], roles):
-        zoom_axis(ax, shown, i, role)
+        zoom_axis(ax, [shown], i, role)
     fig.suptitle(f"{head}: {summary_verdict_text(summary)}")
     fig.tight_layout()
-    files.append(_save(fig, out / "fig3.png"))
+    return fig
 
-    files.append(_save(states_figure(shown, head), out / "states.png"))
+
+def periods_figure(shown: Shown, head: str) -> Any:
+    """The return condition per period."""
     fig, ax = plt.subplots(figsize=(10, 4))
-    periods_axis(ax, shown)
+    periods_axis(ax, [shown])
     fig.suptitle(head)
     fig.tight_layout()
-    files.append(_save(fig, out / "periods.png"))
-    files.append(_save(guarantee_figure(shown[0], head), out / "guarantee.png"))
-    return files
+    return fig
+
+
+def _states(shown: Shown, head: str) -> Any:
+    return states_figure([shown], head)
+
+
+FIGURES: dict[str, Callable[[Shown, str], Any]] = {
+    "fig2.png": fig2, "fig3.png": fig3, "states.png": _states, "periods.png": periods_figure,
+    "guarantee.png": guarantee_figure,
+}
+"""What draws each figure of a run (:data:`fxts_analysis.plot_data.FIGURE_FILES`) from the run and
+its title's head."""
+
+
+def draw(name: str, shown: Shown, head: str, path: Path) -> Path:
+    """Draw the run's figure ``name`` (a key of :data:`FIGURES`) into ``path``; returns ``path``."""
+    return _save(FIGURES[name](shown, head), path)
 
 
 def numbers_from_summary(summary: dict[str, Any]) -> Numbers:
@@ -395,5 +414,5 @@ def compare(dirs: list[Path], out: Path) -> Path:
     return _save(fig, out / "compare.png", dpi=100)
 
 
-__all__ = ["CLASS_COLOURS", "Shown", "compare", "deciding_period", "run_plots", "worst_period", "zoom_periods",
+__all__ = ["CLASS_COLOURS", "FIGURES", "Shown", "compare", "deciding_period", "draw", "worst_period", "zoom_periods",
            "zoom_roles"]

@@ -94,6 +94,8 @@ def periods_axis(ax: Any, shown: list[Shown]) -> None:
     ax.xaxis.set_major_locator(plt.MaxNLocator(integer=True))
     ax.grid(alpha=0.3, axis="y")
     ax.legend(loc="upper right", fontsize=7)
+    if not any(p["dist_to_target"] is not None for s in shown for p in s.summary["periods"]):
+        _no_period(ax)
 
 
 def guarantee_figure(shown: Shown, head: str) -> Any:
@@ -132,6 +134,15 @@ def guarantee_figure(shown: Shown, head: str) -> Any:
     ax_p.set_title("premises that failed (dark: the first, by step; 'sampled data': all held, the end did not)",
                    fontsize=9)
     ax_p.xaxis.set_major_locator(plt.MaxNLocator(integer=True))
+    if not periods:
+        _no_period(ax_r)
     fig.suptitle(head, fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def _no_period(ax: Any) -> None:
+    """Say so on an axis of per-period values when the run has no completed period."""
+    ax.text(0.5, 0.5, "no completed period: the run ended before its first planning instant T",
+            transform=ax.transAxes, ha="center", va="center", fontsize=10, color="0.3")
+    ax.xaxis.set_major_locator(plt.NullLocator())

@@ -98,6 +98,10 @@ def run(opts: Options) -> int:
             # signal handlers and the domain id are given back.
             group = stack.enter_context(Group())
             env = ros_env(domain_id, discovery=opts.discovery, peers=opts.peers)
+            if opts.plots:  # matplotlib imported by the figures' workers while the graph runs
+                from fxts_analysis.outputs import warm_figures  # noqa: PLC0415
+
+                warm_figures()
             procs = _start(group, plan, env=env, stop=stop)
             if plan.remote:
                 say(f"{', '.join(plan.remote)} joined from another host")
