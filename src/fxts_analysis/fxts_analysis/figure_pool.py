@@ -23,7 +23,6 @@ import importlib
 import multiprocessing
 import os
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 __all__ = ["ENV", "Call", "default_workers", "run", "warm"]
@@ -71,8 +70,9 @@ def run(calls: Sequence[Call], *, workers: int | None = None) -> list[Any]:
     if not _parallel(n):
         return [_call(c) for c in calls]
     warm(sorted({target.partition(":")[0] for target, _ in calls}), workers=n)
-    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("forkserver")) as pool:
-        return list(pool.map(_call, calls))
+    # Leaving the block terminates the workers: an interrupted run does not wait for its figures.
+    with multiprocessing.get_context("forkserver").Pool(n) as pool:
+        return pool.map(_call, calls, chunksize=1)
 
 
 def _call(call: Call) -> Any:

@@ -377,9 +377,9 @@ def _report(plan: Plan, *, failure: str | None, interrupted: bool, wall_time_s: 
             # A run that stopped early gets its figures and report too, for what it has (marked partial).
             write_outputs(bag, plan.out, plan.numbers, wall_time_s=wall_time_s, plots=plots,
                           aborted=aborted, composition=plan.processes, namespace=plan.namespace)
-        except KeyboardInterrupt:  # Ctrl-C again while the figures were drawn
-            print(f"launch.py: interrupted again while writing the outputs: `launch.py report {plan.out}` makes "
-                  "the report and figures", file=sys.stderr)
+        except KeyboardInterrupt:  # Ctrl-C (again, or for the first time after the run) while the figures were drawn
+            print(f"launch.py: interrupted{' again' if interrupted else ''} while writing the outputs: "
+                  f"`launch.py report {plan.out}` makes the report and figures", file=sys.stderr)
             return 130
         except Exception as exc:  # noqa: BLE001 - a broken summary must not hide the run's outcome
             if failure is None:
