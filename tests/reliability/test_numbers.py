@@ -72,11 +72,18 @@ def test_a_study_file_takes_them_too(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(("override", "text"), [
-    ("segway_sim.dt=.nan", "segway_sim.dt must be finite, got nan"),
-    ("fxts_controller.u_max=.nan", "fxts_controller.u_max must be finite, got nan"),
-    ("fxts_planner.c=.inf", "fxts_planner.c must be finite, got inf"),
-    ("fxts_controller.w_delta=-.inf", "fxts_controller.w_delta must be finite, got -inf"),
-    ("segway_sim.x0=[.nan, 0, 0, 0]", "segway_sim.x0 must be finite numbers, got [nan, 0.0, 0.0, 0.0]"),
+    ("segway_sim.dt=.nan", "--set 'segway_sim.dt=.nan': segway_sim.dt must be finite, got nan"),
+    ("fxts_controller.u_max=.nan", "--set 'fxts_controller.u_max=.nan': fxts_controller.u_max must be finite, got nan"),
+    ("fxts_planner.c=.inf", "--set 'fxts_planner.c=.inf': fxts_planner.c must be finite, got inf"),
+    ("fxts_controller.w_delta=-.inf", "--set 'fxts_controller.w_delta=-.inf': fxts_controller.w_delta must be finite, "
+     "got -inf"),
+    ("segway_sim.x0=[.nan, 0, 0, 0]", "--set 'segway_sim.x0=[.nan, 0, 0, 0]': segway_sim.x0 must be finite numbers, "
+     "got [nan, 0.0, 0.0, 0.0]"),
+    # A shared value is named as it was written, with the nodes it was set on.
+    ("c=.nan", "--set 'c=.nan': c must be finite, got nan (the value fxts_planner and fxts_controller share)"),
+    ("u_max=abc", "--set 'u_max=abc': u_max must be a number, got 'abc' (the value segway_sim and fxts_controller "
+     "share)"),
+    ("dt=.inf", "--set 'dt=.inf': dt must be finite, got inf"),  # one node's parameter, written without the node
 ])
 def test_a_non_finite_value_is_named_as_such(override: str, text: str) -> None:
     with pytest.raises(scenarios.ScenarioError) as exc:
@@ -106,7 +113,7 @@ def test_one_set_of_a_shared_value_sets_it_on_every_node_that_holds_it() -> None
 def test_the_launcher_refuses_a_non_finite_value_in_one_line() -> None:
     cp = subprocess.run([PY, str(LAUNCH), "run", "--scenario", "paper1", "--out", "/nonexistent/never",
                          "--set", "segway_sim.dt=.nan"], cwd=ROOT, capture_output=True, text=True, timeout=60)
-    assert cp.returncode == 2 and cp.stderr == "launch.py: segway_sim.dt must be finite, got nan\n", cp.stderr
+    assert cp.returncode == 2 and cp.stderr == "launch.py: --set 'segway_sim.dt=.nan': segway_sim.dt must be finite, got nan\n", cp.stderr
 
 
 @pytest.fixture

@@ -310,10 +310,13 @@ def load(
                    f"{', '.join(NODES)}")
             raise ScenarioError(msg)
         params[node].update(_body(node, body, source))
+    set_by: dict[tuple[str, str], tuple[str, tuple[str, ...]]] = {}  # (node, param): the --set, its nodes
     for item in overrides:
         node, param, value = parse_set(item)
-        for owner in _owners(node, param, tables, item):
+        owners = _owners(node, param, tables, item)
+        for owner in owners:
             params[owner][param] = value
+            set_by[owner, param] = (item, owners if node is None else ())
     for node in NODES:
         known = tables[node]
         for param, value in list(params[node].items()):
@@ -321,7 +324,15 @@ def load(
                 names = ", ".join(sorted(known))
                 msg = f"unknown parameter {node}.{param}{nearest(param, known)} (known: {names})"
                 raise ScenarioError(msg)
-            params[node][param] = coerce(node, param, value, known[param])
+            try:
+                params[node][param] = coerce(node, param, value, known[param])
+            except ScenarioError as exc:
+                if (node, param) not in set_by:
+                    raise
+                item, shared = set_by[node, param]
+                text = str(exc).removeprefix(f"{node}.") if shared else str(exc)
+                where = f" (the value {' and '.join(shared)} share)" if len(shared) > 1 else ""
+                raise ScenarioError(f"--set {item!r}: {text}{where}") from None
     # Launcher-owned settings.
     if mode is not None:
         params["segway_sim"]["mode"] = mode
