@@ -62,6 +62,10 @@ def test_an_interrupted_run_is_reported_as_partial_with_its_figures(interrupted)
     report = (out / "report.md").read_text()
     assert report.splitlines()[0].endswith(", partial")
     assert f"**Partial run: {where}; " in report and "**Verdict: no verdict (partial run)**" in report
+    # The loop's own speed, over the steps it made before it was stopped.
+    assert s["loop_real_time_factor"] > 0 and s["exchanges_per_s"] > 0
+    assert s["loop_real_time_factor"] == pytest.approx(s["exchanges_per_s"] * 1e-4)
+    assert f"- real-time factor of the loop: {s['loop_real_time_factor']:.3g}" in report
     for f in FIGURES:
         assert (out / f).stat().st_size > 10_000, f
     assert cp.stderr.strip().splitlines()[-1] == (

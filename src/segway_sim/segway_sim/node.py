@@ -98,6 +98,7 @@ class SegwaySimNode(ManagedComponent):
         self._next_boundary_ns = 0  # the first state at or after it goes out as a boundary state
         self._lag_s = 0.0
         self._t_first = time.monotonic()  # wall time of state 0, for the achieved rate
+        self._t_last = self._t_first  # and of the last step
         self.diag.counters["steps"] = 0
 
     # -- parameters ------------------------------------------------------------------------
@@ -154,6 +155,7 @@ class SegwaySimNode(ManagedComponent):
         self._x = rk4_step(self._x, self._u_applied, self.settings.dt)  # type: ignore[arg-type]
         self._k += 1
         self.diag.counters["steps"] = self._k
+        self._t_last = time.monotonic()
 
     # -- work (driven by the host) ---------------------------------------------------------
     def steps_made(self) -> int:
@@ -279,7 +281,12 @@ class SegwaySimNode(ManagedComponent):
         return diagnostics.OK, f"step {self._k}"
 
     def finish(self) -> None:
-        """Final diagnostics, then wait until the recorder has every message."""
+        """Final diagnostics, then wait until the recorder has every message. A run stopped before its
+        duration (interrupted, or a node failed) reports the wall time of the steps it made too."""
+        if self._started and not self.diag.counters.get("finished") and self._k:
+            wall_s = self._t_last - self._t_first
+            if wall_s > 0:
+                self.diag.counters.update(wall_s=round(wall_s, 6), steps_per_wall_s=round(self._k / wall_s, 1))
         # After a failure (a stalled controller never acknowledges) waiting long gains nothing.
         failed = bool(self._last_error)
         self.diag.finish(
