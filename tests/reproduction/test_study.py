@@ -99,3 +99,31 @@ def test_the_shipped_sensitivity_study_is_valid() -> None:
     assert study.settings[("dt (plant & controller) 1e-3", "sc. 1")].plant.dt == 1e-3
     assert study.settings[("defaults", "sc. 2 (4 T)")].duration_s == 1.0
 
+
+
+@pytest.mark.parametrize("n_cases", [1, 3])
+def test_the_study_figures_titles_fit_and_clear_the_panels(tmp_path: Path, n_cases: int,
+                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    from fxts_analysis import study_plots  # noqa: PLC0415
+
+    cases = [f"case {k}" for k in range(n_cases)]
+    labels = ["defaults", "w_δ 1e-2"]
+    results = {(label, case): {"max_dist_ratio": 1.4 + k, "first_mpc_infeasible_period": None,
+                               "ratios": [0.5, 1.2, 1.4 + k], "infeasible_periods": []}
+               for k, label in enumerate(labels) for case in cases}
+    figures: list = []
+    monkeypatch.setattr(plt, "close", figures.append)  # keep each figure to measure it
+    study_plots.plot_worst("a study with a long name", labels, cases, results, tmp_path / "w.png")
+    study_plots.plot_periods("a study with a long name", labels, cases, results, tmp_path / "p.png")
+    monkeypatch.undo()
+    for fig in figures:
+        renderer = fig.canvas.get_renderer()
+        fig.draw(renderer)
+        title = fig._suptitle.get_window_extent(renderer)
+        width, height = fig.bbox.width, fig.bbox.height
+        assert 0 <= title.x0 and title.x1 <= width and title.y1 <= height, (title, width, height)
+        for ax in fig.get_axes():
+            assert title.y0 >= ax.title.get_window_extent(renderer).y1 - 1, "the title overlaps a panel's"
+        plt.close(fig)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,13 @@ def _pyplot() -> Any:
     return plt
 
 
+def _title(fig: Any, text: str, fontsize: float = 9) -> None:
+    """The figure's title, wrapped to its width (a study of one case makes a narrow figure); the
+    figure's constrained layout makes room for it above the panels."""
+    chars = max(40, int(fig.get_figwidth() * 72 / (0.55 * fontsize)))
+    fig.suptitle(textwrap.fill(text, chars), fontsize=fontsize)
+
+
 def plot_worst(name: str, labels: Sequence[str], cases: Sequence[str], results: Results, path: Path) -> None:
     """One panel per case: the max over periods of ||x(iT) - z_i|| / c for each set (log scale),
     green when <= 1 with the MPC feasible throughout, orange when > 1, red when the MPC was
@@ -30,7 +38,8 @@ def plot_worst(name: str, labels: Sequence[str], cases: Sequence[str], results: 
     from matplotlib.ticker import NullFormatter  # noqa: PLC0415
 
     height = 1.2 + 0.28 * len(labels)
-    fig, axes = plt.subplots(1, len(cases), figsize=(5.0 * len(cases) + 2.0, height), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(cases), figsize=(5.0 * len(cases) + 2.0, height), sharey=True, squeeze=False,
+                             layout="constrained")
     y = np.arange(len(labels))
     for ax, case in zip(axes[0], cases, strict=True):
         rows = [results[(label, case)] for label in labels]
@@ -54,9 +63,8 @@ def plot_worst(name: str, labels: Sequence[str], cases: Sequence[str], results: 
         ax.grid(axis="x", alpha=0.3, which="both")
     axes[0][0].set_yticks(y, labels, fontsize=8)
     axes[0][0].invert_yaxis()
-    fig.suptitle(f"{name}: worst period per parameter set (green: <= c and MPC feasible throughout; orange: > c; "
-                 "red: MPC infeasible)", fontsize=9)
-    fig.tight_layout()
+    _title(fig, f"{name}: worst period per parameter set (green: <= c and MPC feasible throughout; orange: > c; "
+           "red: MPC infeasible)")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -69,7 +77,8 @@ def plot_periods(name: str, labels: Sequence[str], cases: Sequence[str], results
     from matplotlib.ticker import MaxNLocator  # noqa: PLC0415
 
     height = 1.4 + 0.28 * len(labels)
-    fig, axes = plt.subplots(1, len(cases), figsize=(5.0 * len(cases) + 2.5, height), squeeze=False)
+    fig, axes = plt.subplots(1, len(cases), figsize=(5.0 * len(cases) + 2.5, height), squeeze=False,
+                             layout="constrained")
     # Above 3 c the colour saturates: what matters is below or above c, and by how much near it.
     top = min(3.0, max(2.0, max(max(r["ratios"], default=1.0) for r in results.values())))
     norm = TwoSlopeNorm(vmin=0.0, vcenter=1.0, vmax=top)
@@ -90,6 +99,6 @@ def plot_periods(name: str, labels: Sequence[str], cases: Sequence[str], results
         ax.set_xlabel("period i (x: the plan made at iT infeasible)")
         ax.set_title(case)
     fig.colorbar(image, ax=axes[0].tolist(), label="||x(iT) - z_i|| / c", shrink=0.9, extend="max")
-    fig.suptitle(f"{name}: every period's distance to its target", fontsize=9)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
+    _title(fig, f"{name}: every period's distance to its target")
+    fig.savefig(path, dpi=110)
     plt.close(fig)
