@@ -183,6 +183,11 @@ def test_the_zoom_frames_x_iT_against_C_i_and_magnifies_a_close_call_at_the_edge
     i_lo, i_hi = inset.get_ylim()
     assert i_lo < 0.2995 < 0.3 < i_hi and i_hi - i_lo < 0.01
     assert "θ_max = 0.3" in inset.get_title()
+    # The legend and the numbers hang beside the frame, not over what it frames.
+    renderer = fig.canvas.get_renderer()
+    frame = ax.get_window_extent(renderer)
+    for beside in (ax.get_legend(), *ax.texts):
+        assert beside.get_window_extent(renderer).x0 >= frame.x1, beside
     plt.close(fig)
     far = _shown(tmp_path / "far.mcap", theta_at_20=0.2)  # 0.1 rad inside: nothing to magnify
     fig, ax = plt.subplots()

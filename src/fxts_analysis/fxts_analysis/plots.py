@@ -236,7 +236,8 @@ def zoom_axis(ax: Any, shown: list[Shown], i: int | None, role: str = "worst") -
             ax.axvline(edge, color="k", lw=1.4, label="p edge of X_T")
     ax.xaxis.set_major_locator(MaxNLocator(4))
     ax.yaxis.set_major_locator(MaxNLocator(5))
-    ax.text(0.02, 0.02, "\n".join(notes), transform=ax.transAxes, fontsize=7, va="bottom",
+    # The numbers and the legend beside the square frame, not over what it frames.
+    ax.text(1.03, 0.0, "\n".join(notes), transform=ax.transAxes, fontsize=7, va="bottom", ha="left",
             bbox={"fc": "white", "ec": "0.7", "alpha": 0.9})
     _edge_inset(ax, shown, i)
     ax.set_xlabel("p [m]")
@@ -246,7 +247,7 @@ def zoom_axis(ax: Any, shown: list[Shown], i: int | None, role: str = "worst") -
     ax.set_title(f"Zoom on period {i} ({why})\n"
                  "(p-θ projection; the ratio uses all four states)", fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(loc="center left", fontsize=7, framealpha=0.9)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, framealpha=0.9)
 
 
 def _edge_inset(ax: Any, shown: list[Shown], i: int) -> None:
@@ -300,10 +301,12 @@ def fig3_3d(data: PlotData, numbers: Numbers, ax: Any) -> None:
     ax.legend(loc="upper left", fontsize=7)
 
 
-def _save(fig: Any, path: Path, dpi: int = 110) -> Path:
-    # Laid out already (tight_layout): without an engine, savefig does not draw the figure twice.
+def _save(fig: Any, path: Path, dpi: int = 110, *, beside: bool = False) -> Path:
+    """Write ``fig`` (laid out already). ``beside``: it has legends or notes beside its panels, which
+    the canvas is grown to hold (tight_layout places panels, not what hangs outside them)."""
+    # Without a layout engine, savefig does not draw the figure twice.
     fig.set_layout_engine(None)
-    fig.savefig(path, dpi=dpi)
+    fig.savefig(path, dpi=dpi, bbox_inches="tight" if beside else None)
     plt.close(fig)
     return path
 
@@ -373,7 +376,7 @@ its title's head."""
 
 def draw(name: str, shown: Shown, head: str, path: Path) -> Path:
     """Draw the run's figure ``name`` (a key of :data:`FIGURES`) into ``path``; returns ``path``."""
-    return _save(FIGURES[name](shown, head), path)
+    return _save(FIGURES[name](shown, head), path, beside=name == "fig3.png")
 
 
 def numbers_from_summary(summary: dict[str, Any]) -> Numbers:
@@ -411,7 +414,7 @@ def compare(dirs: list[Path], out: Path) -> Path:
                  fontsize=11)
     fig.tight_layout()
     out.mkdir(parents=True, exist_ok=True)
-    return _save(fig, out / "compare.png", dpi=100)
+    return _save(fig, out / "compare.png", dpi=100, beside=True)
 
 
 __all__ = ["CLASS_COLOURS", "FIGURES", "Shown", "compare", "deciding_period", "draw", "worst_period", "zoom_periods",

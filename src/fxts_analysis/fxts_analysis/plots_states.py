@@ -88,7 +88,9 @@ def periods_axis(ax: Any, shown: list[Shown]) -> None:
     ax.set_xlabel("period i (ends at iT)")
     ax.set_ylabel("‖x(iT) − z_i‖ / c")
     ax.set_title("Return condition per period: periodic safety needs every bar ≤ 1", fontsize=10)
-    ax.set_ylim(bottom=0)
+    tallest = max((p["dist_to_target"] / s.numbers.c for s in shown for p in s.summary["periods"]
+                   if p["dist_to_target"] is not None), default=1.0)
+    ax.set_ylim(0, 1.4 * max(tallest, 1.0))  # room above the bars for the legend
     last = max((len(s.summary["periods"]) for s in shown), default=1)
     ax.set_xlim(0.4, last + 0.6)
     ax.xaxis.set_major_locator(plt.MaxNLocator(integer=True))
