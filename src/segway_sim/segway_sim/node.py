@@ -163,9 +163,17 @@ class SegwaySimNode(ManagedComponent):
         return self._k + self._started
 
     def next_poll(self) -> float:
-        """When the next step can be taken (0: now; the step loop's question)."""
-        if not (self.is_active and self._started) or self.done:
-            return math.inf if self.done else 0.0
+        """When the next step can be taken (0: now; the step loop's question, which waits on DDS and
+        the services until then). Not active: never by itself (a lifecycle transition comes as a
+        service request); active but not started: when the start gate looks at its readers again.
+        (Answering 0 here made the loop of a plant waiting for its manager or its readers spin a
+        whole core: the other processes of a run starting on a 2-core machine lost it.)"""
+        if self.done or not self.is_active:
+            return math.inf
+        if self._resumed:
+            return 0.0
+        if not self._started:
+            return self._gate.next_check
         if self._lockstep:
             return 0.0 if self._wait.command is not None else self._wait.deadline
         return self._t_first + (self._k + 1) * self.settings.dt
