@@ -155,8 +155,11 @@ def test_sigkill_of_the_controller_is_noticed_before_the_plant_times_out_and_the
 
 
 def test_stalled_planner_goes_stale_and_a_stalled_controller_times_the_plant_out(tmp_path: Path) -> None:
+    # The plant's command timeout must outlast the controller's wait for the stalled planner's plan
+    # (0.5 s) with room for a loaded machine: at load 7 a 1.0 s timeout ran out first (the plant
+    # gave up on step 2000 while the controller was still waiting to answer it STALE).
     run = LauncherRun(tmp_path, "--duration", "0.45", "--set", "fxts_controller.reference_timeout_s=0.5",
-                      "--set", "segway_sim.command_timeout_s=1.0", *ISOLATED)
+                      "--set", "segway_sim.command_timeout_s=2.5", *ISOLATED)
     try:
         run.wait_sim(0.05)
         kids = run.children()
@@ -170,11 +173,11 @@ def test_stalled_planner_goes_stale_and_a_stalled_controller_times_the_plant_out
     assert code == 1
     noticed = run.line_time("stopping the run: segway_sim exited with code 1")
     assert noticed is not None, run.stdout
-    # command_timeout_s = 1 s, then the plant's final acknowledgements wait (2 s) for the stopped
+    # command_timeout_s = 2.5 s, then the plant's final acknowledgements wait (2 s) for the stopped
     # controller before it exits; the launcher notices that exit within its 0.05 s poll.
-    assert 1.0 <= noticed - t_stop < 10.0  # < the 10 s default command timeout
+    assert 2.5 <= noticed - t_stop < 10.0  # < the 10 s default command timeout
     s = run.summary()
-    assert "no valid command for step" in s["aborted"] and "within 1.0 s" in s["aborted"]
+    assert "no valid command for step" in s["aborted"] and "within 2.5 s" in s["aborted"]
     # The first plan may take longer than reference_timeout_s (the planner's start-up on a loaded
     # machine): it has the start gate's timeout, so no state was answered without a plan.
     assert s["controller_status_counts"].get("no_reference", 0) == 0, s["controller_status_counts"]
