@@ -11,6 +11,7 @@
   <exec_depend>segway_sim</exec_depend>
   <exec_depend>fxts_controller</exec_depend>
   <exec_depend>fxts_planner</exec_depend>
+  <exec_depend>fxts_estimator</exec_depend>
   <exec_depend>fxts_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

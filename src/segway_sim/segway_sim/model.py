@@ -39,6 +39,7 @@ __all__ = [
     "g",
     "jacobian_f",
     "jacobian_g",
+    "jacobian_terms",
     "linearization",
     "zoh",
 ]
@@ -84,44 +85,56 @@ def g(x: FloatArray) -> FloatArray:
     return np.array([0.0, f1[1] - f0[1], 0.0, f1[3] - f0[3]])
 
 
-def jacobian_f(x: FloatArray) -> FloatArray:
-    """Exact Jacobian ``df/dx`` (4x4)."""
-    _, v, theta, omega = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
+def jacobian_terms(v: float, theta: float, omega: float) -> tuple[float, float, float, float, float, float, float, float]:
+    """The non-constant entries of the exact Jacobians, on plain floats (the estimator's 10 kHz prediction).
+
+    ``(df1/dv, df1/dtheta, df1/domega, df3/dv, df3/dtheta, df3/domega, dg1/dtheta, dg3/dtheta)``, where
+    rows 1 and 3 are ``v'`` and ``omega'``; :func:`jacobian_f` and :func:`jacobian_g` are built from them
+    (``df0/dv = df2/domega = 1``, every other entry 0).
+    """
     c = math.cos(theta)
     s = math.sin(theta)
     w2 = omega * omega
-    jac = np.zeros((4, 4))
-    jac[0, 1] = 1.0
-    jac[2, 3] = 1.0
     # v' = n1 / d1 with n1 = c (11.5 v + 9.8 s) + 68.4 v - 1.2 w^2 s, d1 = c - 24.7
     n1 = c * (11.5 * v + 9.8 * s) + 68.4 * v - 1.2 * w2 * s
     d1 = c - _D1
     dn1_dth = -s * (11.5 * v + 9.8 * s) + 9.8 * c * c - 1.2 * w2 * c
-    jac[1, 1] = (11.5 * c + 68.4) / d1
-    jac[1, 2] = (dn1_dth * d1 - n1 * (-s)) / (d1 * d1)
-    jac[1, 3] = -2.4 * omega * s / d1
+    f11 = (11.5 * c + 68.4) / d1
+    f12 = (dn1_dth * d1 - n1 * (-s)) / (d1 * d1)
+    f13 = -2.4 * omega * s / d1
     # omega' = n2 / d2 with n2 = -58.8 v c - 234.5 v - s (208.3 + w^2 c), d2 = c^2 - 24.7
     n2 = -58.8 * v * c - 234.5 * v - s * (208.3 + w2 * c)
     d2 = c * c - _D2
     dn2_dth = 58.8 * v * s - c * (208.3 + w2 * c) + s * s * w2
     dd2_dth = -2.0 * c * s
-    jac[3, 1] = (-58.8 * c - 234.5) / d2
-    jac[3, 2] = (dn2_dth * d2 - n2 * dd2_dth) / (d2 * d2)
-    jac[3, 3] = -2.0 * omega * s * c / d2
+    f31 = (-58.8 * c - 234.5) / d2
+    f32 = (dn2_dth * d2 - n2 * dd2_dth) / (d2 * d2)
+    f33 = -2.0 * omega * s * c / d2
+    # g: v' and omega' gain n1g / d1 and n2g / d2 per volt
+    n1g = -1.8 * c - 10.9
+    g12 = (1.8 * s * d1 - n1g * (-s)) / (d1 * d1)
+    n2g = 9.3 * c + 38.6
+    g32 = (-9.3 * s * d2 - n2g * (-2.0 * c * s)) / (d2 * d2)
+    return f11, f12, f13, f31, f32, f33, g12, g32
+
+
+def jacobian_f(x: FloatArray) -> FloatArray:
+    """Exact Jacobian ``df/dx`` (4x4)."""
+    f11, f12, f13, f31, f32, f33, _, _ = jacobian_terms(float(x[1]), float(x[2]), float(x[3]))
+    jac = np.zeros((4, 4))
+    jac[0, 1] = 1.0
+    jac[2, 3] = 1.0
+    jac[1, 1], jac[1, 2], jac[1, 3] = f11, f12, f13
+    jac[3, 1], jac[3, 2], jac[3, 3] = f31, f32, f33
     return jac
 
 
 def jacobian_g(x: FloatArray) -> FloatArray:
     """Exact Jacobian ``dg/dx`` (4x4); only the theta column is non-zero."""
-    c = math.cos(float(x[2]))
-    s = math.sin(float(x[2]))
+    *_, g12, g32 = jacobian_terms(0.0, float(x[2]), 0.0)
     jac = np.zeros((4, 4))
-    d1 = c - _D1
-    n1 = -1.8 * c - 10.9
-    jac[1, 2] = (1.8 * s * d1 - n1 * (-s)) / (d1 * d1)
-    d2 = c * c - _D2
-    n2 = 9.3 * c + 38.6
-    jac[3, 2] = (-9.3 * s * d2 - n2 * (-2.0 * c * s)) / (d2 * d2)
+    jac[1, 2] = g12
+    jac[3, 2] = g32
     return jac
 
 
