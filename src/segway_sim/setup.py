@@ -19,6 +19,7 @@ setup(
     entry_points={
         "console_scripts": [
             "segway_sim = segway_sim.node:main",
+            "segway_sensor = segway_sim.sensor_node:main",
         ],
     },
 )

@@ -23,7 +23,7 @@ from typing import Literal
 
 from fxts_ros import topics
 
-__all__ = ["GRAPH", "Graph", "Role", "Stream"]
+__all__ = ["GRAPH", "SENSOR", "Graph", "Role", "Stream"]
 
 Rate = Literal["step", "period", "slow"]
 LoopPart = Literal["plant", "update", "boundary", "none"]
@@ -218,3 +218,9 @@ GRAPH = Graph((
          subscribes=(STATE, REFERENCE), loop="update", remote_able=True, parameters="fxts_controller.parameters"),
 ))
 """The paper's graph: the recorder, the plant, the planner and the controller."""
+
+SENSOR = Role("segway_sensor", "segway_sim.sensor_node:SensorNode", "segway_sim", "segway_sensor",
+              publishes=(Stream(topics.IMU, "sensor_msgs/msg/Imu"), Stream(topics.JOINT_STATES, "sensor_msgs/msg/JointState")),
+              subscribes=(STATE,), managed=False, loop="update")
+"""The wheel encoders and the IMU (not in the paper's graph): ``GRAPH.with_role(SENSOR, after="segway_sim")``
+puts it right after the plant, so that the step loop hands its readings of state k on within step k."""
