@@ -27,6 +27,7 @@ CONTRACT = {
         "slack": "double", "u_l": "double", "u_m": "double", "u": "double", "qp_status": "uint8",
         "solve_time_s": "double",
     },
+    "StateCovariance": {"header": "std_msgs/Header", "step": "uint64", "covariance": "double[16]"},
     "RecorderStatus": {
         "header": "std_msgs/Header", "state": "uint8", "elapsed_s": "double", "clock_ns": "int64",
         "messages": "uint64", "topics": "sequence<string>", "counts": "sequence<uint64>",

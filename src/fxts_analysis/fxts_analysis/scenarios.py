@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from fxts_ros.graph import GRAPH, Graph
+from fxts_ros.graph import ESTIMATOR, GRAPH, SENSOR, Graph, with_estimator
 
 from fxts_analysis.yamlfile import read_yaml
 from fxts_ros.numbers import as_number, is_number, load_yaml, number_text
@@ -32,8 +32,10 @@ __all__ = ["NODES", "SHARED", "Scenario", "ScenarioError", "Numbers", "builtin_n
 NODES = GRAPH.with_parameters
 """The nodes a scenario has a section for (the graph's nodes with a parameter table)."""
 LAUNCH_KEY = "fxts_launch"
-LAUNCH_KEYS = ("name", "description", "duration_s", "base")
+LAUNCH_KEYS = ("name", "description", "duration_s", "base", "estimator")
 """What a scenario's ``fxts_launch`` section may hold."""
+ESTIMATED = (SENSOR.name, ESTIMATOR.name)
+"""The nodes ``fxts_launch.estimator: true`` adds (:func:`fxts_ros.graph.with_estimator`)."""
 PARAMS_KEY = "ros__parameters"
 NS_PER_S = 1_000_000_000
 
@@ -53,9 +55,9 @@ def builtin_names() -> list[str]:
     return sorted(p.stem for p in config_dir().glob("*.yaml"))
 
 
-def node_table(node: str) -> dict[str, Any]:
+def node_table(node: str, graph: Graph = GRAPH) -> dict[str, Any]:
     """``{param: default}`` of a node, from its own ``PARAMS`` table (ROS-free: ``NODE.parameters``)."""
-    module = importlib.import_module(GRAPH[node].parameters or f"{node}.parameters")
+    module = importlib.import_module(graph[node].parameters or f"{node}.parameters")
     return {p.name: p.default for p in module.PARAMS}
 
 
@@ -87,6 +89,8 @@ class Scenario:
     params: dict[str, dict[str, Any]]
     source: str
     defaults: dict[str, dict[str, Any]]
+    graph: Graph = GRAPH
+    """The nodes it runs: the paper's graph, or with ``fxts_launch.estimator`` the sensor and the estimator too."""
 
     def value(self, node: str, name: str) -> Any:
         """The value a node will run with: the scenario's, else the node's default."""
@@ -211,21 +215,23 @@ def parse_set(item: str) -> tuple[str | None, str, Any]:
 
 def _owners(node: str | None, param: str, tables: dict[str, dict[str, Any]], item: str) -> tuple[str, ...]:
     """The nodes ``--set item`` sets ``param`` on (raises ScenarioError when that is unclear)."""
+    nodes = tuple(tables)  # the scenario's graph's nodes
     if node is not None:
-        if node not in NODES:
-            msg = f"unknown node {node!r} in --set {item!r}{nearest(node, NODES)}: the nodes are {', '.join(NODES)}"
+        if node not in nodes:
+            hint = " (fxts_launch.estimator: true adds it)" if node in ESTIMATED else ""
+            msg = f"unknown node {node!r} in --set {item!r}{nearest(node, nodes)}{hint}: the nodes are {', '.join(nodes)}"
             raise ScenarioError(msg)
         return (node,)
     if param in SHARED:
         return SHARED[param]
-    owners = tuple(n for n in NODES if param in tables[n])
+    owners = tuple(n for n in nodes if param in tables[n])
     if len(owners) == 1:
         return owners
     if owners:
         msg = (f"--set {item!r}: {param} is a parameter of {' and '.join(owners)}, not one shared value: "
                f"name the node, e.g. --set {owners[-1]}.{param}=...")
         raise ScenarioError(msg)
-    every = sorted({p for n in NODES for p in tables[n]})
+    every = sorted({p for n in nodes for p in tables[n]})
     msg = (f"unknown parameter {param!r} in --set {item!r}{nearest(param, every)}: give NODE.PARAM=VALUE, or "
            f"PARAM=VALUE for a value the nodes share ({', '.join(SHARED)}) or a parameter of one node only")
     raise ScenarioError(msg)
@@ -302,19 +308,22 @@ def load(
             raise ScenarioError(msg)
     if "base" in launch:
         doc, launch = _with_base(doc, launch, source)
-    tables = {n: node_table(n) for n in NODES}
-    params: dict[str, dict[str, Any]] = {n: {} for n in NODES}
+    graph = _graph_of(doc, launch, source, graph)
+    nodes = graph.with_parameters
+    tables = {n: node_table(n, graph) for n in nodes}
+    params: dict[str, dict[str, Any]] = {n: {} for n in nodes}
     for node, body in doc.items():
-        if node not in NODES:
-            msg = (f"unknown node {node!r} in {source!r}{nearest(node, [*NODES, LAUNCH_KEY])}: the nodes are "
-                   f"{', '.join(NODES)}")
+        if node not in nodes:
+            hint = " (fxts_launch.estimator: true adds it)" if node in ESTIMATED else ""
+            msg = (f"unknown node {node!r} in {source!r}{nearest(node, [*nodes, LAUNCH_KEY])}{hint}: the nodes are "
+                   f"{', '.join(nodes)}")
             raise ScenarioError(msg)
         params[node].update(_body(node, body, source))
     for item in overrides:
         node, param, value = parse_set(item)
         for owner in _owners(node, param, tables, item):
             params[owner][param] = value
-    for node in NODES:
+    for node in nodes:
         known = tables[node]
         for param, value in list(params[node].items()):
             if param not in known:
@@ -358,6 +367,8 @@ def load(
     params["segway_sim"].setdefault("period_s", params["fxts_planner"].get("period_s", tables["fxts_planner"]["period_s"]))
     params["fxts_controller"]["lockstep"] = sim_mode == "lockstep"
     params["fxts_planner"]["lockstep"] = sim_mode == "lockstep"
+    if ESTIMATOR.name in params:
+        _share_with_estimator(params, tables, lockstep=sim_mode == "lockstep")
     scenario = Scenario(
         name=str(launch.get("name", Path(source).stem)),
         description=str(launch.get("description", "")),
@@ -365,9 +376,47 @@ def load(
         params=params,
         source=source,
         defaults=tables,
+        graph=graph,
     )
     _check_numbers(scenario)
     return scenario
+
+
+def _graph_of(doc: dict[str, Any], launch: dict[str, Any], source: str, graph: Graph) -> Graph:
+    """``graph``, with the sensor and the estimator when the scenario asks for them: ``fxts_launch.estimator:
+    true``, or a section of theirs in a file with no such key (a run's params.yaml, which has no
+    ``fxts_launch``, runs again with its graph)."""
+    sections = [n for n in ESTIMATED if n in doc]
+    wanted = launch.get("estimator", bool(sections))
+    if not isinstance(wanted, bool):
+        msg = f"{LAUNCH_KEY}.estimator in {source!r} must be true or false, got {wanted!r}"
+        raise ScenarioError(msg)
+    if not wanted:
+        return graph
+    if any(n in graph for n in ESTIMATED):
+        return graph
+    return with_estimator(graph)
+
+
+ESTIMATOR_SHARES = {"dt": ("segway_sim", "dt"), "u_max": ("segway_sim", "u_max"), "period_s": ("fxts_planner", "period_s"),
+                    "rate_hz": (SENSOR.name, "rate_hz"), "wheel_radius_m": (SENSOR.name, "wheel_radius_m"),
+                    "measure_pitch": (SENSOR.name, "measure_pitch"), "x0": ("segway_sim", "x0")}
+"""What the estimator takes from the other nodes unless the scenario sets it (and, but for its initial
+estimate ``x0``, must then agree with): the plant's step and saturation, the planner's period, the
+sensor's rate and measurement model."""
+
+
+def _share_with_estimator(params: dict[str, dict[str, Any]], tables: dict[str, dict[str, Any]], *, lockstep: bool) -> None:
+    est = params[ESTIMATOR.name]
+    for name, (node, theirs) in ESTIMATOR_SHARES.items():
+        value = params[node].get(theirs, tables[node][theirs])
+        if name not in est:
+            est[name] = copy.deepcopy(value)  # its own list: a shared one would be a YAML alias, which rcl refuses
+        elif name != "x0" and est[name] != value:
+            msg = (f"{ESTIMATOR.name}.{name} ({est[name]}) must equal {node}.{theirs} ({value}): the estimator "
+                   "takes it from there when it is not set")
+            raise ScenarioError(msg)
+    est["lockstep"] = lockstep
 
 
 def _check_numbers(s: Scenario) -> None:
@@ -433,13 +482,25 @@ def _validators() -> dict[str, Any]:
     out: dict[str, Any] = {"segway_sim": PlantSettings.from_mapping}
     for node in ("fxts_planner", "fxts_controller"):
         out[node] = importlib.import_module(f"{node}.parameters").settings_from
+    for role in (SENSOR, ESTIMATOR):
+        out[role.name] = importlib.import_module(role.parameters).settings_from  # type: ignore[arg-type]
     return out
 
 
 def _check_with_nodes(s: Scenario) -> None:
     """Run every node's own validation on the values it will get, so a bad value (mu <= 1,
     k outside (0, 1), a negative timeout...) is refused before any process starts."""
+    if SENSOR.name in s.params:
+        from segway_sim.sensor import SensorSettings  # noqa: PLC0415
+
+        values = {**s.defaults[SENSOR.name], **s.params[SENSOR.name]}
+        try:
+            SensorSettings.from_mapping(values).check_step(s.value("segway_sim", "dt"))
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
     for node, validate in _validators().items():
+        if node not in s.params:
+            continue
         values = {**s.defaults[node], **s.params[node]}
         try:
             validate(values)

@@ -6,8 +6,9 @@ ROLE is a node of the graph (``fxts_ros.graph.GRAPH``: fxts_recorder, segway_sim
 fxts_controller); ``=MODULE:CLASS`` hosts a :class:`fxts_ros.component.Component` subclass of
 your own in that role instead (a controller to swap in, say), or a node the graph does not have
 (a monitor of your own). The graph's nodes are created in the graph's order whatever the order
-given (the recorder first: its subscriptions exist before anything is published), others after
-them in the order given, and all are finished in reverse. ``--whole-graph``: these nodes are the
+given (the recorder first: its subscriptions exist before anything is published), others at the
+places they are given among them (the launcher names an extended graph's nodes in its order), and
+all are finished in reverse. ``--whole-graph``: these nodes are the
 whole graph (the default when every node of the graph is named), so every subscriber outside the
 process is a tool. ``--ros-args`` apply to every node of the process: ``-p NODE:PARAM:=VALUE`` or a
 parameter file's ``NODE:`` section targets one node, ``-p PARAM:=VALUE`` every node that declares
@@ -71,7 +72,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if len(chosen) != len(ours):
         print("fxts_container: a role was named twice", file=sys.stderr)
         return 2
-    order = [r for r in GRAPH.names if r in chosen] + [r for r in chosen if r not in GRAPH]
+    # The paper's roles in the graph's order; a role of an extended graph (the sensor, the estimator)
+    # keeps its place on the command line, which the launcher writes in its graph's order: the step
+    # loop calls the nodes in this order.
+    known = iter([r for r in GRAPH.names if r in chosen])
+    order = [next(known) if r in GRAPH else r for r in chosen]
+    recorder = GRAPH.recorder.name  # type: ignore[union-attr]
+    if recorder in chosen:  # first whatever the order given: its subscriptions exist before anything is published
+        order = [recorder, *(r for r in order if r != recorder)]
     whole = whole or all(r in chosen for r in GRAPH.names)
     # Hosting the whole graph, the process is every reader that matters: outside subscribers are tools.
     return process.run([chosen[r] for r in order], argv, prog="fxts_container", outside_are_tools=whole)

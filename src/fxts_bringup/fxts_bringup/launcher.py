@@ -24,6 +24,7 @@ to the reason, and the launcher exits non-zero.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import os
@@ -122,6 +123,8 @@ def _prepare(opts: Options) -> Plan:
     """
     scenario = scenarios.load(opts.scenario, overrides=opts.overrides, duration_s=opts.duration_s,
                               mode=opts.mode, graph=opts.graph)
+    if scenario.graph is not opts.graph:  # the scenario asked for more nodes (fxts_launch.estimator)
+        opts = dataclasses.replace(opts, graph=scenario.graph)
     processes = composition(opts)
     for role, target in opts.components.items():
         _check_component(role, target, remote=opts.remote, graph=opts.graph)

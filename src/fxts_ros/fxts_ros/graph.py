@@ -23,7 +23,7 @@ from typing import Literal
 
 from fxts_ros import topics
 
-__all__ = ["GRAPH", "SENSOR", "Graph", "Role", "Stream"]
+__all__ = ["ESTIMATOR", "GRAPH", "SENSOR", "Graph", "Role", "Stream", "with_estimator"]
 
 Rate = Literal["step", "period", "slow"]
 LoopPart = Literal["plant", "update", "boundary", "none"]
@@ -221,6 +221,26 @@ GRAPH = Graph((
 
 SENSOR = Role("segway_sensor", "segway_sim.sensor_node:SensorNode", "segway_sim", "segway_sensor",
               publishes=(Stream(topics.IMU, "sensor_msgs/msg/Imu"), Stream(topics.JOINT_STATES, "sensor_msgs/msg/JointState")),
-              subscribes=(STATE,), managed=False, loop="update")
+              subscribes=(STATE,), managed=False, loop="update", parameters="segway_sim.sensor_parameters")
 """The wheel encoders and the IMU (not in the paper's graph): ``GRAPH.with_role(SENSOR, after="segway_sim")``
 puts it right after the plant, so that the step loop hands its readings of state k on within step k."""
+
+ESTIMATOR = Role("fxts_estimator", "fxts_estimator.node:EstimatorNode", "fxts_estimator", "fxts_estimator",
+                 publishes=(Stream(topics.STATE_ESTIMATE, "fxts_msgs/msg/SegwayState"),
+                            Stream(topics.BOUNDARY_STATE_ESTIMATE, "fxts_msgs/msg/SegwayState", "period"),
+                            Stream(topics.STATE_COVARIANCE, "fxts_msgs/msg/StateCovariance")),
+                 subscribes=(STATE, topics.IMU, topics.JOINT_STATES), managed=False, loop="update",
+                 parameters="fxts_estimator.parameters")
+"""The EKF (not in the paper's graph): reads the sensor, and of ``segway/state`` only the step, the stamp
+and the applied voltage; see :func:`with_estimator`."""
+
+
+def with_estimator(graph: Graph) -> Graph:
+    """``graph`` with the sensor and the estimator after its plant, and the controller and the planner
+    reading the estimate (``segway/state_estimate``, ``segway/boundary_state_estimate``) by remapping."""
+    out = graph.with_role(SENSOR, after=graph.plant.name).with_role(ESTIMATOR, after=SENSOR.name)
+    for name, frm, to in (("fxts_controller", STATE, topics.STATE_ESTIMATE),
+                          ("fxts_planner", BOUNDARY_STATE, topics.BOUNDARY_STATE_ESTIMATE)):
+        if name in out:
+            out = out.replaced(name, remaps=(*out[name].remaps, (frm, to)))
+    return out
