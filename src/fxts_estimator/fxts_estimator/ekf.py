@@ -135,12 +135,37 @@ class EkfSettings:
         return cls(**kwargs).validate()
 
 
-def _a(p: float, v: float, th: float, om: float, u: float) -> FloatArray:
-    """``A(x) = df/dx + dg/dx u`` (4x4)."""
-    del p
+Terms = tuple[float, float, float, float, float, float]
+Rows = tuple[tuple[float, float, float, float], ...]
+
+
+def _a(v: float, th: float, om: float, u: float) -> Terms:
+    """The six non-constant entries of ``A(x) = df/dx + dg/dx u``: rows 1 and 3, columns v, theta and omega
+    (``A[0, 1] = A[2, 3] = 1``, every other entry 0)."""
     f11, f12, f13, f31, f32, f33, g12, g32 = jacobian_terms(v, th, om)
-    return np.array([[0.0, 1.0, 0.0, 0.0], [0.0, f11, f12 + g12 * u, f13],
-                     [0.0, 0.0, 0.0, 1.0], [0.0, f31, f32 + g32 * u, f33]])
+    return f11, f12 + g12 * u, f13, f31, f32 + g32 * u, f33
+
+
+def _first(a: Terms) -> Rows:
+    """``A`` as rows."""
+    a11, a12, a13, a31, a32, a33 = a
+    return ((0.0, 1.0, 0.0, 0.0), (0.0, a11, a12, a13), (0.0, 0.0, 0.0, 1.0), (0.0, a31, a32, a33))
+
+
+def _stage(a: Terms, b: Rows, h: float) -> Rows:
+    """``A (I + h B)`` for the sparse ``A`` of :func:`_a` and a full ``B``, on plain floats: rows 0 and 2 of
+    ``A`` pick rows 1 and 3 of ``I + h B``. At 10 kHz a numpy call per product costs more than this."""
+    a11, a12, a13, a31, a32, a33 = a
+    _, (b10, b11, b12, b13), (b20, b21, b22, b23), (b30, b31, b32, b33) = b
+    c10, c11, c12, c13 = h * b10, 1.0 + h * b11, h * b12, h * b13
+    c20, c21, c22, c23 = h * b20, h * b21, 1.0 + h * b22, h * b23
+    c30, c31, c32, c33 = h * b30, h * b31, h * b32, 1.0 + h * b33
+    return ((c10, c11, c12, c13),
+            (a11 * c10 + a12 * c20 + a13 * c30, a11 * c11 + a12 * c21 + a13 * c31,
+             a11 * c12 + a12 * c22 + a13 * c32, a11 * c13 + a12 * c23 + a13 * c33),
+            (c30, c31, c32, c33),
+            (a31 * c10 + a32 * c20 + a33 * c30, a31 * c11 + a32 * c21 + a33 * c31,
+             a31 * c12 + a32 * c22 + a33 * c32, a31 * c13 + a32 * c23 + a33 * c33))
 
 
 def rk4_jacobian(x: Sequence[float], u: float, dt: float) -> tuple[State, FloatArray]:
@@ -164,11 +189,15 @@ def rk4_jacobian(x: Sequence[float], u: float, dt: float) -> tuple[State, FloatA
         th + s * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
         om + s * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
     )
-    d1 = _a(p, v, th, om, u)
-    d2 = _a(*x2, u) @ (_I4 + h2 * d1)
-    d3 = _a(*x3, u) @ (_I4 + h2 * d2)
-    d4 = _a(*x4, u) @ (_I4 + dt * d3)
-    return nxt, _I4 + s * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+    d1 = _first(_a(v, th, om, u))
+    d2 = _stage(_a(x2[1], x2[2], x2[3], u), d1, h2)
+    d3 = _stage(_a(x3[1], x3[2], x3[3], u), d2, h2)
+    d4 = _stage(_a(x4[1], x4[2], x4[3], u), d3, dt)
+    f = np.array([[e1 + 2.0 * (e2 + e3) + e4 for e1, e2, e3, e4 in zip(r1, r2, r3, r4, strict=True)]
+                  for r1, r2, r3, r4 in zip(d1, d2, d3, d4, strict=True)])
+    f *= s
+    f += _I4
+    return nxt, f
 
 
 class Ekf:
