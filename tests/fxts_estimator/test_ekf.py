@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from fxts_estimator.ekf import Ekf, EkfSettings, rk4_jacobian
 from fxts_kernels import segway
+from segway_sim.model import jacobian_f, jacobian_g
 from segway_sim.sensor import SensorSettings
 
 STATES = [(-1.0, 0.0, 0.1, 0.3), (0.5, 1.2, -0.4, 2.0), (0.0, -2.0, 0.45, -6.0)]
@@ -35,7 +36,6 @@ def test_the_jacobian_is_the_derivative_of_the_rk4_step(x: tuple[float, ...], dt
         fd[:, j] = (plus - minus) / (2 * h)
     assert np.abs(f - fd).max() < 1e-8
     if dt > 1e-3:  # a first-order discretisation (I + dt A) is measurably off: the test tells them apart
-        from segway_sim.model import jacobian_f, jacobian_g
         euler = np.eye(4) + dt * (jacobian_f(np.array(x)) + 7.0 * jacobian_g(np.array(x)))
         assert np.abs(euler - fd).max() > 1e-5
 

@@ -55,9 +55,7 @@ def test_quantisation_rounds_to_the_resolution() -> None:
 
 def test_the_same_seed_gives_the_same_readings_bit_for_bit() -> None:
     s = SensorSettings(seed=7, encoder_position_std=1e-3, gyro_std=1e-3, encoder_velocity_std=1e-3)
-    a = [SensorModel(s).measure(X) for _ in range(1)] + [m for m in _run(s)]
-    b = [SensorModel(s).measure(X) for _ in range(1)] + [m for m in _run(s)]
-    assert a == b
+    assert _run(s) == _run(s)
     assert _run(s) != _run(SensorSettings(seed=8, encoder_position_std=1e-3, gyro_std=1e-3))
 
 
