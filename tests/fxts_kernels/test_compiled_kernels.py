@@ -187,6 +187,30 @@ def test_rk4_is_bit_identical_and_fails_alike() -> None:
     assert all(math.isnan(v) for v in segway.rk4_step(nan_pitch, 0.0, 1e-4)[1:])
 
 
+def test_the_estimators_prediction_is_bit_identical_and_its_step_is_the_plants() -> None:
+    import numpy as np  # noqa: PLC0415
+
+    predict, jacobian = jit.compiled(segway.ekf_predict), jit.compiled(segway.rk4_jacobian)
+    rng = random.Random(5)
+    for _ in range(500):
+        x = (rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-1.2, 1.2), rng.uniform(-30, 30))
+        u, dt = rng.uniform(-40, 40), rng.choice((1e-4, 1e-3))
+        a = np.array([[rng.gauss(0, 1) for _ in range(4)] for _ in range(4)])
+        p0 = np.ascontiguousarray(a @ a.T)  # a covariance
+        q = np.array([rng.uniform(0, 1e-6) for _ in range(4)])
+        p_py, p_nb = p0.copy(), p0.copy()
+        x_py, x_nb = segway.ekf_predict(x, p_py, u, dt, 25.0, q), predict(x, p_nb, u, dt, 25.0, q)
+        assert [v.hex() for v in x_nb] == [v.hex() for v in x_py]
+        assert p_nb.tobytes() == p_py.tobytes()
+        clipped = max(-25.0, min(25.0, u))
+        assert x_py == segway.rk4_step(x, clipped, dt)  # the plant's own step, its saturation too
+        nxt, rows = jacobian(x, clipped, dt)
+        assert nxt == x_py and [[v.hex() for v in r] for r in rows] == [
+            [v.hex() for v in r] for r in segway.rk4_jacobian(x, clipped, dt)[1]]
+        f = np.array(rows)
+        np.testing.assert_allclose(p_py, f @ p0 @ f.T + np.diag(q), rtol=1e-12, atol=1e-15)
+
+
 def test_the_kernels_are_the_plain_functions_and_compiled_from_them() -> None:
     """The module's names stay Python functions; the compiled entries are numba applied to exactly them."""
     for fn in (segway.rk4_step, segway.control_target, segway.control_moving, segway.advance, segway.dynamics):

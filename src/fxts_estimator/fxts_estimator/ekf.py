@@ -3,13 +3,10 @@
 Process model: the plant itself. :meth:`Ekf.predict` takes one plant step with the saturated command, by
 the same classical RK4 on the same equations (:func:`fxts_kernels.segway.dynamics`, the single source of
 :mod:`segway_sim.model`), so that with no noise and no mismatch the prediction is the plant's next state,
-bit for bit. Its Jacobian is the exact derivative of that RK4 step (not of a cheaper discretisation):
-with ``A(x) = df/dx + dg/dx u`` (:func:`segway_sim.model.jacobian_terms`) and the stages ``k_i``,
-
-    dk1 = A(x),  dk2 = A(x + dt/2 k1) (I + dt/2 dk1),  dk3 = A(x + dt/2 k2) (I + dt/2 dk2),
-    dk4 = A(x + dt k3) (I + dt dk3),  F = I + dt/6 (dk1 + 2 dk2 + 2 dk3 + dk4)
-
-(``tests/fxts_estimator/test_ekf.py`` checks it against central differences of the plant's step).
+bit for bit. Its Jacobian is the exact derivative of that RK4 step (not of a cheaper discretisation:
+:func:`fxts_kernels.segway.rk4_jacobian`; ``tests/fxts_estimator/test_ekf.py`` checks it against central
+differences of the plant's step). The prediction, state and covariance, is one compiled kernel
+(:func:`fxts_kernels.segway.ekf_predict`) where numba is installed, the same function in Python where not.
 Process noise: white noise of spectral density ``process_noise^2`` on each state, ``Q = diag(q^2) dt``
 per step: it stands for whatever the model misses (mismatch, disturbances).
 
@@ -28,8 +25,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from fxts_kernels.segway import dynamics
-from segway_sim.model import jacobian_terms
+from fxts_kernels import jit, segway
 from segway_sim.sensor import SensorSettings, measurement_matrix
 
 __all__ = ["Ekf", "EkfSettings", "rk4_jacobian"]
@@ -135,69 +131,16 @@ class EkfSettings:
         return cls(**kwargs).validate()
 
 
-Terms = tuple[float, float, float, float, float, float]
-Rows = tuple[tuple[float, float, float, float], ...]
-
-
-def _a(v: float, th: float, om: float, u: float) -> Terms:
-    """The six non-constant entries of ``A(x) = df/dx + dg/dx u``: rows 1 and 3, columns v, theta and omega
-    (``A[0, 1] = A[2, 3] = 1``, every other entry 0)."""
-    f11, f12, f13, f31, f32, f33, g12, g32 = jacobian_terms(v, th, om)
-    return f11, f12 + g12 * u, f13, f31, f32 + g32 * u, f33
-
-
-def _first(a: Terms) -> Rows:
-    """``A`` as rows."""
-    a11, a12, a13, a31, a32, a33 = a
-    return ((0.0, 1.0, 0.0, 0.0), (0.0, a11, a12, a13), (0.0, 0.0, 0.0, 1.0), (0.0, a31, a32, a33))
-
-
-def _stage(a: Terms, b: Rows, h: float) -> Rows:
-    """``A (I + h B)`` for the sparse ``A`` of :func:`_a` and a full ``B``, on plain floats: rows 0 and 2 of
-    ``A`` pick rows 1 and 3 of ``I + h B``. At 10 kHz a numpy call per product costs more than this."""
-    a11, a12, a13, a31, a32, a33 = a
-    _, (b10, b11, b12, b13), (b20, b21, b22, b23), (b30, b31, b32, b33) = b
-    c10, c11, c12, c13 = h * b10, 1.0 + h * b11, h * b12, h * b13
-    c20, c21, c22, c23 = h * b20, h * b21, 1.0 + h * b22, h * b23
-    c30, c31, c32, c33 = h * b30, h * b31, h * b32, 1.0 + h * b33
-    return ((c10, c11, c12, c13),
-            (a11 * c10 + a12 * c20 + a13 * c30, a11 * c11 + a12 * c21 + a13 * c31,
-             a11 * c12 + a12 * c22 + a13 * c32, a11 * c13 + a12 * c23 + a13 * c33),
-            (c30, c31, c32, c33),
-            (a31 * c10 + a32 * c20 + a33 * c30, a31 * c11 + a32 * c21 + a33 * c31,
-             a31 * c12 + a32 * c22 + a33 * c32, a31 * c13 + a32 * c23 + a33 * c33))
-
-
 def rk4_jacobian(x: Sequence[float], u: float, dt: float) -> tuple[State, FloatArray]:
-    """The plant's RK4 step from ``x`` with ``u`` held over ``dt`` and its exact Jacobian ``dx'/dx``.
+    """The plant's RK4 step from ``x`` with ``u`` held over ``dt`` and its exact Jacobian ``dx'/dx``
+    (:func:`fxts_kernels.segway.rk4_jacobian`; the step equals :func:`fxts_kernels.segway.rk4_step` bit for bit)."""
+    nxt, rows = _RK4_JACOBIAN((float(x[0]), float(x[1]), float(x[2]), float(x[3])), float(u), float(dt))
+    return nxt, np.array(rows)
 
-    The step is :func:`fxts_kernels.segway.rk4_step`'s arithmetic, so ``x'`` equals it bit for bit.
-    """
-    p, v, th, om = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
-    h2 = 0.5 * dt
-    k1 = dynamics(p, v, th, om, u)
-    x2 = (p + h2 * k1[0], v + h2 * k1[1], th + h2 * k1[2], om + h2 * k1[3])
-    k2 = dynamics(*x2, u)
-    x3 = (p + h2 * k2[0], v + h2 * k2[1], th + h2 * k2[2], om + h2 * k2[3])
-    k3 = dynamics(*x3, u)
-    x4 = (p + dt * k3[0], v + dt * k3[1], th + dt * k3[2], om + dt * k3[3])
-    k4 = dynamics(*x4, u)
-    s = dt / 6.0
-    nxt = (
-        p + s * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-        v + s * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-        th + s * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-        om + s * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-    )
-    d1 = _first(_a(v, th, om, u))
-    d2 = _stage(_a(x2[1], x2[2], x2[3], u), d1, h2)
-    d3 = _stage(_a(x3[1], x3[2], x3[3], u), d2, h2)
-    d4 = _stage(_a(x4[1], x4[2], x4[3], u), d3, dt)
-    f = np.array([[e1 + 2.0 * (e2 + e3) + e4 for e1, e2, e3, e4 in zip(r1, r2, r3, r4, strict=True)]
-                  for r1, r2, r3, r4 in zip(d1, d2, d3, d4, strict=True)])
-    f *= s
-    f += _I4
-    return nxt, f
+
+_RK4_JACOBIAN = jit.compiled(segway.rk4_jacobian)
+_PREDICT = jit.compiled(segway.ekf_predict)
+"""The prediction, compiled where numba is (:mod:`fxts_kernels.jit`): one call a plant step."""
 
 
 class Ekf:
@@ -208,20 +151,20 @@ class Ekf:
         self.h = measurement_matrix(wheel_radius_m=settings.wheel_radius_m, measure_pitch=settings.measure_pitch)
         self.r = np.diag(np.square(settings.measurement_std()))
         self.q = np.diag(np.square(settings.process_noise)) * settings.dt
+        self._q_diag = np.ascontiguousarray(np.diag(self.q))
         self.reset()
 
     def reset(self) -> None:
         """Back to the initial estimate and covariance."""
         s = self.settings
         self.x: State = tuple(float(v) for v in s.x0)  # type: ignore[assignment]
-        self.p = np.diag(np.square(s.initial_std))
+        self.p = np.ascontiguousarray(np.diag(np.square(s.initial_std)))
 
     def predict(self, u: float) -> State:
-        """One plant step with the command ``u`` (saturated as the plant saturates it)."""
-        u_max = self.settings.u_max
-        u = u_max if u > u_max else -u_max if u < -u_max else u
-        self.x, f = rk4_jacobian(self.x, u, self.settings.dt)
-        self.p = f @ self.p @ f.T + self.q
+        """One plant step with the command ``u`` (saturated as the plant saturates it): the state, and
+        ``P = F P F^T + Q`` in place (:func:`fxts_kernels.segway.ekf_predict`)."""
+        s = self.settings
+        self.x = _PREDICT(self.x, self.p, float(u), s.dt, s.u_max, self._q_diag)
         return self.x
 
     def update(self, y: Sequence[float]) -> State:
@@ -235,7 +178,7 @@ class Ekf:
         k = np.linalg.solve(s, h @ p).T  # P H^T S^-1 (S and P symmetric)
         x = np.array(self.x) + k @ innovation
         a = _I4 - k @ h
-        self.p = a @ p @ a.T + k @ self.r @ k.T
+        self.p = np.ascontiguousarray(a @ p @ a.T + k @ self.r @ k.T)  # C order: the prediction updates it in place
         self.x = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
         return self.x
 

@@ -56,8 +56,9 @@ if TYPE_CHECKING:  # annotations only: the kernels themselves never touch numpy'
 
 __all__ = [
     "BAD_INPUT", "EXPONENTIAL", "EXP_SAFE", "FALLBACK", "FXT", "LAW_SIZE", "NS_PER_S", "OFF", "PLAUSIBLE_ABS", "RELAXED",
-    "SOLVED", "advance", "clip", "control_law", "control_moving", "control_target", "dynamics", "flow_tables",
-    "law", "plausible", "qp_coefficients", "reference_flow", "rk4_step", "segway_lie", "solve_closed_form",
+    "SOLVED", "advance", "clip", "control_law", "control_moving", "control_target", "dynamics", "ekf_predict",
+    "flow_tables", "jacobian_terms", "law", "plausible", "qp_coefficients", "reference_flow", "rk4_jacobian",
+    "rk4_step", "segway_lie", "solve_closed_form",
 ]
 
 # -- codes and bounds shared with the controller (fxts_controller.status and .controller_settings re-export them)
@@ -496,3 +497,141 @@ def advance(
         row[2] = x[2]
         row[3] = x[3]
     return x
+
+
+# -- the estimator's prediction ----------------------------------------------------------------------------
+@kernel
+def jacobian_terms(v: float, theta: float, omega: float) -> tuple[float, float, float, float, float, float, float, float]:
+    """The non-constant entries of the exact Jacobians, on plain floats (the estimator's 10 kHz prediction).
+
+    ``(df1/dv, df1/dtheta, df1/domega, df3/dv, df3/dtheta, df3/domega, dg1/dtheta, dg3/dtheta)``, where
+    rows 1 and 3 are ``v'`` and ``omega'``; :func:`jacobian_f` and :func:`jacobian_g` are built from them
+    (``df0/dv = df2/domega = 1``, every other entry 0).
+    """
+    c = math.cos(theta)
+    s = math.sin(theta)
+    w2 = omega * omega
+    # v' = n1 / d1 with n1 = c (11.5 v + 9.8 s) + 68.4 v - 1.2 w^2 s, d1 = c - 24.7
+    n1 = c * (11.5 * v + 9.8 * s) + 68.4 * v - 1.2 * w2 * s
+    d1 = c - _D1
+    dn1_dth = -s * (11.5 * v + 9.8 * s) + 9.8 * c * c - 1.2 * w2 * c
+    f11 = (11.5 * c + 68.4) / d1
+    f12 = (dn1_dth * d1 - n1 * (-s)) / (d1 * d1)
+    f13 = -2.4 * omega * s / d1
+    # omega' = n2 / d2 with n2 = -58.8 v c - 234.5 v - s (208.3 + w^2 c), d2 = c^2 - 24.7
+    n2 = -58.8 * v * c - 234.5 * v - s * (208.3 + w2 * c)
+    d2 = c * c - _D2
+    dn2_dth = 58.8 * v * s - c * (208.3 + w2 * c) + s * s * w2
+    dd2_dth = -2.0 * c * s
+    f31 = (-58.8 * c - 234.5) / d2
+    f32 = (dn2_dth * d2 - n2 * dd2_dth) / (d2 * d2)
+    f33 = -2.0 * omega * s * c / d2
+    # g: v' and omega' gain n1g / d1 and n2g / d2 per volt
+    n1g = -1.8 * c - 10.9
+    g12 = (1.8 * s * d1 - n1g * (-s)) / (d1 * d1)
+    n2g = 9.3 * c + 38.6
+    g32 = (-9.3 * s * d2 - n2g * (-2.0 * c * s)) / (d2 * d2)
+    return f11, f12, f13, f31, f32, f33, g12, g32
+
+
+@kernel
+def _a_terms(v: float, th: float, om: float, u: float) -> tuple[float, float, float, float, float, float]:
+    """The six non-constant entries of ``A(x) = df/dx + dg/dx u``: rows 1 and 3, columns v, theta and omega
+    (``A[0, 1] = A[2, 3] = 1``, every other entry 0)."""
+    f11, f12, f13, f31, f32, f33, g12, g32 = jacobian_terms(v, th, om)
+    return f11, f12 + g12 * u, f13, f31, f32 + g32 * u, f33
+
+
+@kernel
+def _stage(
+    a: tuple[float, float, float, float, float, float],
+    b: tuple[tuple[float, float, float, float], ...],
+    h: float,
+) -> tuple[tuple[float, float, float, float], ...]:
+    """``A (I + h B)`` for the sparse ``A`` of :func:`_a_terms` and a full ``B`` (rows): rows 0 and 2 of ``A``
+    pick rows 1 and 3 of ``I + h B``."""
+    a11, a12, a13, a31, a32, a33 = a
+    b1, b2, b3 = b[1], b[2], b[3]
+    c10, c11, c12, c13 = h * b1[0], 1.0 + h * b1[1], h * b1[2], h * b1[3]
+    c20, c21, c22, c23 = h * b2[0], h * b2[1], 1.0 + h * b2[2], h * b2[3]
+    c30, c31, c32, c33 = h * b3[0], h * b3[1], h * b3[2], 1.0 + h * b3[3]
+    return ((c10, c11, c12, c13),
+            (a11 * c10 + a12 * c20 + a13 * c30, a11 * c11 + a12 * c21 + a13 * c31,
+             a11 * c12 + a12 * c22 + a13 * c32, a11 * c13 + a12 * c23 + a13 * c33),
+            (c30, c31, c32, c33),
+            (a31 * c10 + a32 * c20 + a33 * c30, a31 * c11 + a32 * c21 + a33 * c31,
+             a31 * c12 + a32 * c22 + a33 * c32, a31 * c13 + a32 * c23 + a33 * c33))
+
+
+@entry(f"({_X4}, float64, float64)")
+def rk4_jacobian(
+    x: tuple[float, float, float, float], u: float, dt: float,
+) -> tuple[tuple[float, float, float, float], tuple[tuple[float, float, float, float], ...]]:
+    """:func:`rk4_step` from ``x`` (the same arithmetic: the same next state, bit for bit) and its exact
+    Jacobian ``dx'/dx`` as four rows. With ``A(x) = df/dx + dg/dx u`` and the stages ``k_i``::
+
+        dk1 = A(x),  dk2 = A(x + dt/2 k1) (I + dt/2 dk1),  dk3 = A(x + dt/2 k2) (I + dt/2 dk2),
+        dk4 = A(x + dt k3) (I + dt dk3),  F = I + dt/6 (dk1 + 2 dk2 + 2 dk3 + dk4)
+    """
+    p, v, th, om = x
+    k1 = dynamics(p, v, th, om, u)
+    h2 = 0.5 * dt
+    x2 = (p + h2 * k1[0], v + h2 * k1[1], th + h2 * k1[2], om + h2 * k1[3])
+    k2 = dynamics(x2[0], x2[1], x2[2], x2[3], u)
+    x3 = (p + h2 * k2[0], v + h2 * k2[1], th + h2 * k2[2], om + h2 * k2[3])
+    k3 = dynamics(x3[0], x3[1], x3[2], x3[3], u)
+    x4 = (p + dt * k3[0], v + dt * k3[1], th + dt * k3[2], om + dt * k3[3])
+    k4 = dynamics(x4[0], x4[1], x4[2], x4[3], u)
+    s = dt / 6.0
+    nxt = (
+        p + s * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+        v + s * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        th + s * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+        om + s * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+    )
+    a11, a12, a13, a31, a32, a33 = _a_terms(v, th, om, u)
+    d1 = ((0.0, 1.0, 0.0, 0.0), (0.0, a11, a12, a13), (0.0, 0.0, 0.0, 1.0), (0.0, a31, a32, a33))
+    d2 = _stage(_a_terms(x2[1], x2[2], x2[3], u), d1, h2)
+    d3 = _stage(_a_terms(x3[1], x3[2], x3[3], u), d2, h2)
+    d4 = _stage(_a_terms(x4[1], x4[2], x4[3], u), d3, dt)
+    rows = (_jacobian_row(d1[0], d2[0], d3[0], d4[0], s, 0), _jacobian_row(d1[1], d2[1], d3[1], d4[1], s, 1),
+            _jacobian_row(d1[2], d2[2], d3[2], d4[2], s, 2), _jacobian_row(d1[3], d2[3], d3[3], d4[3], s, 3))
+    return nxt, rows
+
+
+@kernel
+def _jacobian_row(
+    r1: tuple[float, float, float, float], r2: tuple[float, float, float, float],
+    r3: tuple[float, float, float, float], r4: tuple[float, float, float, float], s: float, i: int,
+) -> tuple[float, float, float, float]:
+    """Row ``i`` of ``I + s (dk1 + 2 dk2 + 2 dk3 + dk4)``."""
+    return (s * (r1[0] + 2.0 * (r2[0] + r3[0]) + r4[0]) + (1.0 if i == 0 else 0.0),
+            s * (r1[1] + 2.0 * (r2[1] + r3[1]) + r4[1]) + (1.0 if i == 1 else 0.0),
+            s * (r1[2] + 2.0 * (r2[2] + r3[2]) + r4[2]) + (1.0 if i == 2 else 0.0),
+            s * (r1[3] + 2.0 * (r2[3] + r3[3]) + r4[3]) + (1.0 if i == 3 else 0.0))
+
+
+@entry(f"({_X4}, float64[:, ::1], float64, float64, float64, float64[::1])")
+def ekf_predict(
+    x: tuple[float, float, float, float], p: npt.NDArray[np.float64], u: float, dt: float, u_max: float,
+    q: npt.NDArray[np.float64],
+) -> tuple[float, float, float, float]:
+    """The extended Kalman filter's prediction over one plant step: the next state (the plant's RK4 with
+    ``u`` saturated at ``u_max``, as the plant saturates it) returned, and the covariance ``p`` (4 x 4,
+    C order) replaced in place by ``F p F^T + diag(q)``, ``F`` the step's exact Jacobian."""
+    u = u_max if u > u_max else -u_max if u < -u_max else u
+    nxt, f = rk4_jacobian(x, u, dt)
+    fp0 = (0.0, 0.0, 0.0, 0.0)
+    fp = [fp0, fp0, fp0, fp0]  # rows of F p
+    for i in range(4):
+        fi = f[i]
+        fp[i] = (fi[0] * p[0, 0] + fi[1] * p[1, 0] + fi[2] * p[2, 0] + fi[3] * p[3, 0],
+                 fi[0] * p[0, 1] + fi[1] * p[1, 1] + fi[2] * p[2, 1] + fi[3] * p[3, 1],
+                 fi[0] * p[0, 2] + fi[1] * p[1, 2] + fi[2] * p[2, 2] + fi[3] * p[3, 2],
+                 fi[0] * p[0, 3] + fi[1] * p[1, 3] + fi[2] * p[2, 3] + fi[3] * p[3, 3])
+    for i in range(4):
+        a = fp[i]
+        for j in range(4):
+            fj = f[j]
+            p[i, j] = a[0] * fj[0] + a[1] * fj[1] + a[2] * fj[2] + a[3] * fj[3] + (q[i] if i == j else 0.0)
+    return nxt

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 import scipy.linalg
-from fxts_kernels.segway import dynamics
+from fxts_kernels.segway import dynamics, jacobian_terms
 
 __all__ = [
     "MATLAB_A",
@@ -48,10 +48,6 @@ FloatArray = npt.NDArray[np.float64]
 
 N_STATES = 4
 STATE_NAMES = ("p", "v", "theta", "omega")
-
-# Physical constants of the model (dimensionless coefficients of the published equations).
-_D1 = 24.7  # v' denominator: cos(theta) - 24.7
-_D2 = 24.7  # omega' denominator: cos(theta)^2 - 24.7
 
 MATLAB_A = np.array(
     [
@@ -83,39 +79,6 @@ def g(x: FloatArray) -> FloatArray:
     f0 = dynamics(p, v, th, om, 0.0)
     f1 = dynamics(p, v, th, om, 1.0)
     return np.array([0.0, f1[1] - f0[1], 0.0, f1[3] - f0[3]])
-
-
-def jacobian_terms(v: float, theta: float, omega: float) -> tuple[float, float, float, float, float, float, float, float]:
-    """The non-constant entries of the exact Jacobians, on plain floats (the estimator's 10 kHz prediction).
-
-    ``(df1/dv, df1/dtheta, df1/domega, df3/dv, df3/dtheta, df3/domega, dg1/dtheta, dg3/dtheta)``, where
-    rows 1 and 3 are ``v'`` and ``omega'``; :func:`jacobian_f` and :func:`jacobian_g` are built from them
-    (``df0/dv = df2/domega = 1``, every other entry 0).
-    """
-    c = math.cos(theta)
-    s = math.sin(theta)
-    w2 = omega * omega
-    # v' = n1 / d1 with n1 = c (11.5 v + 9.8 s) + 68.4 v - 1.2 w^2 s, d1 = c - 24.7
-    n1 = c * (11.5 * v + 9.8 * s) + 68.4 * v - 1.2 * w2 * s
-    d1 = c - _D1
-    dn1_dth = -s * (11.5 * v + 9.8 * s) + 9.8 * c * c - 1.2 * w2 * c
-    f11 = (11.5 * c + 68.4) / d1
-    f12 = (dn1_dth * d1 - n1 * (-s)) / (d1 * d1)
-    f13 = -2.4 * omega * s / d1
-    # omega' = n2 / d2 with n2 = -58.8 v c - 234.5 v - s (208.3 + w^2 c), d2 = c^2 - 24.7
-    n2 = -58.8 * v * c - 234.5 * v - s * (208.3 + w2 * c)
-    d2 = c * c - _D2
-    dn2_dth = 58.8 * v * s - c * (208.3 + w2 * c) + s * s * w2
-    dd2_dth = -2.0 * c * s
-    f31 = (-58.8 * c - 234.5) / d2
-    f32 = (dn2_dth * d2 - n2 * dd2_dth) / (d2 * d2)
-    f33 = -2.0 * omega * s * c / d2
-    # g: v' and omega' gain n1g / d1 and n2g / d2 per volt
-    n1g = -1.8 * c - 10.9
-    g12 = (1.8 * s * d1 - n1g * (-s)) / (d1 * d1)
-    n2g = 9.3 * c + 38.6
-    g32 = (-9.3 * s * d2 - n2g * (-2.0 * c * s)) / (d2 * d2)
-    return f11, f12, f13, f31, f32, f33, g12, g32
 
 
 def jacobian_f(x: FloatArray) -> FloatArray:
