@@ -227,7 +227,9 @@ def test_sigkill_of_the_recorder_is_repaired_and_summarised(tmp_path: Path, comp
     duration = 6.0 if composition == "composed" else 2.0
     run = LauncherRun(tmp_path, "--duration", str(duration), *options)
     try:
-        run.wait_sim(0.15)
+        # 3,000 states recorded: more than a chunk (about 1,000 states) beyond the 1,000 kept below.
+        # (At 0.15 s, 1,500 states, the loss bound itself allowed fewer: 929 were recovered once.)
+        run.wait_sim(0.3)
         # What the recorder had written by now (its status): a lower bound of what it holds when
         # it dies a moment later.
         written = run.recorder_status().messages
