@@ -8,7 +8,9 @@ the one the ROS-free core computes
 (``fxts_analysis.closed_loop``, the same cores as function calls). The graph's controller also
 answers the final state, so the single-process loop runs one step more and its extra state is
 ignored. A run of the robust profile checks the same for the barrier on the moving reference: the
-nodes' compiled kernels, one call a step, against the compiled loop's one call a period.
+nodes' compiled kernels, one call a step, against the compiled loop's one call a period; runs with the
+plant's realism on (an input delay, model mismatch, a seeded disturbance) check the plant object the
+node and the loop share.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fxts_analysis.closed_loop import run_closed_loop
+from fxts_analysis.period_stats import numbers_of_loop
 from fxts_analysis.summary import load_run
 from fxts_analysis.sweep import loop_settings
 
@@ -124,3 +127,34 @@ def test_graph_on_the_moving_reference_is_the_single_process_trajectory(tmp_path
     for key, want in (("x", core.x[: STEPS + 1]), ("u", core.u), ("u_l", core.u_l), ("h", core.h),
                       ("qp_status", core.qp_status)):
         assert np.array_equal(g[key], want), key
+
+
+REALISM = {"input_delay_s": 5e-4, "mismatch_gravity": 1.05, "mismatch_input_gain": 0.95, "disturbance": "noise",
+           "disturbance_bound": [0.5, 2.0], "disturbance_hold_s": 1e-3, "disturbance_seed": 7}
+"""One configuration of the plant's realism: a 5-step input delay, two mismatch factors, seeded noise."""
+
+
+@pytest.mark.parametrize("options", [(), ("--isolated",)], ids=["composed", "isolated"])
+def test_graph_with_the_plants_realism_is_the_single_process_trajectory(tmp_path, options) -> None:
+    """The node's plant and the loop's are one object (segway_sim.plant): with the delay, the mismatch and
+    the disturbance on, the graph records the single-process loop's trajectory bit for bit, and the
+    summary states the plant's true values."""
+    sets = [a for k, v in REALISM.items() for a in ("--set", f"segway_sim.{k}={json.dumps(v)}")]
+    argv = [sys.executable, str(ROOT / "launch.py"), "run", "--scenario", "paper1", "--duration", str(DURATION),
+            "--out", str(tmp_path / "run"), "--no-plots", "--quiet", "--timeout", "120", *sets, *options]
+    cp = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=180, check=False)
+    assert cp.returncode == 0, f"exit {cp.returncode}\n{cp.stdout}\n{cp.stderr}"
+    g = _series(load_run(tmp_path / "run" / "run.mcap"))
+    settings = loop_settings("paper1", duration_s=DURATION + 1e-4, plant=REALISM)
+    core = run_closed_loop(settings)
+    assert np.array_equal(g["state_step"], np.arange(STEPS + 1))
+    for key, want in (("x", core.x[: STEPS + 1]), ("u", core.u), ("u_l", core.u_l), ("h", core.h),
+                      ("qp_status", core.qp_status)):
+        assert np.array_equal(g[key], want), key
+    # The delayed command is the one recorded as applied: 0 V over the first 5 steps, then step k - 5's.
+    assert np.array_equal(g["u_applied"][1:], core.u_applied[:STEPS])
+    assert np.array_equal(g["u_applied"][1:6], np.zeros(5))
+    assert np.array_equal(g["u_applied"][6:], g["u"][: STEPS - 5])
+    plant = json.loads((tmp_path / "run" / "summary.json").read_text())["plant"]
+    assert plant == json.loads(json.dumps(numbers_of_loop(settings).plant))
+    assert plant["input_delay_steps"] == 5 and plant["coefficients"]["omega_gravity"] == 208.3 * 1.05

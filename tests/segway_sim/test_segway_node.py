@@ -70,9 +70,10 @@ def _valid_inputs(sent: list[list[object]], steps: int) -> list[float]:
     return [valid[k] for k in range(steps)]
 
 
-def _assert_matches_offline(record: dict, inputs: list[float], u_max: float) -> np.ndarray:
-    """Received states are exactly simulate() with the clipped inputs; returns the clipped inputs."""
-    applied = np.clip(inputs, -u_max, u_max)
+def _assert_matches_offline(record: dict, inputs: list[float], u_max: float, delay: int = 0) -> np.ndarray:
+    """Received states are exactly simulate() with the clipped inputs (``delay`` steps late, 0 V before);
+    returns the clipped inputs as applied."""
+    applied = np.clip([0.0] * delay + list(inputs[: len(inputs) - delay]), -u_max, u_max)
     expected = simulate(X0, applied, DT)
     states = record["states"]
     assert [s[0] for s in states] == list(range(len(inputs) + 1))
@@ -104,6 +105,18 @@ def test_lockstep_runs_are_bit_identical_and_equal_offline_simulation(processes,
         assert _counter(record, "saturated") == saturated
         assert _counter(record, "rejected_nonfinite") == _counter(record, "rejected_wrong_step") == 0
         assert record["diagnostics"]["published:/segway/state"] == str(STEPS + 1)
+
+
+def test_an_input_delay_applies_each_command_d_steps_late_and_reports_it_as_applied(processes, tmp_path: Path) -> None:
+    delay = 7
+    record, _ = _lockstep(processes, tmp_path / "delayed.json", "sine", f"input_delay_s:={delay * DT}")
+    inputs = _valid_inputs(record["sent"], STEPS)
+    applied = _assert_matches_offline(record, inputs, u_max=25.0, delay=delay)
+    u_applied = [float.fromhex(s[5]) for s in record["states"][1:]]
+    assert u_applied[:delay] == [0.0] * delay
+    assert u_applied[delay:] == list(np.clip(inputs[: STEPS - delay], -25.0, 25.0)) == list(applied[delay:])
+    # Saturation is counted on what is applied: the delayed commands of the run.
+    assert _counter(record, "saturated") == sum(abs(u) > 25.0 for u in inputs[: STEPS - delay])
 
 
 def test_commands_beyond_u_max_are_applied_saturated_and_counted(processes, tmp_path: Path) -> None:
@@ -162,7 +175,8 @@ def test_lockstep_without_controller_fails_clearly_within_the_command_timeout(pr
 @pytest.mark.parametrize(
     ("param", "value"),
     [("dt", "-1.0"), ("dt", "abc"), ("dt", ".nan"), ("u_max", "-5.0"), ("mode", "fast"), ("duration_s", "0.00015"),
-     ("x0", "[0.0, 0.0]")],
+     ("x0", "[0.0, 0.0]"), ("input_delay_s", "0.00015"), ("input_delay_s", "-0.0001"), ("input_delay_s", ".nan"),
+     ("mismatch_gravity", "0.0"), ("disturbance", "wind")],
 )
 def test_configuration_error_exits_2_with_one_line_naming_the_parameter(processes, param: str, value: str) -> None:
     plant = processes.start(PLANT, "--ros-args", "-p", "autostart:=true", "-p", f"{param}:={value}")

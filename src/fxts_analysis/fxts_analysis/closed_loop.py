@@ -7,9 +7,9 @@ and the time since the plan's state, which only the moving-reference barrier use
 the saturated command for one ``dt``. Used by the regression tests and the sweeps, and as the
 reference the ROS graph must reproduce.
 
-The controller's step and the plant's RK4 are the nodes' own (:meth:`LowLevelController.step`,
-:func:`segway_sim.integrator.rk4_step`: the kernels of :mod:`fxts_kernels.segway`, compiled where
-numba is installed). By default the steps between two plans go further: one call of the compiled
+The controller's step and the plant are the nodes' own (:meth:`LowLevelController.step`,
+:class:`segway_sim.plant.Plant`, with its input delay, true model and disturbance: the kernels of
+:mod:`fxts_kernels.segway`, compiled where numba is installed). By default the steps between two plans go further: one call of the compiled
 kernel :func:`fxts_kernels.segway.advance` runs the whole period (:mod:`fxts_analysis.compiled_loop`).
 """
 
@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 from fxts_controller.controller import ControllerSettings, LowLevelController
-from fxts_kernels import segway
 from fxts_planner.mpc import MpcPlanner, MpcSettings
 from segway_sim.model import linearization
+from segway_sim.plant import Plant
 from segway_sim.settings import PlantSettings
 
 from fxts_analysis import compiled_loop
@@ -89,7 +89,12 @@ class PeriodRecord:
 
 @dataclass
 class LoopResult:
-    """Trajectory of a closed-loop run (row k is step k; inputs are those applied over step k)."""
+    """Trajectory of a closed-loop run (row k is step k).
+
+    ``u`` is the controller's command answering ``x_k`` (saturated to the plant's ``u_max``), ``u_applied``
+    the input the plant held over step k: the same but with an input delay (then the command of step
+    ``k - d``, 0 V for ``k < d``).
+    """
 
     settings: LoopSettings
     t: FloatArray
@@ -100,6 +105,7 @@ class LoopResult:
     slack: FloatArray
     qp_status: npt.NDArray[np.int64]
     plans: list[PeriodRecord]
+    u_applied: FloatArray
 
 
 def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None,
@@ -109,7 +115,8 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
     ``compiled``: ``True``, each period's steps in one call of the compiled kernel (bit-identical and
     about 20 times faster than Python, docs/performance.md); ``False``, everything in Python (the plain
     kernels, what runs where numba is not installed); ``None`` (default), compiled when numba is
-    available and the compiled steps cover the controller (:func:`compiled_loop.supports`), else Python.
+    available and the compiled steps cover the controller and the plant (:func:`compiled_loop.supports`,
+    :func:`compiled_loop.supports_plant`: not the plant's realism), else Python.
     """
     s = settings.validate()
     if planner is None:
@@ -117,19 +124,21 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
         planner = MpcPlanner(s.planner, a, b)
     planner.reset()
     if compiled is None:
-        compiled = compiled_loop.supports(s.controller) and compiled_loop.available()
+        compiled = (compiled_loop.supports(s.controller) and compiled_loop.supports_plant(s.plant)
+                    and compiled_loop.available())
     if compiled and not compiled_loop.supports(s.controller):
         msg = "the compiled loop covers the Segway with the closed-form QP only (not solver=osqp)"
+        raise ValueError(msg)
+    if compiled and not compiled_loop.supports_plant(s.plant):
+        msg = ("the compiled loop integrates the nominal plant only (not input_delay_s, mismatch_* or "
+               "disturbance): run it in Python (compiled=False, --loop python)")
         raise ValueError(msg)
     if compiled and not compiled_loop.available():
         msg = "the compiled loop needs numba (not installed here, or FXTS_KERNELS=python)"
         raise ValueError(msg)
     ctrl = LowLevelController(s.controller, compiled=compiled)
-    if compiled:
-        # Here, not at import: a process that only sends runs elsewhere (a sweep's) loads no numba.
-        from segway_sim.integrator import rk4_step as rk4  # noqa: PLC0415
-    else:
-        rk4 = segway.rk4_step
+    # The node's plant (input delay, saturation, true model); its kernels compiled with the loop's.
+    plant = Plant(s.plant, compiled=compiled)
     dt = s.plant.dt
     n = s.steps_per_period
     steps = round(s.duration_s / dt)
@@ -140,9 +149,10 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
     hs = np.zeros(steps)
     slacks = np.zeros(steps)
     stats = np.zeros(steps, dtype=np.int64)
+    applied = np.zeros(steps)
     arrays = (xs, us, uls, hs, slacks, stats)
     plans: list[PeriodRecord] = []
-    x = tuple(float(v) for v in s.plant.x0)
+    x = plant.x
     xs[0] = x
     # Time inside the period as the graph's controller computes it from the state's stamp
     # (integer nanoseconds), so that the moving reference is bit-identical in both.
@@ -153,6 +163,7 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
         z_target = tuple(float(v) for v in plan.z_target)
         z_reset = tuple(float(v) for v in plan.z_reset)
         u_m = plan.u_m
+        plant_step = plant.step
         for k in range(k0, k1):
             res = step(x, z_target, u_m, z_reset, (k * dt_ns - plan_ns) / NS_PER_S)
             u = min(u_max, max(-u_max, res.u))
@@ -161,7 +172,8 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
             hs[k] = res.h
             slacks[k] = res.slack
             stats[k] = res.status
-            x = rk4(x, u, dt)  # type: ignore[arg-type]
+            x = plant_step(u)
+            applied[k] = plant.u_applied
             xs[k + 1] = x
         return x
 
@@ -175,10 +187,14 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
             z_target = tuple(float(v) for v in plan.z_target)
             z_reset = tuple(float(v) for v in plan.z_reset)
             try:
-                return kernel(x, k0, k1, z_target, z_reset, plan.u_m, moving, plan_ns, dt_ns, dt, u_max,  # type: ignore[no-any-return]
-                              *tables, *arrays)
+                x1: State = kernel(x, k0, k1, z_target, z_reset, plan.u_m, moving, plan_ns, dt_ns, dt, u_max,
+                                   *tables, *arrays)
             except Exception:  # noqa: BLE001 - a kernel raised (as Python would): the period again, step by step
+                plant.reset(x, k=k0)  # the nominal plant (supports_plant): nothing in flight to keep
                 return python_steps(x, k0, k1, plan, plan_ns)
+            applied[k0:k1] = us[k0:k1]  # no input delay in the compiled steps
+            plant.reset(x1, k=k1)
+            return x1
 
         advance = compiled_steps
     for k0 in range(0, steps, n):
@@ -189,7 +205,7 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
     if steps % n == 0:
         plans.append(_plan(planner, x, steps // n))
     t = np.arange(steps + 1) * dt
-    return LoopResult(s, t, xs, us, uls, hs, slacks, stats, plans)
+    return LoopResult(s, t, xs, us, uls, hs, slacks, stats, plans, applied)
 
 
 def _plan(planner: MpcPlanner, x: State, i: int) -> PeriodRecord:

@@ -817,12 +817,14 @@ class PeriodAccumulator:
 
 def numbers_of_loop(settings: Any, name: str = "closed loop") -> Numbers:
     """The :class:`~fxts_analysis.scenarios.Numbers` of a :class:`~fxts_analysis.closed_loop.LoopSettings`."""
+    from segway_sim.realism import describe  # noqa: PLC0415
+
     from fxts_analysis.scenarios import Numbers  # noqa: PLC0415
 
     pl = settings.planner
     return Numbers(name=name, controller_mode=settings.controller.mode, period_s=pl.period_s, dt_s=settings.plant.dt,
                    c=pl.c, d=pl.d, x_t_bounds=tuple(pl.x_t_bounds), u_max=settings.plant.u_max, um_max=pl.um_max,
-                   duration_s=settings.duration_s)
+                   duration_s=settings.duration_s, plant=describe(settings.plant))
 
 
 def from_loop(result: Any, name: str = "closed loop") -> RunStats:

@@ -75,6 +75,8 @@ class Numbers:
     duration_s: float
     mode: str = "lockstep"
     """The plant's pacing: ``lockstep`` or ``realtime``."""
+    plant: dict[str, Any] | None = None
+    """The plant's true values (:func:`segway_sim.realism.describe`): its input delay, model and disturbance."""
 
 
 @dataclass
@@ -108,6 +110,7 @@ class Scenario:
             um_max=float(plan["um_max"]),
             duration_s=self.duration_s,
             mode=str(sim.get("mode", "lockstep")),
+            plant=plant_description(sim),
         )
 
     def params_yaml(self, namespace: str = "/") -> str:
@@ -116,6 +119,15 @@ class Scenario:
         ns = "" if namespace == "/" else namespace
         doc = {f"{ns}/{n}" if ns else n: {"ros__parameters": self.params[n]} for n in self.params}
         return yaml.safe_dump(doc, sort_keys=False, default_flow_style=False)
+
+
+def plant_description(sim: dict[str, Any]) -> dict[str, Any]:
+    """``segway_sim``'s true values from its parameters (the realism ones, ``dt`` and ``u_max``)."""
+    from segway_sim.realism import FIELDS, describe  # noqa: PLC0415 - the plant's package, only when asked
+    from segway_sim.settings import PlantSettings  # noqa: PLC0415
+
+    keep = {k: v for k, v in sim.items() if k in (*FIELDS, "dt", "u_max")}
+    return describe(PlantSettings.from_mapping(keep))
 
 
 def nearest(name: str, known: Iterable[str]) -> str:

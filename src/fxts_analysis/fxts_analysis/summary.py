@@ -714,6 +714,8 @@ def summary_from(stats: RunStats, facts: BagFacts, numbers: Numbers, *, wall_tim
         "final_state": list(stats.final_state) if stats.final_state is not None else None,
         "parameters": {"period_s": numbers.period_s, "dt_s": numbers.dt_s, "c": c, "d": numbers.d,
                        "x_t_bounds": list(numbers.x_t_bounds), "u_max": u_max, "um_max": numbers.um_max},
+        # The plant's true values: its input delay, model coefficients and disturbance (segway_sim.realism).
+        "plant": numbers.plant,
     })
     out["periods"] = periods
     return out

@@ -37,6 +37,7 @@ from fxts_controller.controller import ControllerSettings
 from fxts_controller.fxt_params import FxtParams
 from fxts_planner.mpc import MpcPlanner, MpcSettings
 from segway_sim.model import linearization
+from segway_sim.realism import FIELDS as REALISM_FIELDS
 from segway_sim.settings import PlantSettings
 
 from fxts_analysis.chattering import chattering
@@ -64,12 +65,13 @@ _NODE_ONLY = {"lockstep", "reference_timeout_s", "expected_subscribers", "start_
 
 def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequence[float] | None = None,
                   duration_s: float | None = None, controller: dict[str, Any] | None = None,
-                  planner: dict[str, Any] | None = None) -> LoopSettings:
+                  planner: dict[str, Any] | None = None, plant: dict[str, Any] | None = None) -> LoopSettings:
     """The closed-loop settings of a scenario file (``paper1``, ``paper2`` or a path).
 
     The paper's numbers live in the scenario's YAML only; ``controller`` overrides fields of
     :class:`ControllerSettings` or :class:`FxtParams` by name (e.g. ``{"alpha_rule": "paper"}``),
-    ``planner`` fields of :class:`MpcSettings` (e.g. ``{"reset_weight": 100.0}``).
+    ``planner`` fields of :class:`MpcSettings` (e.g. ``{"reset_weight": 100.0}``), ``plant`` the plant's
+    realism (``segway_sim.realism.FIELDS`` by their parameter names, e.g. ``{"input_delay_s": 5e-4}``).
     """
     from fxts_analysis.scenarios import load  # yaml and the parameter tables, only when needed
 
@@ -77,8 +79,14 @@ def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequ
     sim = dict(sc.params["segway_sim"])
     plan = dict(sc.params["fxts_planner"])
     ctl = dict(sc.params["fxts_controller"])
-    plant = PlantSettings(x0=tuple(float(v) for v in (x0 if x0 is not None else sim["x0"])),
-                          dt=float(sim.get("dt", PlantSettings.dt)), u_max=float(sim.get("u_max", PlantSettings.u_max)))
+    unknown_plant = set(plant or {}) - set(REALISM_FIELDS)
+    if unknown_plant:
+        msg = f"unknown plant setting(s) {sorted(unknown_plant)} (the realism parameters: {', '.join(REALISM_FIELDS)})"
+        raise ValueError(msg)
+    real = {k: v for k, v in {**sim, **(plant or {})}.items() if k in REALISM_FIELDS}
+    plant_s = PlantSettings.from_mapping({"x0": x0 if x0 is not None else sim["x0"],
+                                          "dt": float(sim.get("dt", PlantSettings.dt)),
+                                          "u_max": float(sim.get("u_max", PlantSettings.u_max)), **real})
     mpc_fields = {f.name for f in dataclasses.fields(MpcSettings)}
     unknown_plan = set(planner or {}) - mpc_fields
     if unknown_plan:
@@ -112,7 +120,7 @@ def loop_settings(scenario: str = "paper1", *, mode: str | None = None, x0: Sequ
     if mode is not None:
         ctl_kw["mode"] = mode
     controller_s = ControllerSettings(fxt=FxtParams(**fxt_kw), **ctl_kw)
-    return LoopSettings(plant=plant, controller=controller_s, planner=planner_s,
+    return LoopSettings(plant=plant_s, controller=controller_s, planner=planner_s,
                         duration_s=float(duration_s if duration_s is not None else sc.duration_s))
 
 

@@ -1,6 +1,7 @@
 """The numerical step of fxts, in one plain module that numba compiles as it is.
 
-What is here: the Segway's equations (:func:`dynamics`), one RK4 step (:func:`rk4_step`), the weighted
+What is here: the Segway's equations (:func:`dynamics`), one RK4 step (:func:`rk4_step`), the same with the
+plant's true coefficients and a disturbance (:func:`dynamics_true`, :func:`rk4_step_true`), the weighted
 barrier and its Lie derivatives (:func:`segway_lie`), the QP's coefficients for each mode
 (:func:`qp_coefficients`), the closed-form QP with its active-set walk (:func:`solve_closed_form`), the
 plan's moving reference inside a period (:func:`reference_flow`), one whole low-level control step
@@ -55,9 +56,10 @@ if TYPE_CHECKING:  # annotations only: the kernels themselves never touch numpy'
     import numpy.typing as npt
 
 __all__ = [
-    "BAD_INPUT", "EXPONENTIAL", "EXP_SAFE", "FALLBACK", "FXT", "LAW_SIZE", "NS_PER_S", "OFF", "PLAUSIBLE_ABS", "RELAXED",
-    "SOLVED", "advance", "clip", "control_law", "control_moving", "control_target", "dynamics", "flow_tables",
-    "law", "plausible", "qp_coefficients", "reference_flow", "rk4_step", "segway_lie", "solve_closed_form",
+    "BAD_INPUT", "EXPONENTIAL", "EXP_SAFE", "FALLBACK", "FXT", "LAW_SIZE", "NOMINAL_COEFFS", "NS_PER_S", "OFF",
+    "PLAUSIBLE_ABS", "RELAXED", "SOLVED", "advance", "clip", "control_law", "control_moving", "control_target",
+    "dynamics", "dynamics_true", "flow_tables", "law", "plausible", "qp_coefficients", "reference_flow", "rk4_step",
+    "rk4_step_true", "segway_lie", "solve_closed_form",
 ]
 
 # -- codes and bounds shared with the controller (fxts_controller.status and .controller_settings re-export them)
@@ -119,6 +121,53 @@ def rk4_step(x: tuple[float, float, float, float], u: float, dt: float) -> tuple
     k2 = dynamics(p + h2 * k1[0], v + h2 * k1[1], th + h2 * k1[2], om + h2 * k1[3], u)
     k3 = dynamics(p + h2 * k2[0], v + h2 * k2[1], th + h2 * k2[2], om + h2 * k2[3], u)
     k4 = dynamics(p + dt * k3[0], v + dt * k3[1], th + dt * k3[2], om + dt * k3[3], u)
+    s = dt / 6.0
+    return (
+        p + s * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+        v + s * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        th + s * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+        om + s * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+    )
+
+
+NOMINAL_COEFFS = (1.8, 11.5, 9.8, 10.9, 68.4, 1.2, _D1, 9.3, 58.8, 38.6, 234.5, 208.3, 1.0, _D2)
+"""The coefficients of :func:`dynamics` in the order :func:`dynamics_true` takes them: ``v'`` (u in the
+cos term, v in the cos term, gravity, u, v, omega^2, denominator) then ``omega'`` (u in the cos term, v in
+the cos term, u, v, gravity, omega^2, denominator)."""
+
+
+@kernel
+def dynamics_true(
+    p: float, v: float, theta: float, omega: float, u: float, kc: Sequence[float], dv: float, dom: float,
+) -> tuple[float, float, float, float]:
+    """:func:`dynamics` with its coefficients ``kc`` (:data:`NOMINAL_COEFFS` order) and the accelerations
+    ``dv`` (m/s^2) and ``dom`` (rad/s^2) added to ``v'`` and ``omega'``: the plant's true model.
+
+    Written operation for operation as :func:`dynamics`, so that with ``kc = NOMINAL_COEFFS`` and no
+    disturbance it returns the same bits (``x * 1.0`` is ``x``; ``x + 0.0`` is ``x`` but for ``-0.0``).
+    """
+    if abs(theta) == _INF:
+        raise ValueError("math domain error")
+    c = math.cos(theta)
+    s = math.sin(theta)
+    w2 = omega * omega
+    v_dot = (c * (-kc[0] * u + kc[1] * v + kc[2] * s) - kc[3] * u + kc[4] * v - kc[5] * w2 * s) / (c - kc[6])
+    omega_dot = ((kc[7] * u - kc[8] * v) * c + kc[9] * u - kc[10] * v - s * (kc[11] + kc[12] * w2 * c)) / (
+        c * c - kc[13])
+    return v, v_dot + dv, omega, omega_dot + dom
+
+
+@entry(f"({_X4}, float64, float64, UniTuple(float64, 14), float64, float64)")
+def rk4_step_true(
+    x: tuple[float, float, float, float], u: float, dt: float, kc: Sequence[float], dv: float, dom: float,
+) -> tuple[float, float, float, float]:
+    """:func:`rk4_step` on :func:`dynamics_true`: the disturbance ``(dv, dom)`` held over the step like ``u``."""
+    p, v, th, om = x
+    k1 = dynamics_true(p, v, th, om, u, kc, dv, dom)
+    h2 = 0.5 * dt
+    k2 = dynamics_true(p + h2 * k1[0], v + h2 * k1[1], th + h2 * k1[2], om + h2 * k1[3], u, kc, dv, dom)
+    k3 = dynamics_true(p + h2 * k2[0], v + h2 * k2[1], th + h2 * k2[2], om + h2 * k2[3], u, kc, dv, dom)
+    k4 = dynamics_true(p + dt * k3[0], v + dt * k3[1], th + dt * k3[2], om + dt * k3[3], u, kc, dv, dom)
     s = dt / 6.0
     return (
         p + s * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),

@@ -13,7 +13,9 @@ so that no steps are made up); ``cleanup`` forgets the run (the next configure s
 Without commands it never applies a stale or unbounded voltage: every command is saturated to
 ``u_max``; in lockstep it waits ``command_timeout_s`` for the command of each step and then ends
 the run as failed; in realtime a command is applied for at most ``command_hold_s``, then 0 V
-until a new one arrives (counted as ``stale_steps``).
+until a new one arrives (counted as ``stale_steps``). What the plant integrates is
+:class:`segway_sim.plant.Plant`, shared with the single-process loop: with the realism parameters
+(an input delay, model mismatch, a disturbance; all off by default) it is not the controller's model.
 
 Realtime accounting, as a control engineer counts it: a step is *missed* when it is taken after
 its period has ended (the plant ran more than ``dt`` behind the wall clock), and a command is
@@ -36,8 +38,8 @@ from fxts_ros.host import Host
 from fxts_ros.managed import ManagedComponent
 from fxts_ros.protocol import CommandWait
 from fxts_ros.samples import FRAME_ID, ClockSample, CommandSample, StateSample
-from segway_sim.integrator import rk4_step
 from segway_sim.parameters import PARAMS
+from segway_sim.plant import Plant
 from segway_sim.settings import PlantSettings
 
 _new = tuple.__new__
@@ -88,7 +90,8 @@ class SegwaySimNode(ManagedComponent):
                                timeout_s=s.start_timeout_s)
         self._started = False
         self._resumed = False  # activated again after a deactivate: re-anchor the clocks
-        self._x = tuple(float(v) for v in s.x0)
+        self._plant = Plant(s)
+        self._x = self._plant.x
         self._k = 0
         self._u_applied = 0.0
         self._wait = CommandWait()  # lockstep: the command of the step published last
@@ -108,6 +111,9 @@ class SegwaySimNode(ManagedComponent):
         self._dt_ns = settings.dt_ns
         self._period_ns = settings.period_ns
         self._last_step = settings.steps  # a property that divides: once, not every step
+        plant = getattr(self, "_plant", None)
+        if plant is not None:  # u_max changes live; everything else waits for the next configure
+            plant.u_max = settings.u_max
 
     # -- messages --------------------------------------------------------------------------
     def _publish_state(self) -> None:
@@ -142,16 +148,12 @@ class SegwaySimNode(ManagedComponent):
             # (in wall time it spanned more steps then: 54 for 50 at a load of 7).
             self._latest_at = min(time.monotonic(), self._t_first + self._k * self.settings.dt)
 
-    def _saturate(self, u: float) -> float:
-        u_max = self.settings.u_max
-        if u > u_max or u < -u_max:
-            self.diag.count("saturated")
-            return u_max if u > 0 else -u_max
-        return u
-
     def _advance(self, u: float) -> None:
-        self._u_applied = self._saturate(u)
-        self._x = rk4_step(self._x, self._u_applied, self.settings.dt)  # type: ignore[arg-type]
+        plant = self._plant
+        self._x = plant.step(u)  # the input delay, the saturation and the true model (segway_sim.plant)
+        self._u_applied = plant.u_applied
+        if plant.saturated:
+            self.diag.count("saturated")
         self._k += 1
         self.diag.counters["steps"] = self._k
 

@@ -8,6 +8,7 @@ the same mapping without ROS.
 from __future__ import annotations
 
 from fxts_ros.param_table import Param
+from segway_sim.realism import MISMATCH_RANGE
 from segway_sim.settings import PlantSettings
 
 __all__ = ["PARAMS"]
@@ -30,4 +31,24 @@ PARAMS = (
     Param("start_timeout_s", _D.start_timeout_s, "Wall time to wait for the subscribers [s]."),
     Param("period_s", _D.period_s, "The planning period T [s]: the state at each planning instant also goes out on "
           "segway/boundary_state; 0: never.", min_value=0.0, max_value=3600.0),
+    Param("input_delay_s", _D.input_delay_s, "Input delay [s], a whole number of steps d: the command for step k is "
+          "applied over step k + d, 0 V before; 0: none.", min_value=0.0, max_value=1.0),
+    *(Param(f"mismatch_{name}", 1.0, f"Model mismatch: the plant's {what} times this factor (1.0: the model the "
+            "controller and planner use).", min_value=MISMATCH_RANGE[0], max_value=MISMATCH_RANGE[1])
+      for name, what in (("input_gain", "input coefficients (torque per volt)"),
+                         ("damping", "velocity coefficients (back EMF, friction)"),
+                         ("gravity", "gravity coefficients (the sin(theta) terms)"),
+                         ("centripetal", "omega^2 coefficients"),
+                         ("inertia", "mass-matrix constant of both denominators (24.7)"))),
+    Param("disturbance", _D.disturbance, "Disturbance added to v' and omega': none, constant, steps or noise "
+          "(seeded, uniform within disturbance_bound)."),
+    Param("disturbance_bound", list(_D.disturbance_bound),
+          "Bound [a_v m/s^2, a_omega rad/s^2] of the disturbance; every profile stays within it."),
+    Param("disturbance_value", list(_D.disturbance_value), "constant: [a_v m/s^2, a_omega rad/s^2]."),
+    Param("disturbance_steps", None, "steps: [t_s, a_v, a_omega, ...], each value from its time on (0 before).",
+          type="double_array"),
+    Param("disturbance_hold_s", _D.disturbance_hold_s, "noise: each value held this long [s], a whole number of "
+          "steps.", min_value=1e-9, max_value=3600.0),
+    Param("disturbance_seed", _D.disturbance_seed, "noise: the seed (the same seed, the same disturbance).",
+          min_value=0, max_value=2**31 - 1),
 )

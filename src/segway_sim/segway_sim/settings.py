@@ -9,6 +9,8 @@ from typing import Any
 
 from fxts_kernels.segway import PLAUSIBLE_ABS
 
+from segway_sim import realism
+
 __all__ = ["MODES", "PLAUSIBLE_ABS", "PlantSettings"]
 
 MODES = ("lockstep", "realtime")
@@ -47,11 +49,47 @@ class PlantSettings:
     on ``segway/boundary_state``, which is all a planner needs; 0: no boundary states."""
     expected_boundary_readers: tuple[str, ...] = ()
     """Nodes that must subscribe ``segway/boundary_state`` before step 0 (the planner, the recorder)."""
+    input_delay_s: float = 0.0
+    """Input delay [s], a whole number of steps d: the command for step k is applied over step k + d
+    (0 V over the first d steps); what the plant reports as applied is the delayed command."""
+    mismatch_input_gain: float = 1.0
+    """Model mismatch: the plant's input coefficients (torque per volt) times this factor."""
+    mismatch_damping: float = 1.0
+    """Model mismatch: the plant's velocity coefficients (back EMF, friction) times this factor."""
+    mismatch_gravity: float = 1.0
+    """Model mismatch: the plant's gravity coefficients (the sin(theta) terms) times this factor."""
+    mismatch_centripetal: float = 1.0
+    """Model mismatch: the plant's omega^2 coefficients times this factor."""
+    mismatch_inertia: float = 1.0
+    """Model mismatch: the mass-matrix constant of the plant's denominators (24.7) times this factor."""
+    disturbance: str = "none"
+    """none, constant (disturbance_value), steps (disturbance_steps) or noise (seeded, uniform in the bound)."""
+    disturbance_bound: tuple[float, float] = (0.0, 0.0)
+    """|a_v| [m/s^2] and |a_omega| [rad/s^2] the disturbance never exceeds (added to v' and omega')."""
+    disturbance_value: tuple[float, float] = (0.0, 0.0)
+    """constant: [a_v m/s^2, a_omega rad/s^2]."""
+    disturbance_steps: tuple[float, ...] = ()
+    """steps: [t_s, a_v, a_omega, ...], each value from its time on (0 before the first)."""
+    disturbance_hold_s: float = 0.01
+    """noise: each value is held this long [s], a whole number of steps."""
+    disturbance_seed: int = 0
+    """noise: the seed; the same seed gives the same disturbance, bit for bit."""
 
     @property
     def dt_ns(self) -> int:
         """Integration step in integer nanoseconds."""
         return round(self.dt * 1e9)
+
+    @property
+    def realistic(self) -> bool:
+        """Whether an input delay, a mismatch factor other than 1 or a disturbance is set."""
+        return bool(self.input_delay_s or self.disturbance != "none" or any(
+            getattr(self, f"mismatch_{n}") != 1.0 for n in realism.MISMATCH))
+
+    @property
+    def input_delay_steps(self) -> int:
+        """The input delay in steps."""
+        return round(self.input_delay_s / self.dt)
 
     @property
     def period_ns(self) -> int:
@@ -102,6 +140,7 @@ class PlantSettings:
         if not (math.isfinite(self.period_s) and self.period_s >= 0):
             msg = f"segway_sim.period_s must be >= 0 s (got {self.period_s})"
             raise ValueError(msg)
+        realism.validate(self)
         return self
 
     @classmethod
@@ -109,7 +148,11 @@ class PlantSettings:
         """Build and validate from ROS parameter values (unknown keys are ignored)."""
         x0: Sequence[float] = values.get("x0", cls.x0)
         names = ("expected_readers", "expected_boundary_readers")
-        kwargs = {k: values[k] for k in cls.__dataclass_fields__ if k in values and k not in ("x0", *names)}
+        arrays = ("disturbance_bound", "disturbance_value", "disturbance_steps")
+        kwargs = {k: values[k] for k in cls.__dataclass_fields__ if k in values and k not in ("x0", *names, *arrays)}
         for name in names:
             kwargs[name] = tuple(values.get(name) or ())  # None: declared, never set
+        for name in arrays:
+            if values.get(name) is not None:
+                kwargs[name] = tuple(float(v) for v in values[name])
         return cls(x0=tuple(float(v) for v in x0), **kwargs).validate()  # type: ignore[arg-type]
