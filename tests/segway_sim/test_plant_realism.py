@@ -188,7 +188,9 @@ def test_the_compiled_loop_refuses_the_realism_in_one_line_and_auto_runs_it_in_p
         ({"disturbance_steps": (0.2, 0.0, 0.0, 0.1, 0.0, 0.0)}, "times must be >= 0 s and increasing"),
         ({"disturbance_bound": (-1.0, 0.0)}, "disturbance_bound must be >= 0"),
         ({"disturbance_bound": (math.nan, 0.0)}, "disturbance_bound must be 2 finite numbers"),
-        ({"disturbance_hold_s": 1.5e-4}, "disturbance_hold_s must be a whole number"),
+        ({"disturbance": "noise", "disturbance_bound": (1.0, 1.0), "disturbance_hold_s": 1.5e-4},
+         "disturbance_hold_s must be a whole number"),
+        ({"disturbance_hold_s": 0.0}, "disturbance_hold_s must be a whole number"),
         ({"disturbance_seed": -1}, "disturbance_seed must be an integer >= 0"),
     ],
 )

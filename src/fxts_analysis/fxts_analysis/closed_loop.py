@@ -9,8 +9,9 @@ reference the ROS graph must reproduce.
 
 The controller's step and the plant are the nodes' own (:meth:`LowLevelController.step`,
 :class:`segway_sim.plant.Plant`, with its input delay, true model and disturbance: the kernels of
-:mod:`fxts_kernels.segway`, compiled where numba is installed). By default the steps between two plans go further: one call of the compiled
-kernel :func:`fxts_kernels.segway.advance` runs the whole period (:mod:`fxts_analysis.compiled_loop`).
+:mod:`fxts_kernels.segway`, compiled where numba is installed). By default the steps between two
+plans go further: one call of the compiled kernel :func:`fxts_kernels.segway.advance` runs the whole
+period (:mod:`fxts_analysis.compiled_loop`; the nominal plant only, the realism runs in Python).
 """
 
 from __future__ import annotations

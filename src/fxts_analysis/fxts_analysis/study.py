@@ -14,7 +14,7 @@ A study file (YAML, e.g. ``studies/sensitivity.yaml``)::
       controller.w_delta: [1.0e-4, 1.0e-2]
 
 A set changes fields of the controller (``ControllerSettings`` and ``FxtParams``), the planner
-(``MpcSettings``) or the plant (``dt``, ``u_max``) over each case's scenario
+(``MpcSettings``) or the plant (``dt``, ``u_max``, its realism) over each case's scenario
 (:func:`fxts_analysis.sweep.loop_settings`); a case may set the controller ``mode``. Everything is
 checked before anything runs: an unknown key is one line naming the nearest known one. The runs go
 through :mod:`fxts_analysis.engine` (local cluster or ``--scheduler``, resumable) and give
@@ -39,6 +39,7 @@ from typing import Any
 from fxts_controller.controller import ControllerSettings
 from fxts_controller.fxt_params import FxtParams
 from fxts_planner.mpc import MpcSettings
+from segway_sim.realism import FIELDS as REALISM_FIELDS
 
 from fxts_analysis.closed_loop import LoopSettings, run_closed_loop
 from fxts_analysis.engine import RESULTS_FILE, EngineError, Progress, add_options, loop_choice, run_cli
@@ -57,7 +58,7 @@ SECTIONS = {
     "controller": tuple(sorted({f.name for f in dataclasses.fields(ControllerSettings)} - {"fxt", "mode"}
                                | {f.name for f in dataclasses.fields(FxtParams)})),
     "planner": tuple(sorted(f.name for f in dataclasses.fields(MpcSettings))),
-    "plant": ("dt", "u_max"),
+    "plant": ("dt", "u_max", *REALISM_FIELDS),
 }
 METRICS = {
     "max_dist_ratio": "max ratio",
@@ -181,7 +182,8 @@ def load(path: Path) -> Study:
             try:
                 ls = loop_settings(scenario, mode=c.get("mode"), x0=c.get("x0"), duration_s=c.get("duration_s"),
                                    controller=s.get("controller"), planner=s.get("planner"))
-                ls = dataclasses.replace(ls, plant=dataclasses.replace(ls.plant, **s.get("plant", {})))
+                plant = {k: (tuple(v) if isinstance(v, list) else v) for k, v in s.get("plant", {}).items()}
+                ls = dataclasses.replace(ls, plant=dataclasses.replace(ls.plant, **plant))
                 settings[(label, case.name)] = ls.validate()
             except (ValueError, TypeError) as exc:
                 text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
@@ -258,7 +260,8 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "study") -> int:
         ap.error("--workers must be >= 1")
     try:
         study = load(args.file)
-        compiled = loop_choice(args.loop, [ls.controller for ls in study.settings.values()])
+        compiled = loop_choice(args.loop, [ls.controller for ls in study.settings.values()],
+                               [ls.plant for ls in study.settings.values()])
     except (StudyError, EngineError) as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2

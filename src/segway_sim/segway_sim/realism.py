@@ -26,8 +26,8 @@ import numpy as np
 from fxts_kernels.segway import NOMINAL_COEFFS
 
 __all__ = [
-    "COEFF_NAMES", "DISTURBANCES", "FIELDS", "MISMATCH", "MISMATCH_RANGE", "NOISE_BLOCK", "Disturbance", "InputDelay", "describe",
-    "true_coefficients", "validate",
+    "COEFF_NAMES", "DISTURBANCES", "FIELDS", "MISMATCH", "MISMATCH_RANGE", "NOISE_BLOCK", "Disturbance", "InputDelay",
+    "describe", "true_coefficients", "validate",
 ]
 
 MISMATCH = {
@@ -177,8 +177,11 @@ def validate(s: Any) -> None:
         raise ValueError(msg)
     _finite("disturbance_hold_s", s.disturbance_hold_s)
     hold = s.disturbance_hold_s / s.dt
-    if s.disturbance_hold_s <= 0 or abs(hold - round(hold)) > 1e-9 * max(1.0, hold):
-        msg = f"segway_sim.disturbance_hold_s must be a whole number (>= 1) of steps of dt = {s.dt} s (got {s.disturbance_hold_s})"
+    # The hold's rule only binds noise: any dt stays valid with the disturbance off.
+    whole = hold >= 1 - 1e-9 and abs(hold - round(hold)) <= 1e-9 * hold
+    if s.disturbance_hold_s <= 0 or (s.disturbance == "noise" and not whole):
+        msg = (f"segway_sim.disturbance_hold_s must be a whole number (>= 1) of steps of dt = {s.dt} s "
+               f"(got {s.disturbance_hold_s})")
         raise ValueError(msg)
     if not (isinstance(s.disturbance_seed, int) and s.disturbance_seed >= 0):
         msg = f"segway_sim.disturbance_seed must be an integer >= 0 (got {s.disturbance_seed!r})"
