@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PlannerReference.msg"
   "msg/ControllerStatus.msg"
   "msg/RecorderStatus.msg"
+  "srv/Reposition.srv"
   DEPENDENCIES std_msgs
 )
 

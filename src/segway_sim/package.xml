@@ -11,6 +11,7 @@
   <exec_depend>fxts_ros</exec_depend>
   <exec_depend>fxts_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>fxts_kernels</exec_depend>

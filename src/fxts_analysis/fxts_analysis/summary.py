@@ -587,6 +587,12 @@ def wall_clock(facts: BagFacts, mode: str | None) -> dict[str, Any] | None:
     return out
 
 
+def reposition_steps(facts: BagFacts) -> list[int]:
+    """The steps whose state segway_sim's reset or reposition service set, from its final diagnostics."""
+    plant = next((v for name, v in facts.diagnostics.items() if name.rsplit("/", 1)[-1] == "segway_sim"), {})
+    return [int(k) for k in str(plant.get("reposition_steps", "")).split()]
+
+
 def guarantee_summary(stats: RunStats) -> dict[str, Any]:
     """``summary.json``'s ``guarantee``: the premises' parameters and the classes of the periods."""
     counts = {name: 0 for name in CLASSES}
@@ -642,6 +648,10 @@ def summary_from(stats: RunStats, facts: BagFacts, numbers: Numbers, *, wall_tim
         entry["mpc_feasible"] = None if nxt is None else nxt.feasible
         entry["planner_status"] = None if nxt is None else facts.plan_names.get(nxt.status, nxt.status)
         periods.append(entry)
+    moved = reposition_steps(facts)
+    n = max(1, round(numbers.period_s / numbers.dt_s))
+    for entry in periods:  # period i ends with state i n: a state moved to at step s is (i-1) n < s <= i n
+        entry["repositions"] = [k for k in moved if (entry["i"] - 1) * n < k <= entry["i"] * n]
     left_safe = stats.outside_X_steps > 0
     max_abs_u = stats.max_abs_u
     u_ok = stats.nonfinite_u == 0 and (max_abs_u is None or max_abs_u <= u_max * (1 + U_TOL))
@@ -711,6 +721,8 @@ def summary_from(stats: RunStats, facts: BagFacts, numbers: Numbers, *, wall_tim
         "planner_solve_time_s": {"p50": float(np.percentile(plan_solve, 50)) if plan_solve.size else None,
                                  "max": float(plan_solve.max()) if plan_solve.size else None},
         "late_statuses": stats.late_statuses,
+        # The steps whose state the plant's reset or reposition service set (segway_sim's diagnostics).
+        "repositions": moved,
         "final_state": list(stats.final_state) if stats.final_state is not None else None,
         "parameters": {"period_s": numbers.period_s, "dt_s": numbers.dt_s, "c": c, "d": numbers.d,
                        "x_t_bounds": list(numbers.x_t_bounds), "u_max": u_max, "um_max": numbers.um_max},

@@ -16,6 +16,9 @@ the run as failed; in realtime a command is applied for at most ``command_hold_s
 until a new one arrives (counted as ``stale_steps``). What the plant integrates is
 :class:`segway_sim.plant.Plant`, shared with the single-process loop: with the realism parameters
 (an input delay, model mismatch, a disturbance; all off by default) it is not the controller's model.
+Its services (``~/pause``, ``~/resume``, ``~/reset``, ``~/reposition``) control the simulation between two
+steps: paused it takes no step; a reset or reposition replaces the next state (time goes on) and is
+published on ``segway/reposition`` (docs/interfaces.md).
 
 Realtime accounting, as a control engineer counts it: a step is *missed* when it is taken after
 its period has ended (the plant ran more than ``dt`` behind the wall clock), and a command is
@@ -28,9 +31,12 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 from fxts_msgs.msg import SegwayState, VoltageCommand
+from fxts_msgs.srv import Reposition
 from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
 
 from fxts_ros import diagnostics, process, qos, topics
 from fxts_ros.gate import Readers, StartGate
@@ -40,7 +46,7 @@ from fxts_ros.protocol import CommandWait
 from fxts_ros.samples import FRAME_ID, ClockSample, CommandSample, StateSample
 from segway_sim.parameters import PARAMS
 from segway_sim.plant import Plant
-from segway_sim.settings import PlantSettings
+from segway_sim.settings import PLAUSIBLE_ABS, PlantSettings
 
 _new = tuple.__new__
 
@@ -58,17 +64,24 @@ class SegwaySimNode(ManagedComponent):
         self._state_pub = self.stream_publisher(SegwayState, topics.STATE, qos.STREAM)
         self._clock_pub = self.stream_publisher(Clock, topics.CLOCK, qos.STREAM)
         self._boundary_pub = self.stream_publisher(SegwayState, topics.BOUNDARY_STATE, qos.REFERENCE)
+        self._reposition_pub = self.stream_publisher(SegwayState, topics.REPOSITION, qos.REFERENCE)
         # A command that comes while the plant is inactive is kept (never applied until it is active
         # again): in lockstep it answers the state the plant holds.
         self.stream_subscription(VoltageCommand, topics.VOLTAGE, self._on_command, qos.STREAM_SUB_LATE,
                                  samples=True, while_inactive="keep")
         self.diag = diagnostics.Diagnostics(self, status=self._status)
-        self.diag.track(self._state_pub, self._clock_pub, self._boundary_pub)
+        self.diag.track(self._state_pub, self._clock_pub, self._boundary_pub, self._reposition_pub)
         self.diag.counters.update(
             steps=0, rejected_nonfinite=0, rejected_wrong_step=0, saturated=0, stale_steps=0, lag_s=0.0,
-            max_lag_s=0.0, missed_steps=0, missed_commands=0, finished=0,
+            max_lag_s=0.0, missed_steps=0, missed_commands=0, finished=0, paused=0, repositions=0,
+            reposition_steps="",
         )
         self._last_error = ""
+        # Simulation control (docs/interfaces.md): answered by the host's loop between two steps.
+        self.create_service(Trigger, "~/pause", self._on_pause)
+        self.create_service(Trigger, "~/resume", self._on_resume)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(Reposition, "~/reposition", self._on_reposition)
         self._reset()
 
     # -- lifecycle -------------------------------------------------------------------------
@@ -90,6 +103,11 @@ class SegwaySimNode(ManagedComponent):
                                timeout_s=s.start_timeout_s)
         self._started = False
         self._resumed = False  # activated again after a deactivate: re-anchor the clocks
+        self._paused = False  # the pause service: no step until resume
+        self._move_to: tuple[float, float, float, float] | None = None  # the next state (reset, reposition)
+        self._moved = False  # the state just published is a reposition's: announce it
+        self._reposition_steps: list[int] = []
+        self.diag.counters.update(paused=0, repositions=0, reposition_steps="")
         self._plant = Plant(s)
         self._x = self._plant.x
         self._k = 0
@@ -126,6 +144,9 @@ class SegwaySimNode(ManagedComponent):
         if period_ns and t_ns >= self._next_boundary_ns:  # the first state at or after i T
             self._next_boundary_ns = (t_ns // period_ns + 1) * period_ns
             self._boundary_pub.publish_sample(state)
+        if self._moved:
+            self._moved = False
+            self._reposition_pub.publish_sample(state)
 
     def _on_command(self, cmd: CommandSample) -> None:
         u = cmd.u
@@ -156,6 +177,66 @@ class SegwaySimNode(ManagedComponent):
             self.diag.count("saturated")
         self._k += 1
         self.diag.counters["steps"] = self._k
+        if self._move_to is not None:
+            self._moved_to(self._move_to)
+
+    # -- simulation control (services) -----------------------------------------------------
+    def _moved_to(self, x: tuple[float, float, float, float]) -> None:
+        """State k (about to be published) is ``x``, not the step's result."""
+        self._move_to = None
+        self._plant.reposition(x)
+        self._x = self._plant.x
+        self._moved = True
+        self._reposition_steps.append(self._k)
+        counters = self.diag.counters
+        counters["repositions"] = len(self._reposition_steps)
+        counters["reposition_steps"] = " ".join(str(k) for k in self._reposition_steps)
+        self.get_logger().info(f"repositioned: state {self._k} is {list(self._x)}")
+
+    def _control_refused(self) -> str | None:
+        if not self.is_active:
+            return f"segway_sim is {self.lifecycle_state()}, not active"
+        if self.done:
+            return "the run has ended"
+        return None
+
+    def _on_pause(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        refused = self._control_refused() or ("already paused" if self._paused else None)
+        response.success, response.message = refused is None, refused or f"paused after state {self._k}"
+        if refused is None:
+            self._paused = True
+            self.diag.counters["paused"] = 1
+        return response
+
+    def _on_resume(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        refused = self._control_refused() or (None if self._paused else "not paused")
+        response.success, response.message = refused is None, refused or f"resumed at state {self._k}"
+        if refused is None:
+            self._paused = False
+            self._resumed = self._started  # the time spent paused is nobody's: re-anchor the clocks
+            self.diag.counters["paused"] = 0
+        return response
+
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        return self._move(tuple(self.settings.x0), response)  # type: ignore[arg-type]
+
+    def _on_reposition(self, request: Reposition.Request, response: Reposition.Response) -> Reposition.Response:
+        x = tuple(float(v) for v in request.x)
+        if not all(math.isfinite(v) and abs(v) < PLAUSIBLE_ABS for v in x):
+            response.success = False
+            response.message = f"x must be 4 finite numbers below {PLAUSIBLE_ABS:g} in magnitude (got {list(x)})"
+            return response
+        return self._move(x, response)  # type: ignore[arg-type]
+
+    def _move(self, x: tuple[float, float, float, float], response: Any) -> Any:
+        refused = self._control_refused() or (None if self._started else "the run has not started: set x0")
+        response.success = refused is None
+        if refused is None:
+            self._move_to = x
+            response.message = f"state {self._k + 1} will be {list(x)}"
+        else:
+            response.message = refused
+        return response
 
     # -- work (driven by the host) ---------------------------------------------------------
     def steps_made(self) -> int:
@@ -166,12 +247,16 @@ class SegwaySimNode(ManagedComponent):
         """When the next step can be taken (0: now; the step loop's question)."""
         if not (self.is_active and self._started) or self.done:
             return math.inf if self.done else 0.0
+        if self._paused:
+            return math.inf  # until the resume service: the loop serves the services meanwhile
         if self._lockstep:
             return 0.0 if self._wait.command is not None else self._wait.deadline
         return self._t_first + (self._k + 1) * self.settings.dt
 
     def poll_active(self, now: float) -> float:
         """Open the start gate, then step: on each command (lockstep) or on the wall clock."""
+        if self._paused:
+            return math.inf
         if self._resumed:
             self._resume(now)
         if not self._started:
@@ -285,7 +370,7 @@ class SegwaySimNode(ManagedComponent):
         # After a failure (a stalled controller never acknowledges) waiting long gains nothing.
         failed = bool(self._last_error)
         self.diag.finish(
-            self._state_pub, self._clock_pub, self._boundary_pub,
+            self._state_pub, self._clock_pub, self._boundary_pub, self._reposition_pub,
             timeout_s=2.0 if failed else diagnostics.ACK_TIMEOUT_S, report_loss=not failed,
         )
 

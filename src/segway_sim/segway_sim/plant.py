@@ -64,6 +64,11 @@ class Plant:
         self.saturated = False
         self.delay.reset()
 
+    def reposition(self, x: State) -> None:
+        """Move to ``x`` at once (the step goes on); the commands in flight are dropped."""
+        self.x = tuple(float(v) for v in x)  # type: ignore[assignment]
+        self.delay.reset()
+
     def step(self, u: float) -> State:
         """Integrate step ``k`` answering command ``u`` (V); returns and holds ``x_{k+1}``."""
         if self.delay.steps:
