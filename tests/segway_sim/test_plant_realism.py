@@ -158,13 +158,28 @@ def test_steps_switch_at_their_times_and_are_zero_before_the_first() -> None:
 
 
 # -- the compiled loop -----------------------------------------------------------------------------------------
-def test_the_compiled_loop_refuses_the_realism_in_one_line_and_auto_runs_it_in_python() -> None:
-    settings = loop_settings("paper1", duration_s=0.2, plant={"input_delay_s": 2 * DT})
-    with pytest.raises(ValueError, match=r"^the compiled loop integrates the nominal plant only") as err:
-        run_closed_loop(settings, compiled=True)
-    assert "\n" not in str(err.value)
-    auto, python = run_closed_loop(settings), run_closed_loop(settings, compiled=False)
-    assert np.array_equal(auto.x, python.x)
+REALISMS = {
+    "delay": {"input_delay_s": 7 * DT},
+    "mismatch": {"mismatch_gravity": 1.1, "mismatch_damping": 0.9},
+    "noise": {"disturbance": "noise", "disturbance_bound": [0.5, 2.0], "disturbance_seed": 3},
+    "steps": {"disturbance": "steps", "disturbance_bound": [1.0, 1.0], "disturbance_steps": [0.05, 0.5, -0.5]},
+    "all": {"input_delay_s": 3 * DT, "mismatch_input_gain": 0.9, "disturbance": "constant",
+            "disturbance_bound": [0.2, 0.2], "disturbance_value": [0.1, -0.2]},
+}
+
+
+@pytest.mark.parametrize("scenario", ["paper1", "robust1"])
+@pytest.mark.parametrize("name", list(REALISMS))
+def test_the_compiled_loop_runs_the_realism_bit_for_bit_as_the_python_loop(scenario: str, name: str) -> None:
+    """One kernel call a period (the delay's commands in flight handed over between periods) against the
+    plant object step by step, on the period's end point (paper1) and on the moving reference (robust1)."""
+    settings = loop_settings(scenario, duration_s=0.4, plant=REALISMS[name])
+    assert settings.plant.realistic
+    fast, slow = run_closed_loop(settings, compiled=True), run_closed_loop(settings, compiled=False)
+    for key in ("x", "u", "u_applied", "u_l", "h", "slack", "qp_status"):
+        assert np.array_equal(getattr(fast, key), getattr(slow, key)), key
+    nominal = run_closed_loop(loop_settings(scenario, duration_s=0.4), compiled=True)
+    assert not np.array_equal(fast.x, nominal.x)
 
 
 # -- refused values --------------------------------------------------------------------------------------------

@@ -11,7 +11,7 @@ The controller's step and the plant are the nodes' own (:meth:`LowLevelControlle
 :class:`segway_sim.plant.Plant`, with its input delay, true model and disturbance: the kernels of
 :mod:`fxts_kernels.segway`, compiled where numba is installed). By default the steps between two
 plans go further: one call of the compiled kernel :func:`fxts_kernels.segway.advance` runs the whole
-period (:mod:`fxts_analysis.compiled_loop`; the nominal plant only, the realism runs in Python).
+period (:mod:`fxts_analysis.compiled_loop`; with the plant's realism, ``advance_true``).
 """
 
 from __future__ import annotations
@@ -116,8 +116,9 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
     ``compiled``: ``True``, each period's steps in one call of the compiled kernel (bit-identical and
     about 20 times faster than Python, docs/performance.md); ``False``, everything in Python (the plain
     kernels, what runs where numba is not installed); ``None`` (default), compiled when numba is
-    available and the compiled steps cover the controller and the plant (:func:`compiled_loop.supports`,
-    :func:`compiled_loop.supports_plant`: not the plant's realism), else Python.
+    available and the compiled steps cover the controller (:func:`compiled_loop.supports`), else Python.
+    The plant's realism (input delay, mismatch, disturbance) runs compiled too
+    (:func:`fxts_kernels.segway.advance_true`, bit-identical to :class:`segway_sim.plant.Plant`).
     """
     s = settings.validate()
     if planner is None:
@@ -125,14 +126,9 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
         planner = MpcPlanner(s.planner, a, b)
     planner.reset()
     if compiled is None:
-        compiled = (compiled_loop.supports(s.controller) and compiled_loop.supports_plant(s.plant)
-                    and compiled_loop.available())
+        compiled = compiled_loop.supports(s.controller) and compiled_loop.available()
     if compiled and not compiled_loop.supports(s.controller):
         msg = "the compiled loop covers the Segway with the closed-form QP only (not solver=osqp)"
-        raise ValueError(msg)
-    if compiled and not compiled_loop.supports_plant(s.plant):
-        msg = ("the compiled loop integrates the nominal plant only (not input_delay_s, mismatch_* or "
-               "disturbance): run it in Python (compiled=False, --loop python)")
         raise ValueError(msg)
     if compiled and not compiled_loop.available():
         msg = "the compiled loop needs numba (not installed here, or FXTS_KERNELS=python)"
@@ -180,21 +176,33 @@ def run_closed_loop(settings: LoopSettings, *, planner: MpcPlanner | None = None
 
     advance = python_steps
     if compiled:
-        kernel = compiled_loop.compiled_advance()
+        realistic = s.plant.realistic
+        kernel = compiled_loop.compiled_advance_true() if realistic else compiled_loop.compiled_advance()
         tables = ctrl.tables
         moving = ctrl.moving
+        # The plant's realism as the kernel takes it: the true model, the disturbance of every step,
+        # and the input delay's commands in flight (handed over each period, the plant keeps them).
+        true_model = (plant.true_model, plant.coefficients, plant.disturbance.table(steps)) if realistic else ()
+        head = np.zeros(1, dtype=np.int64)
 
         def compiled_steps(x: State, k0: int, k1: int, plan: PeriodRecord, plan_ns: int) -> State:
             z_target = tuple(float(v) for v in plan.z_target)
             z_reset = tuple(float(v) for v in plan.z_reset)
+            fifo = np.array(plant.delay.values(), dtype=float)
+            head[0] = 0
+            realism = (*true_model, fifo, head, applied) if realistic else ()
             try:
                 x1: State = kernel(x, k0, k1, z_target, z_reset, plan.u_m, moving, plan_ns, dt_ns, dt, u_max,
-                                   *tables, *arrays)
+                                   *tables, *arrays, *realism)
             except Exception:  # noqa: BLE001 - a kernel raised (as Python would): the period again, step by step
-                plant.reset(x, k=k0)  # the nominal plant (supports_plant): nothing in flight to keep
+                plant.restore(x, k0)  # the commands in flight as they were before the period
                 return python_steps(x, k0, k1, plan, plan_ns)
-            applied[k0:k1] = us[k0:k1]  # no input delay in the compiled steps
-            plant.reset(x1, k=k1)
+            if realistic:
+                at = int(head[0])
+                plant.delay.load([*fifo[at:], *fifo[:at]])
+            else:
+                applied[k0:k1] = us[k0:k1]  # the nominal plant: the command is the input applied
+            plant.restore(x1, k1)
             return x1
 
         advance = compiled_steps

@@ -9,8 +9,9 @@ as it is (:mod:`fxts_kernels.jit`); bit-identical to the Python loop (``tests/pe
 
 Covered: the Segway with the closed-form QP in every mode, on either barrier reference (the period's
 end point, the paper's, or the plan's moving reference of the robust profile), every slack option:
-every option a shipped scenario uses. Not covered (run in Python): the OSQP solver, other models, the
-plant's realism (``input_delay_s``, ``mismatch_*``, ``disturbance``: :class:`segway_sim.plant.Plant`). A
+every option a shipped scenario uses, and the plant's realism (``input_delay_s``, ``mismatch_*``,
+``disturbance``: :func:`fxts_kernels.segway.advance_true`, as :class:`segway_sim.plant.Plant` steps). Not
+covered (run in Python): the OSQP solver, other models. A
 step the controller answers specially (bad input, a non-finite QP answer, a relaxed QP) is answered in
 the kernel, as the controller's own kernel does; a step where a kernel raises (as Python would: an
 overflowing power, an infinite pitch) hands the period back to Python, which runs it step by step.
@@ -26,9 +27,8 @@ from typing import Any
 
 from fxts_controller.controller import ControllerSettings
 from fxts_kernels import jit, segway
-from segway_sim.settings import PlantSettings
 
-__all__ = ["available", "cache_dir", "compiled_advance", "supports", "supports_plant"]
+__all__ = ["available", "cache_dir", "compiled_advance", "compiled_advance_true", "supports"]
 
 cache_dir = jit.cache_dir
 
@@ -43,12 +43,11 @@ def supports(settings: ControllerSettings) -> bool:
     return settings.solver == "closed_form" and len(settings.barrier_weights) == 4
 
 
-def supports_plant(settings: PlantSettings) -> bool:
-    """Whether the compiled steps integrate this plant: the nominal one, none of its realism (an input
-    delay, a mismatch factor other than 1, a disturbance), which runs in Python (``segway_sim.plant``)."""
-    return not settings.realistic
-
-
 def compiled_advance() -> Callable[..., Any]:
     """The compiled :func:`fxts_kernels.segway.advance` (loaded from the cache or compiled on first use)."""
     return jit.compiled(segway.advance)
+
+
+def compiled_advance_true() -> Callable[..., Any]:
+    """The compiled :func:`fxts_kernels.segway.advance_true` (the plant's realism), as :func:`compiled_advance`."""
+    return jit.compiled(segway.advance_true)

@@ -203,17 +203,13 @@ LOOPS = {"auto": None, "compiled": True, "python": False}
 """``--loop`` choices: the ``compiled`` argument of :func:`fxts_analysis.closed_loop.run_closed_loop`."""
 
 
-def loop_choice(name: str, controllers: Sequence[Any], plants: Sequence[Any] = ()) -> bool | None:
-    """The ``compiled`` argument for ``--loop name``; ``compiled`` for a controller or a plant the compiled
-    steps do not cover (``fxts_analysis.compiled_loop.supports``, ``supports_plant``) raises :class:`EngineError`."""
-    from fxts_analysis.compiled_loop import supports, supports_plant  # noqa: PLC0415
+def loop_choice(name: str, controllers: Sequence[Any]) -> bool | None:
+    """The ``compiled`` argument for ``--loop name``; ``compiled`` for a controller the compiled steps do not
+    cover (``fxts_analysis.compiled_loop.supports``) raises :class:`EngineError`."""
+    from fxts_analysis.compiled_loop import supports  # noqa: PLC0415
 
     if name == "compiled" and not all(supports(c) for c in controllers):
         msg = "--loop compiled covers the closed-form QP only (not solver=osqp): use --loop auto or python"
-        raise EngineError(msg)
-    if name == "compiled" and not all(supports_plant(p) for p in plants):
-        msg = ("--loop compiled integrates the nominal plant only (not input_delay_s, mismatch_* or disturbance): "
-               "use --loop auto or python")
         raise EngineError(msg)
     return LOOPS[name]
 

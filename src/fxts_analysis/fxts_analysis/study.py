@@ -260,8 +260,7 @@ def main(argv: Sequence[str] | None = None, *, prog: str = "study") -> int:
         ap.error("--workers must be >= 1")
     try:
         study = load(args.file)
-        compiled = loop_choice(args.loop, [ls.controller for ls in study.settings.values()],
-                               [ls.plant for ls in study.settings.values()])
+        compiled = loop_choice(args.loop, [ls.controller for ls in study.settings.values()])
     except (StudyError, EngineError) as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2

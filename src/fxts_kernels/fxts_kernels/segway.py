@@ -6,7 +6,8 @@ barrier and its Lie derivatives (:func:`segway_lie`), the QP's coefficients for 
 (:func:`qp_coefficients`), the closed-form QP with its active-set walk (:func:`solve_closed_form`), the
 plan's moving reference inside a period (:func:`reference_flow`), one whole low-level control step
 (:func:`control_target`, :func:`control_moving`) and the steps between two plans of the single-process
-loop (:func:`advance`). Everything the plant and the controller compute at 10 kHz, nothing else.
+loop (:func:`advance`; :func:`advance_true` with the plant's realism). Everything the plant and the
+controller compute at 10 kHz, nothing else.
 
 Why one module, and why here (a package of its own, below both the plant and the controller):
 
@@ -57,7 +58,7 @@ if TYPE_CHECKING:  # annotations only: the kernels themselves never touch numpy'
 
 __all__ = [
     "BAD_INPUT", "EXPONENTIAL", "EXP_SAFE", "FALLBACK", "FXT", "LAW_SIZE", "NOMINAL_COEFFS", "NS_PER_S", "OFF",
-    "PLAUSIBLE_ABS", "RELAXED", "SOLVED", "advance", "clip", "control_law", "control_moving", "control_target",
+    "PLAUSIBLE_ABS", "RELAXED", "SOLVED", "advance", "advance_true", "clip", "control_law", "control_moving", "control_target",
     "dynamics", "dynamics_true", "flow_tables", "law", "plausible", "qp_coefficients", "reference_flow", "rk4_step",
     "rk4_step_true", "segway_lie", "solve_closed_form",
 ]
@@ -539,6 +540,61 @@ def advance(
         slacks[k] = slack
         stats[k] = status
         x = rk4_step(x, u, dt)
+        row = xs[k + 1]
+        row[0] = x[0]
+        row[1] = x[1]
+        row[2] = x[2]
+        row[3] = x[3]
+    return x
+
+
+@entry(f"({_X4}, int64, int64, {_X4}, {_X4}, float64, boolean, int64, int64, float64, float64, "
+       "float64[::1], complex128[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], "
+       "float64[::1], float64[::1], int64[::1], boolean, UniTuple(float64, 14), float64[:, ::1], float64[::1], "
+       "int64[::1], float64[::1])")
+def advance_true(
+    x: tuple[float, float, float, float], k0: int, k1: int, z_target: tuple[float, float, float, float],
+    z_reset: tuple[float, float, float, float], u_m: float, moving: bool, plan_ns: int, dt_ns: int, dt: float,
+    u_max: float, lw: npt.NDArray[np.float64], modal: npt.NDArray[np.complex128], real: npt.NDArray[np.float64],
+    xs: npt.NDArray[np.float64], us: npt.NDArray[np.float64], uls: npt.NDArray[np.float64],
+    hs: npt.NDArray[np.float64], slacks: npt.NDArray[np.float64], stats: npt.NDArray[np.int64],
+    true_model: bool, kc: tuple[float, ...], dist: npt.NDArray[np.float64], fifo: npt.NDArray[np.float64],
+    head: npt.NDArray[np.int64], applied: npt.NDArray[np.float64],
+) -> tuple[float, float, float, float]:
+    """:func:`advance` on the plant's realism (``segway_sim.plant.Plant``): the command of step ``k`` goes
+    into the input delay's ring ``fifo`` (its oldest entry at ``head[0]``, both updated in place; empty: no
+    delay) in place of the one that comes out, which is saturated, written to ``applied[k]`` and held over step ``k`` with the disturbance
+    ``dist[k]`` on the true model ``kc`` (``true_model`` false: the nominal :func:`rk4_step`)."""
+    d = len(fifo)
+    for k in range(k0, k1):
+        if moving:
+            t_s = (k * dt_ns - plan_ns) / NS_PER_S
+            u, u_l, _, h, slack, status = control_moving(x, z_reset, u_m, t_s, lw, modal, real)
+        else:
+            u, u_l, _, h, slack, status = control_target(x, z_target, u_m, lw)
+        u = min(u_max, max(-u_max, u))
+        us[k] = u
+        uls[k] = u_l
+        hs[k] = h
+        slacks[k] = slack
+        stats[k] = status
+        if d:
+            at = head[0]
+            ua = fifo[at]
+            fifo[at] = u
+            at += 1
+            head[0] = 0 if at == d else at
+        else:
+            ua = u
+        if ua > u_max:
+            ua = u_max
+        elif ua < -u_max:
+            ua = -u_max
+        applied[k] = ua
+        if true_model:
+            x = rk4_step_true(x, ua, dt, kc, dist[k, 0], dist[k, 1])
+        else:
+            x = rk4_step(x, ua, dt)
         row = xs[k + 1]
         row[0] = x[0]
         row[1] = x[1]

@@ -70,7 +70,7 @@ class SegwaySimNode(ManagedComponent):
         self.stream_subscription(VoltageCommand, topics.VOLTAGE, self._on_command, qos.STREAM_SUB_LATE,
                                  samples=True, while_inactive="keep")
         self.diag = diagnostics.Diagnostics(self, status=self._status)
-        self.diag.track(self._state_pub, self._clock_pub, self._boundary_pub, self._reposition_pub)
+        self.diag.track(self._state_pub, self._clock_pub, self._boundary_pub)  # segway/reposition: once it is used
         self.diag.counters.update(
             steps=0, rejected_nonfinite=0, rejected_wrong_step=0, saturated=0, stale_steps=0, lag_s=0.0,
             max_lag_s=0.0, missed_steps=0, missed_commands=0, finished=0, paused=0, repositions=0,
@@ -187,6 +187,9 @@ class SegwaySimNode(ManagedComponent):
         self._plant.reposition(x)
         self._x = self._plant.x
         self._moved = True
+        if not self._reposition_steps and self._reposition_pub.count == 0:
+            # Counted from the first move on: a run without one publishes no segway/reposition.
+            self.diag.track(self._reposition_pub)
         self._reposition_steps.append(self._k)
         counters = self.diag.counters
         counters["repositions"] = len(self._reposition_steps)

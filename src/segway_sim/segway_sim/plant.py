@@ -52,6 +52,11 @@ class Plant:
         self.reset()
 
     @property
+    def true_model(self) -> bool:
+        """Whether the plant integrates its true model (a mismatch factor other than 1, a disturbance)."""
+        return self._true_model
+
+    @property
     def realistic(self) -> bool:
         """Whether any knob is on (the plant is then not the controller's model exactly)."""
         return self._true_model or self.delay.steps > 0
@@ -63,6 +68,11 @@ class Plant:
         self.u_applied = 0.0
         self.saturated = False
         self.delay.reset()
+
+    def restore(self, x: State, k: int) -> None:
+        """State ``x`` at step ``k``, the commands in flight kept (a loop that stepped elsewhere hands back)."""
+        self.x = tuple(float(v) for v in x)  # type: ignore[assignment]
+        self.k = k
 
     def reposition(self, x: State) -> None:
         """Move to ``x`` at once (the step goes on); the commands in flight are dropped."""

@@ -80,6 +80,14 @@ class InputDelay:
         """Forget the commands in flight (the next ``steps`` pushes return 0 V)."""
         self._fifo = deque([0.0] * self.steps)
 
+    def values(self) -> list[float]:
+        """The commands in flight, the next one out first."""
+        return list(self._fifo)
+
+    def load(self, values: Sequence[float]) -> None:
+        """Set the commands in flight (as :meth:`values` gives them)."""
+        self._fifo = deque(float(v) for v in values)
+
     def push(self, u: float) -> float:
         fifo = self._fifo
         fifo.append(u)
@@ -127,6 +135,14 @@ class Disturbance:
                 self._block = block
             return self._draws[row]
         return (0.0, 0.0)
+
+    def table(self, steps: int) -> np.ndarray:
+        """The disturbance of steps ``0 .. steps-1``, shape (steps, 2) (for the compiled loop)."""
+        out = np.zeros((steps, 2))
+        if self.kind != "none":
+            for k in range(steps):
+                out[k] = self.at(k)
+        return out
 
     def describe(self) -> dict[str, Any]:
         """What the summary states about it."""
