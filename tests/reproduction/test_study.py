@@ -67,6 +67,8 @@ def test_a_grid_study_writes_its_table_and_figures(tmp_path: Path) -> None:
     ("cases: [{name: a, scenario: paper9}]\nsets: [{label: x}]\n", "unknown scenario 'paper9'"),
     ("cases: [{name: a, scenario: paper1}]\ngrid: {controler.mu: [1.5]}\n", "unknown key grid.controler.mu"),
     ("cases: [{name: a}]\nsets: [{label: x}]\n", "needs a scenario"),
+    ("cases: [{name: a, scenario: paper1}]\nsets: [{label: x, plant: {input_delay_s: 1.5e-4}}]\n",
+     "segway_sim.input_delay_s must be a whole number of steps"),
 ])
 def test_a_bad_study_file_is_one_line_and_exit_2(tmp_path: Path, text: str, expected: str) -> None:
     path = tmp_path / "bad.yaml"
