@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerStatus.msg"
   "msg/RecorderStatus.msg"
   "msg/StateCovariance.msg"
+  "srv/Reposition.srv"
   DEPENDENCIES std_msgs
 )
 

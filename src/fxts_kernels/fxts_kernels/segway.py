@@ -1,11 +1,13 @@
 """The numerical step of fxts, in one plain module that numba compiles as it is.
 
-What is here: the Segway's equations (:func:`dynamics`), one RK4 step (:func:`rk4_step`), the weighted
+What is here: the Segway's equations (:func:`dynamics`), one RK4 step (:func:`rk4_step`), the same with the
+plant's true coefficients and a disturbance (:func:`dynamics_true`, :func:`rk4_step_true`), the weighted
 barrier and its Lie derivatives (:func:`segway_lie`), the QP's coefficients for each mode
 (:func:`qp_coefficients`), the closed-form QP with its active-set walk (:func:`solve_closed_form`), the
 plan's moving reference inside a period (:func:`reference_flow`), one whole low-level control step
 (:func:`control_target`, :func:`control_moving`) and the steps between two plans of the single-process
-loop (:func:`advance`). Everything the plant and the controller compute at 10 kHz, nothing else.
+loop (:func:`advance`; :func:`advance_true` with the plant's realism). Everything the plant and the
+controller compute at 10 kHz, nothing else.
 
 Why one module, and why here (a package of its own, below both the plant and the controller):
 
@@ -55,10 +57,10 @@ if TYPE_CHECKING:  # annotations only: the kernels themselves never touch numpy'
     import numpy.typing as npt
 
 __all__ = [
-    "BAD_INPUT", "EXPONENTIAL", "EXP_SAFE", "FALLBACK", "FXT", "LAW_SIZE", "NS_PER_S", "OFF", "PLAUSIBLE_ABS", "RELAXED",
-    "SOLVED", "advance", "clip", "control_law", "control_moving", "control_target", "dynamics", "ekf_predict",
-    "flow_tables", "jacobian_terms", "law", "plausible", "qp_coefficients", "reference_flow", "rk4_jacobian",
-    "rk4_step", "segway_lie", "solve_closed_form",
+    "BAD_INPUT", "EXPONENTIAL", "EXP_SAFE", "FALLBACK", "FXT", "LAW_SIZE", "NOMINAL_COEFFS", "NS_PER_S", "OFF",
+    "PLAUSIBLE_ABS", "RELAXED", "SOLVED", "advance", "advance_true", "clip", "control_law", "control_moving",
+    "control_target", "dynamics", "dynamics_true", "ekf_predict", "flow_tables", "jacobian_terms", "law", "plausible",
+    "qp_coefficients", "reference_flow", "rk4_jacobian", "rk4_step", "rk4_step_true", "segway_lie", "solve_closed_form",
 ]
 
 # -- codes and bounds shared with the controller (fxts_controller.status and .controller_settings re-export them)
@@ -120,6 +122,53 @@ def rk4_step(x: tuple[float, float, float, float], u: float, dt: float) -> tuple
     k2 = dynamics(p + h2 * k1[0], v + h2 * k1[1], th + h2 * k1[2], om + h2 * k1[3], u)
     k3 = dynamics(p + h2 * k2[0], v + h2 * k2[1], th + h2 * k2[2], om + h2 * k2[3], u)
     k4 = dynamics(p + dt * k3[0], v + dt * k3[1], th + dt * k3[2], om + dt * k3[3], u)
+    s = dt / 6.0
+    return (
+        p + s * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+        v + s * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        th + s * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+        om + s * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+    )
+
+
+NOMINAL_COEFFS = (1.8, 11.5, 9.8, 10.9, 68.4, 1.2, _D1, 9.3, 58.8, 38.6, 234.5, 208.3, 1.0, _D2)
+"""The coefficients of :func:`dynamics` in the order :func:`dynamics_true` takes them: ``v'`` (u in the
+cos term, v in the cos term, gravity, u, v, omega^2, denominator) then ``omega'`` (u in the cos term, v in
+the cos term, u, v, gravity, omega^2, denominator)."""
+
+
+@kernel
+def dynamics_true(
+    p: float, v: float, theta: float, omega: float, u: float, kc: Sequence[float], dv: float, dom: float,
+) -> tuple[float, float, float, float]:
+    """:func:`dynamics` with its coefficients ``kc`` (:data:`NOMINAL_COEFFS` order) and the accelerations
+    ``dv`` (m/s^2) and ``dom`` (rad/s^2) added to ``v'`` and ``omega'``: the plant's true model.
+
+    Written operation for operation as :func:`dynamics`, so that with ``kc = NOMINAL_COEFFS`` and no
+    disturbance it returns the same bits (``x * 1.0`` is ``x``; ``x + 0.0`` is ``x`` but for ``-0.0``).
+    """
+    if abs(theta) == _INF:
+        raise ValueError("math domain error")
+    c = math.cos(theta)
+    s = math.sin(theta)
+    w2 = omega * omega
+    v_dot = (c * (-kc[0] * u + kc[1] * v + kc[2] * s) - kc[3] * u + kc[4] * v - kc[5] * w2 * s) / (c - kc[6])
+    omega_dot = ((kc[7] * u - kc[8] * v) * c + kc[9] * u - kc[10] * v - s * (kc[11] + kc[12] * w2 * c)) / (
+        c * c - kc[13])
+    return v, v_dot + dv, omega, omega_dot + dom
+
+
+@entry(f"({_X4}, float64, float64, UniTuple(float64, 14), float64, float64)")
+def rk4_step_true(
+    x: tuple[float, float, float, float], u: float, dt: float, kc: Sequence[float], dv: float, dom: float,
+) -> tuple[float, float, float, float]:
+    """:func:`rk4_step` on :func:`dynamics_true`: the disturbance ``(dv, dom)`` held over the step like ``u``."""
+    p, v, th, om = x
+    k1 = dynamics_true(p, v, th, om, u, kc, dv, dom)
+    h2 = 0.5 * dt
+    k2 = dynamics_true(p + h2 * k1[0], v + h2 * k1[1], th + h2 * k1[2], om + h2 * k1[3], u, kc, dv, dom)
+    k3 = dynamics_true(p + h2 * k2[0], v + h2 * k2[1], th + h2 * k2[2], om + h2 * k2[3], u, kc, dv, dom)
+    k4 = dynamics_true(p + dt * k3[0], v + dt * k3[1], th + dt * k3[2], om + dt * k3[3], u, kc, dv, dom)
     s = dt / 6.0
     return (
         p + s * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
@@ -491,6 +540,61 @@ def advance(
         slacks[k] = slack
         stats[k] = status
         x = rk4_step(x, u, dt)
+        row = xs[k + 1]
+        row[0] = x[0]
+        row[1] = x[1]
+        row[2] = x[2]
+        row[3] = x[3]
+    return x
+
+
+@entry(f"({_X4}, int64, int64, {_X4}, {_X4}, float64, boolean, int64, int64, float64, float64, "
+       "float64[::1], complex128[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], "
+       "float64[::1], float64[::1], int64[::1], boolean, UniTuple(float64, 14), float64[:, ::1], float64[::1], "
+       "int64[::1], float64[::1])")
+def advance_true(
+    x: tuple[float, float, float, float], k0: int, k1: int, z_target: tuple[float, float, float, float],
+    z_reset: tuple[float, float, float, float], u_m: float, moving: bool, plan_ns: int, dt_ns: int, dt: float,
+    u_max: float, lw: npt.NDArray[np.float64], modal: npt.NDArray[np.complex128], real: npt.NDArray[np.float64],
+    xs: npt.NDArray[np.float64], us: npt.NDArray[np.float64], uls: npt.NDArray[np.float64],
+    hs: npt.NDArray[np.float64], slacks: npt.NDArray[np.float64], stats: npt.NDArray[np.int64],
+    true_model: bool, kc: tuple[float, ...], dist: npt.NDArray[np.float64], fifo: npt.NDArray[np.float64],
+    head: npt.NDArray[np.int64], applied: npt.NDArray[np.float64],
+) -> tuple[float, float, float, float]:
+    """:func:`advance` on the plant's realism (``segway_sim.plant.Plant``): the command of step ``k`` goes
+    into the input delay's ring ``fifo`` (its oldest entry at ``head[0]``, both updated in place; empty: no
+    delay) in place of the one that comes out, which is saturated, written to ``applied[k]`` and held over step ``k`` with the disturbance
+    ``dist[k]`` on the true model ``kc`` (``true_model`` false: the nominal :func:`rk4_step`)."""
+    d = len(fifo)
+    for k in range(k0, k1):
+        if moving:
+            t_s = (k * dt_ns - plan_ns) / NS_PER_S
+            u, u_l, _, h, slack, status = control_moving(x, z_reset, u_m, t_s, lw, modal, real)
+        else:
+            u, u_l, _, h, slack, status = control_target(x, z_target, u_m, lw)
+        u = min(u_max, max(-u_max, u))
+        us[k] = u
+        uls[k] = u_l
+        hs[k] = h
+        slacks[k] = slack
+        stats[k] = status
+        if d:
+            at = head[0]
+            ua = fifo[at]
+            fifo[at] = u
+            at += 1
+            head[0] = 0 if at == d else at
+        else:
+            ua = u
+        if ua > u_max:
+            ua = u_max
+        elif ua < -u_max:
+            ua = -u_max
+        applied[k] = ua
+        if true_model:
+            x = rk4_step_true(x, ua, dt, kc, dist[k, 0], dist[k, 1])
+        else:
+            x = rk4_step(x, ua, dt)
         row = xs[k + 1]
         row[0] = x[0]
         row[1] = x[1]
