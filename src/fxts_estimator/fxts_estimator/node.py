@@ -41,6 +41,8 @@ from fxts_ros.timebase import ns_from_stamp
 
 _new = tuple.__new__
 _NS = 1_000_000_000
+HELD_CHECK_S = 0.005
+"""How often held output looks for its readers again (as the plant's start gate does)."""
 
 
 class EstimatorNode(Component):
@@ -87,7 +89,10 @@ class EstimatorNode(Component):
 
     # -- work ---------------------------------------------------------------------------------
     def poll(self, now: float) -> float:
-        del now
+        if self._held and not self._release():
+            # What it computed waits for its readers: look again soon (nothing else would wake it in
+            # lockstep, where the plant waits for the answer to the estimate held here).
+            return now + HELD_CHECK_S
         ticks = self._ticks
         while ticks:
             tick = ticks[0]
@@ -140,17 +145,24 @@ class EstimatorNode(Component):
             self._send(self._cov_pub, cov, False)
 
     def _send(self, outlet: Outlet, item: object, sample: bool) -> None:
-        held = self._held
-        if held is not None:
-            held.append((outlet, item, sample))
-            pubs = (self._est_pub, self._boundary_pub, self._cov_pub)
-            if any(pub.subscriber_count() < n for pub, n in zip(pubs, self._readers, strict=True)):
-                return
-            self._held = None
-            for out, it, is_sample in held:
-                _publish(out, it, is_sample)
+        if self._held is not None:
+            self._held.append((outlet, item, sample))
+            self._release()
             return
         _publish(outlet, item, sample)
+
+    def _release(self) -> bool:
+        """Publish what is held once every stream has the readers the graph names; whether it did."""
+        held = self._held
+        if held is None:
+            return True
+        pubs = (self._est_pub, self._boundary_pub, self._cov_pub)
+        if any(pub.subscriber_count() < n for pub, n in zip(pubs, self._readers, strict=True)):
+            return False
+        self._held = None
+        for out, it, is_sample in held:
+            _publish(out, it, is_sample)
+        return True
 
 
 def _publish(outlet: Outlet, item: object, sample: bool) -> None:

@@ -33,6 +33,8 @@ from segway_sim.sensor_parameters import PARAMS, settings_from
 IMU, JOINT_STATES = topics.IMU, topics.JOINT_STATES
 WHEELS = ["left_wheel_joint", "right_wheel_joint"]
 _NS = 1_000_000_000
+HELD_CHECK_S = 0.005
+"""How often held readings look for their readers again (as the plant's start gate does)."""
 
 
 class SensorNode(Component):
@@ -64,10 +66,13 @@ class SensorNode(Component):
             self._pending.append(state)
 
     def poll(self, now: float) -> float:
-        del now
         pending, self._pending = self._pending, []
         for state in pending:
             self._send(self._messages(state))
+        if self._held and not self._release():
+            # Held readings wait for their readers: look again soon (in lockstep nothing else comes
+            # until the estimate they make is answered).
+            return now + HELD_CHECK_S
         return math.inf
 
     def _messages(self, state: StateSample) -> tuple[Imu, JointState]:
@@ -91,19 +96,26 @@ class SensorNode(Component):
         return imu, joints
 
     def _send(self, pair: tuple[Imu, JointState]) -> None:
-        held = self._held
-        if held is not None:
-            held.append(pair)
-            if (self._imu_pub.subscriber_count() < self._readers[0]
-                    or self._joint_pub.subscriber_count() < self._readers[1]):
-                return
-            self._held = None
-            for imu, joints in held:
-                self._imu_pub.publish(imu)
-                self._joint_pub.publish(joints)
+        if self._held is not None:
+            self._held.append(pair)
+            self._release()
             return
         self._imu_pub.publish(pair[0])
         self._joint_pub.publish(pair[1])
+
+    def _release(self) -> bool:
+        """Publish the held readings once both topics have the readers the graph names; whether it did."""
+        held = self._held
+        if held is None:
+            return True
+        if (self._imu_pub.subscriber_count() < self._readers[0]
+                or self._joint_pub.subscriber_count() < self._readers[1]):
+            return False
+        self._held = None
+        for imu, joints in held:
+            self._imu_pub.publish(imu)
+            self._joint_pub.publish(joints)
+        return True
 
 
 def main(args: list[str] | None = None) -> int:
