@@ -77,3 +77,14 @@ def test_matching_takes_the_sensors_layout_and_variances() -> None:
 def test_bad_values_are_refused_with_the_parameter_named(field: str, value: object, words: str) -> None:
     with pytest.raises(ValueError, match=f"fxts_estimator.*{words}"):
         EkfSettings(**{field: value}).validate()  # type: ignore[arg-type]
+
+
+def test_reading_the_estimators_settings_does_not_load_numba() -> None:
+    """The launcher checks every scenario against the estimator's settings: that must not cost it
+    numba's import and the kernels' load (about a second), which only a filter pays."""
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    code = "import sys, fxts_estimator.parameters, fxts_analysis.scenarios; print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.strip() == "False", out.stdout + out.stderr

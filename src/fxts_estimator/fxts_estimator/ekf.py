@@ -134,13 +134,9 @@ class EkfSettings:
 def rk4_jacobian(x: Sequence[float], u: float, dt: float) -> tuple[State, FloatArray]:
     """The plant's RK4 step from ``x`` with ``u`` held over ``dt`` and its exact Jacobian ``dx'/dx``
     (:func:`fxts_kernels.segway.rk4_jacobian`; the step equals :func:`fxts_kernels.segway.rk4_step` bit for bit)."""
-    nxt, rows = _RK4_JACOBIAN((float(x[0]), float(x[1]), float(x[2]), float(x[3])), float(u), float(dt))
+    step = jit.compiled(segway.rk4_jacobian)
+    nxt, rows = step((float(x[0]), float(x[1]), float(x[2]), float(x[3])), float(u), float(dt))
     return nxt, np.array(rows)
-
-
-_RK4_JACOBIAN = jit.compiled(segway.rk4_jacobian)
-_PREDICT = jit.compiled(segway.ekf_predict)
-"""The prediction, compiled where numba is (:mod:`fxts_kernels.jit`): one call a plant step."""
 
 
 class Ekf:
@@ -152,6 +148,9 @@ class Ekf:
         self.r = np.diag(np.square(settings.measurement_std()))
         self.q = np.diag(np.square(settings.process_noise)) * settings.dt
         self._q_diag = np.ascontiguousarray(np.diag(self.q))
+        # The prediction, compiled where numba is (fxts_kernels.jit): asked for here, not at import, so
+        # that reading this module's settings (a scenario's check, the launcher) never loads numba.
+        self._predict = jit.compiled(segway.ekf_predict)
         self.reset()
 
     def reset(self) -> None:
@@ -164,7 +163,7 @@ class Ekf:
         """One plant step with the command ``u`` (saturated as the plant saturates it): the state, and
         ``P = F P F^T + Q`` in place (:func:`fxts_kernels.segway.ekf_predict`)."""
         s = self.settings
-        self.x = _PREDICT(self.x, self.p, float(u), s.dt, s.u_max, self._q_diag)
+        self.x = self._predict(self.x, self.p, float(u), s.dt, s.u_max, self._q_diag)
         return self.x
 
     def update(self, y: Sequence[float]) -> State:
