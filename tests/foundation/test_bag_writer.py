@@ -190,3 +190,26 @@ def test_a_killed_writer_is_repaired_up_to_what_zstd_had_compressed(tmp_path: Pa
     if chunk > (1 << 20):
         assert result.open_chunk_messages > 0  # the open chunk's compressed part was recovered
     assert os.path.getsize(fixed) > 0
+
+
+def test_a_bag_cut_anywhere_is_not_finalised_and_never_raises(tmp_path: Path) -> None:
+    """Wherever a file is cut, ``is_finalised`` answers False (``replay`` and ``repair`` point at
+    repair). A cut that left the bytes of a footer whose summary offset points at a record running
+    past the end raised ``struct.error`` from the mcap reader: ``repair`` of a truncated bag crashed."""
+    from mcap.writer import Writer  # noqa: PLC0415
+
+    whole = tmp_path / "whole.mcap"
+    with open(whole, "wb") as f:
+        w = Writer(f, chunk_size=512)
+        w.start(profile="ros2", library="test")
+        schema = w.register_schema("std_msgs/msg/Float64", "ros2msg", b"float64 data")
+        channel = w.register_channel("/x", "cdr", schema)
+        for k in range(200):
+            w.add_message(channel, log_time=k, publish_time=k, data=b"\x00\x01\x00\x00" + k.to_bytes(8, "little"))
+        w.finish()
+    data = whole.read_bytes()
+    assert is_finalised(whole)
+    cut = tmp_path / "cut.mcap"
+    for n in range(len(data)):
+        cut.write_bytes(data[:n])
+        assert not is_finalised(cut), n

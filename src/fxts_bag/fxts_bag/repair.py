@@ -67,7 +67,9 @@ def is_finalised(path: str | os.PathLike[str]) -> bool:
     try:
         with open(path, "rb") as f:
             summary = make_reader(f).get_summary()
-    except (McapError, OSError, ValueError, EOFError, KeyError):
+    except Exception:  # noqa: BLE001 - a cut file raises any of several mcap and struct errors
+        # (McapError, EOFError, KeyError, and struct.error where the cut leaves the bytes of a
+        # "footer" whose summary offset points at a record that runs past the end)
         return False
     return summary is not None and summary.statistics is not None
 
