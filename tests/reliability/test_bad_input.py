@@ -116,28 +116,34 @@ def test_outside_publisher_never_causes_a_bad_command_and_is_counted(injected_ru
     b = s["bad_input"]
     assert b["bad_commands_published"] == 0 and b["controller_output_guard"] == 0
     # Under load the injector can lag so far behind that its last triggers reach the graph after
-    # the controller stopped. What reached it before is what the recorder received before the
-    # controller's final diagnostics; of that, at most one trigger's worth (4 states, 4
-    # references, sent in one burst) can have been still queued when it stopped, never more.
+    # the controller stopped, and DDS delivers to each reader on its own: isolated, the recorder
+    # can have a burst seconds before the controller does (24 injected states reached the recorder
+    # before the controller's final diagnostics, 16 were counted by it, once at load 4). What the
+    # recorder had a second before the controller's end had reached the controller too, but for
+    # one trigger's worth (4 states, 4 references, sent in one burst) still queued.
     t_final = max(lt for _topic, lt, m in bag_messages(bag, ["/diagnostics"])
                   if any(st.name == "/fxts_controller" and any(kv.key == "final" for kv in st.values)
                          for st in m.status))
-    before = {topic: sum(m.header.frame_id == "injector" and lt < t_final
-                         for _t, lt, m in bag_messages(bag, [topic]))
-              for topic in ("/segway/state", "/fxts/reference")}
+
+    def injected_before(t_ns: int) -> dict[str, int]:
+        return {topic: sum(m.header.frame_id == "injector" and lt < t_ns for _t, lt, m in bag_messages(bag, [topic]))
+                for topic in ("/segway/state", "/fxts/reference")}
+
+    before, settled = injected_before(t_final), injected_before(t_final - 1_000_000_000)
     assert before["/segway/state"] > 0 and before["/fxts/reference"] > 0, before
-    assert before["/segway/state"] - 4 <= b["controller_ignored_states"] <= sent["states"]
-    assert before["/fxts/reference"] - 4 <= b["controller_rejected_references"] <= sent["references"]
+    assert settled["/segway/state"] - 4 <= b["controller_ignored_states"] <= sent["states"]
+    assert settled["/fxts/reference"] - 4 <= b["controller_rejected_references"] <= sent["references"]
     # 5 commands per trigger (2 non-finite, 3 wrong step), each rejected when the plant reads it.
-    # What reached the plant before it stopped is what the recorder received before the plant's
-    # final diagnostics, less at most one trigger still queued (the same argument as above).
+    # What reached the plant a second before it stopped is what the recorder had received by then,
+    # less at most one trigger still queued (the same argument as above).
     t_plant = max(lt for _topic, lt, m in bag_messages(bag, ["/diagnostics"])
                   if any(st.name == "/segway_sim" and any(kv.key == "final" for kv in st.values) for st in m.status))
-    cmds_before = [m.u for _t, lt, m in bag_messages(bag, ["/segway/voltage"])
-                   if m.header.frame_id == "injector" and lt < t_plant]
+    injected = [(lt, m.u) for _t, lt, m in bag_messages(bag, ["/segway/voltage"]) if m.header.frame_id == "injector"]
+    assert any(lt < t_plant and not math.isfinite(u) for lt, u in injected), injected
+    assert any(lt < t_plant and math.isfinite(u) for lt, u in injected), injected
+    cmds_before = [u for lt, u in injected if lt < t_plant - 1_000_000_000]
     nonfinite = sum(not math.isfinite(u) for u in cmds_before)
     wrong_step = len(cmds_before) - nonfinite
-    assert nonfinite > 0 and wrong_step > 0, cmds_before
     n = sent["commands"] // 5
     assert nonfinite - 2 <= b["plant_rejected_nonfinite"] <= 2 * n
     assert wrong_step - 3 <= b["plant_rejected_wrong_step"] <= 3 * n

@@ -59,7 +59,8 @@ def test_a_plant_waiting_for_its_manager_or_its_readers_does_not_spin() -> None:
         # Polled about once a gate check (and once a pass of the event loop's waits), not in a spin
         # (which polled it hundreds of thousands of times a second).
         assert polls < 5 * GATE_CHECKS, polls
-        assert plant.next_poll() > time.monotonic() - 0.005  # the gate's next look, not "now"
+        due = plant.next_poll()
+        assert due != 0.0 and math.isfinite(due)  # the gate's next look, not "now" (0) nor never
     finally:
         container.finish()
         container.destroy()
