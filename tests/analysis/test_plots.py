@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 from pathlib import Path
 
@@ -258,6 +259,18 @@ def test_a_bad_figure_workers_setting_is_named(monkeypatch: pytest.MonkeyPatch, 
     monkeypatch.setenv(figure_pool.ENV, value)
     with pytest.raises(ValueError, match=f"{figure_pool.ENV} must be a whole number >= 1, got '{value}'"):
         figure_pool.default_workers()
+
+
+def test_a_bad_figure_workers_setting_is_refused_before_a_run_starts(tmp_path: Path) -> None:
+    """Not after the run, where the figures' failure cost the run its summary."""
+    env = {**os.environ, figure_pool.ENV: "abc"}
+    line = f"{figure_pool.ENV} must be a whole number >= 1, got 'abc'\n"
+    cp = subprocess.run([PY, str(LAUNCH), "run", "--scenario", "paper1", "--out", str(tmp_path / "r")], cwd=ROOT,
+                        env=env, capture_output=True, text=True, timeout=120)
+    assert cp.returncode == 2 and cp.stderr == f"launch.py: {line}" and not (tmp_path / "r").exists(), cp.stderr
+    cp = subprocess.run([PY, str(LAUNCH), "report", str(tmp_path)], cwd=ROOT, env=env, capture_output=True,
+                        text=True, timeout=120)
+    assert cp.returncode == 2 and cp.stderr == f"launch.py report: {line}", cp.stderr
 
 
 @pytest.mark.parametrize(("theta_at_20", "verdict"), [(None, "periodically safe"), (0.2, "NOT periodically safe")])

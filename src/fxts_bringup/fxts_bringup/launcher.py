@@ -138,6 +138,10 @@ def _prepare(opts: Options) -> Plan:
     if opts.timeout_s is not None and not (math.isfinite(opts.timeout_s) and opts.timeout_s > 0):
         msg = f"--timeout must be a positive number of seconds of wall time, got {opts.timeout_s:g}"
         raise ValueError(msg)
+    if opts.plots:  # a bad FXTS_FIGURE_WORKERS is refused now, not after the run (where it cost the summary)
+        from fxts_analysis.figure_pool import default_workers  # noqa: PLC0415
+
+        default_workers()
     if opts.foxglove is not None:
         check_port(opts.foxglove)  # BridgeError (a ValueError): a busy port stops nothing that ran
         if not (math.isfinite(opts.foxglove_max_hz) and opts.foxglove_max_hz >= 0):

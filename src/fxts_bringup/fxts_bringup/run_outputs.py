@@ -164,6 +164,12 @@ def remake_report(run_dir: Path) -> int:
 
     if not run_dir.is_dir():
         return refuse(f"{run_dir} is not a directory (give the --out DIR of a run)")
+    from fxts_analysis.figure_pool import default_workers  # noqa: PLC0415
+
+    try:
+        default_workers()
+    except ValueError as exc:
+        return refuse(str(exc))
     bag, params = run_dir / "run.mcap", run_dir / "params.yaml"
     for need in (bag, params):
         if not need.is_file():
