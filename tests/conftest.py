@@ -13,8 +13,21 @@ from fxts_ros.domain import discovery_env, reserve_domain_id
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# The test process's own rclpy contexts (the in-process tests) discover on this machine only, as
+# every run does; rcl reads this at each init.
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_LOCALHOST_ONLY", None)
+
 
 from fxts_ros.workspace import ament_env, node_executable  # noqa: E402,F401  (re-exported for tests)
+
+
+@pytest.fixture
+def ros_domain() -> Iterator[int]:
+    """A ROS domain id held for this test (for an rclpy context in the test's own process): no
+    other test, worker or run takes it while the test runs."""
+    with reserve_domain_id() as domain_id:
+        yield domain_id
 
 
 @pytest.fixture

@@ -17,9 +17,9 @@ from fxts_ros.samples import FRAME_ID, StateSample
 
 
 @pytest.fixture
-def node():  # noqa: ANN201
+def node(ros_domain: int):  # noqa: ANN201
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=231)
+    rclpy.init(context=ctx, domain_id=ros_domain)
     n = rclpy.create_node("bus_test", context=ctx)
     yield n
     n.destroy_node()

@@ -25,13 +25,10 @@ from fxts_ros.container import Container
 from fxts_ros.process import loop_for
 from fxts_ros.stop import StopSignals
 
-DOMAIN = 229
-
-
 @pytest.fixture
-def composed():  # noqa: ANN201
+def composed(ros_domain: int):  # noqa: ANN201
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN)
+    rclpy.init(context=ctx, domain_id=ros_domain)
     container = Container(context=ctx)
     ctl = container.add(ControllerNode)
     planner = container.add(PlannerNode)
@@ -49,9 +46,9 @@ def composed():  # noqa: ANN201
 
 
 @pytest.fixture
-def client():  # noqa: ANN201
+def client(ros_domain: int):  # noqa: ANN201
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN)
+    rclpy.init(context=ctx, domain_id=ros_domain)
     node = rclpy.create_node("outside_client", context=ctx)
     executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)

@@ -42,9 +42,9 @@ def _drive(container: Container, until, max_rounds: int = 200_000) -> None:  # n
     raise AssertionError("the run did not get there")
 
 
-def test_a_deactivated_plant_holds_and_resumes_the_same_trajectory() -> None:
+def test_a_deactivated_plant_holds_and_resumes_the_same_trajectory(ros_domain: int) -> None:
     ctx = Context()
-    rclpy.init(args=["--ros-args", "-p", f"segway_sim:duration_s:={DURATION_S}"], context=ctx, domain_id=228)
+    rclpy.init(args=["--ros-args", "-p", f"segway_sim:duration_s:={DURATION_S}"], context=ctx, domain_id=ros_domain)
     container = Container(context=ctx)
     try:
         plant = container.add(SegwaySimNode)

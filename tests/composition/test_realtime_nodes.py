@@ -57,10 +57,10 @@ class ScriptedPlant(Component):
 
 
 @pytest.fixture
-def hosted(request):  # noqa: ANN201
+def hosted(request, ros_domain: int):  # noqa: ANN201
     """``(container, plant, node)``: the node class in ``request.param`` hosted in realtime."""
     ctx = Context()
-    rclpy.init(args=["--ros-args", "-p", "lockstep:=false"], context=ctx, domain_id=230)
+    rclpy.init(args=["--ros-args", "-p", "lockstep:=false"], context=ctx, domain_id=ros_domain)
     container = Container(context=ctx)
     plant = container.add(ScriptedPlant)
     node = container.add(request.param)

@@ -15,7 +15,6 @@ import time
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
-from rel_support import free_domain_id
 
 from fxts_ros.container import Container
 from fxts_ros.process import loop_for
@@ -27,9 +26,9 @@ GATE_CHECKS = WATCHED_S / 0.005
 """How often the start gate looks at its readers in that time (every 5 ms)."""
 
 
-def test_a_plant_waiting_for_its_manager_or_its_readers_does_not_spin() -> None:
+def test_a_plant_waiting_for_its_manager_or_its_readers_does_not_spin(ros_domain: int) -> None:
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=free_domain_id())
+    rclpy.init(context=ctx, domain_id=ros_domain)
     container = Container(context=ctx)
     try:
         plant = container.add(SegwaySimNode)

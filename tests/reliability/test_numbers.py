@@ -117,12 +117,12 @@ def test_the_launcher_refuses_a_non_finite_value_in_one_line() -> None:
 
 
 @pytest.fixture
-def ros_node():
+def ros_node(ros_domain: int):
     """A fresh rclpy context; ``make(name, *ros_args)`` creates a node with those arguments."""
     import rclpy
 
     ctx = rclpy.Context()
-    rclpy.init(context=ctx)
+    rclpy.init(context=ctx, domain_id=ros_domain)
     nodes = []
 
     def make(name: str, *ros_args: str):

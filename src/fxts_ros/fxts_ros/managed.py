@@ -66,6 +66,7 @@ class ManagedComponent(LifecycleNodeMixin, Component):
     def __init__(self, name: str, *, host: Any, **kwargs: Any) -> None:
         Component.__init__(self, name, host=host, **kwargs)
         LifecycleNodeMixin.__init__(self, enable_communication_interface=True)
+        self._destroyed = False
         self.is_active = False
         """True in the active state (read on every message: a plain attribute)."""
         self._configured = False
@@ -101,6 +102,18 @@ class ManagedComponent(LifecycleNodeMixin, Component):
 
         service.callback = change_state
 
+    def destroy_node(self) -> None:
+        """Destroy the node and its lifecycle state machine.
+
+        rclpy's lifecycle mixin leaves the state machine (which holds the node's handle) to the
+        garbage collector: while this object lives, the node, its participant and its lifecycle
+        services stay on the domain after the context's shutdown, and a later run on the same
+        domain id in this process sends its transitions to that ghost (seen: three nodes that
+        'did not answer configure'). Destroyed here, the node is gone with the call."""
+        super().destroy_node()
+        self._state_machine.destroy_when_not_in_use()
+        self._destroyed = True
+
     def declare_table(self, table: Sequence[Param], settings_from: Callable[[dict[str, Any]], object],
                       apply: Callable[[Any], None]) -> dict[str, Any]:
         """Declare the node's parameters (see :mod:`fxts_ros.params`); return their values.
@@ -121,7 +134,10 @@ class ManagedComponent(LifecycleNodeMixin, Component):
     # -- state ---------------------------------------------------------------------------------
     @property
     def lifecycle_state(self) -> str:
-        """``unconfigured``, ``inactive``, ``active`` or ``finalized`` (or a transition state)."""
+        """``unconfigured``, ``inactive``, ``active`` or ``finalized`` (or a transition state);
+        ``destroyed`` once :meth:`destroy_node` ran (the state machine is gone with it)."""
+        if self._destroyed:
+            return "destroyed"
         return str(self._state_machine.current_state[1])
 
     @property
