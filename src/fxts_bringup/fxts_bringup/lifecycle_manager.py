@@ -6,6 +6,17 @@ them through the graph's sequence (:mod:`fxts_ros.lifecycle_sequence`, the one t
 for the nodes it hosts: configure all, activate wave by wave, the plant last, so that its first
 state finds everyone acting on it). The nodes may live in any process of the run, or on another
 host of its domain: the manager only sees services.
+
+An answer can be lost. Fast DDS sends a service's response only once the server has discovered
+the client's response reader, and waits for that at most 100 ms (less when it does not yet know
+the client's request writer: then it takes the client for gone, and drops the answer without a
+word); a client's ``service_is_ready`` only says that its requests will arrive. With a whole
+graph discovering itself at once on a loaded machine, a node can configure and its answer never
+come ("failed to send response ... client will not receive response", as nav2's lifecycle manager
+meets it at start-up). The manager therefore does not wait on one answer: a question that changes nothing
+(``get_state``, ``get_parameters``) is asked again every ``ASK_AGAIN_S`` until one answer comes,
+and a transition that has not answered is looked at with ``get_state``: the node is in the
+transition's goal state only if the transition succeeded (a failed one goes back).
 """
 
 from __future__ import annotations
@@ -35,8 +46,13 @@ TRANSITION_TIMEOUT_S = 30.0
 """A transition answers in well under a second, but a realtime planner's configure starts its
 solver's process (seconds on a loaded machine); this bounds a node that is stuck."""
 
+ASK_AGAIN_S = 1.0
+"""How long the manager waits for an answer before it asks again (see the module docstring)."""
+
 _TRANSITIONS = {"configure": Transition.TRANSITION_CONFIGURE, "activate": Transition.TRANSITION_ACTIVATE,
                 "deactivate": Transition.TRANSITION_DEACTIVATE, "cleanup": Transition.TRANSITION_CLEANUP}
+_GOALS = {"configure": "inactive", "activate": "active", "deactivate": "inactive", "cleanup": "unconfigured"}
+"""The state a node is in after each transition, and only when it succeeded."""
 
 
 class LifecycleError(RuntimeError):
@@ -99,28 +115,70 @@ class LifecycleManager:
 
     def state(self, node: str) -> str:
         """The node's current state label (``unconfigured``, ``inactive``, ``active``, ...)."""
-        future = self._clients(node)[0].call_async(GetState.Request())  # type: ignore[attr-defined]
-        return str(self._answers({node: future}, "get_state")[node].current_state.label)
+        get = self._clients(node)[0]
+        answer = self._answers({node: lambda: get.call_async(GetState.Request())}, "get_state")  # type: ignore[attr-defined]
+        return str(answer[node].current_state.label)
 
     def change(self, nodes: Sequence[str], transition: str) -> list[str]:
         """Ask every node of ``nodes`` for ``transition`` at once; the nodes that refused it."""
         request = ChangeState.Request()
         request.transition.id = _TRANSITIONS[transition]
         futures = {n: self._clients(n)[1].call_async(request) for n in nodes}  # type: ignore[attr-defined]
-        return [n for n, answer in self._answers(futures, transition).items() if not answer.success]
+        return [n for n, ok in self._transitions(futures, transition).items() if not ok]
 
-    def _answers(self, futures: Mapping[str, Any], what: str = "") -> dict[str, Any]:
-        """``{name: answer}`` of ``futures`` (one request each), all within ``TRANSITION_TIMEOUT_S``;
-        LifecycleError names those that did not answer ``what`` in time."""
+    def _transitions(self, futures: Mapping[str, Any], transition: str) -> dict[str, bool]:
+        """``{name: success}`` of the transition requests ``futures``: each node's answer, or, where
+        none came within ``ASK_AGAIN_S``, its state seen in the transition's goal (asked again
+        every ``ASK_AGAIN_S``); LifecycleError names the nodes with neither in time."""
+        goal = _GOALS[transition]
+        done: dict[str, bool] = {}
+        looks: dict[str, Any] = {}
         deadline = time.monotonic() + TRANSITION_TIMEOUT_S
-        while not all(f.done() for f in futures.values()) and time.monotonic() < deadline:
+        look_at = time.monotonic() + ASK_AGAIN_S
+        while True:
+            for n, f in futures.items():
+                if n not in done and f.done():
+                    done[n] = bool(f.result().success)
+            for n, f in looks.items():
+                if n not in done and f.done() and f.result().current_state.label == goal:
+                    done[n] = True
+            late = [n for n in futures if n not in done]
+            if not late:
+                return done
+            now = time.monotonic()
+            if now > deadline:
+                msg = f"{', '.join(late)} did not answer {transition} within {TRANSITION_TIMEOUT_S:g} s"
+                raise LifecycleError(msg)
+            if now >= look_at:
+                looks.update({n: self._clients(n)[0].call_async(GetState.Request()) for n in late})  # type: ignore[attr-defined]
+                look_at = now + ASK_AGAIN_S
             self._executor.spin_once(timeout_sec=0.02)
-        late = [n for n, f in futures.items() if not f.done()]
-        if late:
-            asked = f" {what}" if what else ""
-            msg = f"{', '.join(late)} did not answer{asked} within {TRANSITION_TIMEOUT_S:g} s"
-            raise LifecycleError(msg)
-        return {n: f.result() for n, f in futures.items()}
+
+    def _answers(self, asks: Mapping[str, Callable[[], Any]], what: str) -> dict[str, Any]:
+        """``{name: answer}``: each ask (a call that changes nothing, returning a future) made, and
+        made again every ``ASK_AGAIN_S`` until one of its answers comes, all within
+        ``TRANSITION_TIMEOUT_S``; LifecycleError names those that did not answer ``what`` in time."""
+        pending = {n: [ask()] for n, ask in asks.items()}
+        answers: dict[str, Any] = {}
+        deadline = time.monotonic() + TRANSITION_TIMEOUT_S
+        ask_at = time.monotonic() + ASK_AGAIN_S
+        while True:
+            for n, futures in pending.items():
+                first = next((f for f in futures if f.done()), None) if n not in answers else None
+                if first is not None:
+                    answers[n] = first.result()
+            late = [n for n in pending if n not in answers]
+            if not late:
+                return answers
+            now = time.monotonic()
+            if now > deadline:
+                msg = f"{', '.join(late)} did not answer {what} within {TRANSITION_TIMEOUT_S:g} s"
+                raise LifecycleError(msg)
+            if now >= ask_at:
+                for n in late:
+                    pending[n].append(asks[n]())
+                ask_at = now + ASK_AGAIN_S
+            self._executor.spin_once(timeout_sec=0.02)
 
     def set_parameters(self, node: str, values: Mapping[str, Any]) -> list[str]:
         """Set ``values`` on ``node`` (unconfigured: its configure validates them); the problems,
@@ -140,12 +198,13 @@ class LifecycleManager:
         return [f"{node}.{p.name}: {r.reason}" for p, r in zip(params, result.results, strict=True) if not r.successful]
 
     def _call(self, srv_type: Any, name: str, request: Any) -> Any:
+        """The answer of ``name`` to ``request``: a question, or a setting asked again unchanged."""
         client = self._node.create_client(srv_type, name)
         try:
             if not client.wait_for_service(timeout_sec=TRANSITION_TIMEOUT_S):
                 msg = f"{name} is not offered"
                 raise LifecycleError(msg)
-            return self._answers({name: client.call_async(request)})[name]
+            return self._answers({name: lambda: client.call_async(request)}, name)[name]
         finally:
             self._node.destroy_client(client)
 
