@@ -38,6 +38,7 @@ def _machine() -> dict:
 def main() -> int:
     from bench import (  # noqa: PLC0415
         bench_graph, bench_kernels, bench_live, bench_mpc, bench_qp, bench_recorder, bench_sim, bench_sweep,
+        bench_tools,
     )
 
     t0 = time.monotonic()
@@ -58,6 +59,7 @@ def main() -> int:
         ("demo", "the demo's command (paper1, 5 s, plots)", bench_graph.demo),
         ("live", "the live view (--foxglove): per message, and the composed loop with and without it and a "
                  "client, 3 interleaved repeats", bench_live.run),
+        ("tools", "an outside slow reliable subscriber on the composed loop, 3 interleaved repeats", bench_tools.run),
     )
     for key, title, fn in steps:
         _say(f"{title} ...")
@@ -123,6 +125,11 @@ def table(r: dict) -> str:
         ("make demo's command", f"{r['demo']['wall_s']:.1f} s of wall time for {r['demo']['sim_time_s']:g} s "
                                 "simulated, plots included (goal <= 8 s)"),
         *live_rows(r["live"]),
+        ("lockstep composed, slow outside tool", f"{r['tools']['exchanges_per_s']['slow tool']:,.0f} against "
+                                                 f"{r['tools']['exchanges_per_s']['without']:,.0f} exchanges/s "
+                                                 f"(x{r['tools']['slow_tool_over_without']:.2f}; per repeat "
+                                                 + ", ".join(f"{x:.2f}" for x in r["tools"]["ratios_per_repeat"])
+                                                 + f"), all recorded: {r['tools']['all_recorded']}"),
     ]
     mach = r["machine"]
     head = (f"machine: {mach['nproc']} x {mach['cpu']}, Python {mach['python']}, load "

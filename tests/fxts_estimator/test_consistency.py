@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 from fxts_analysis.estimated_loop import run_estimated_loop
 from fxts_analysis.sweep import loop_settings
 from fxts_estimator.ekf import EkfSettings

@@ -57,7 +57,7 @@ def main() -> int:
         s.header.stamp.sec, s.header.stamp.nanosec = divmod(step * DT_NS, 1_000_000_000)
         s.header.frame_id = "base_link"
         states.publish(s)
-        if not spin_until(lambda: any(c.step == step for c in cmds), 10.0):
+        if not spin_until(lambda step=step: any(c.step == step for c in cmds), 10.0):
             print(f"no answer to step {step}", file=sys.stderr)
             break
     spin_until(lambda: len(statuses) >= len(cmds), 2.0)

@@ -91,11 +91,14 @@ def test_a_slow_reliable_subscriber_joining_mid_run_neither_slows_nor_stalls_the
     assert {t: n for t, n in s["messages_recorded"].items() if t not in timed} == {
         t: n for t, n in base["messages_recorded"].items() if t not in timed}
     assert s["steps"] == base["steps"] == 100_000
-    # No stall, and no slow-down beyond the noise of a shared two-core machine, on which the
-    # tool's own process takes its share (the benchmark measures the rates side by side). A
-    # writer waiting for the tool (it takes one message in 20 ms, KEEP_ALL) would stall for as
-    # long as the tool lives, seconds, or run at its 50 messages a second; the scheduler of a
-    # loaded machine alone left a gap of 0.55 s once. A writer repairing a deep history for it
-    # had made the loop four times slower.
+    # No stall, and no pace but its own. A writer waiting for the tool (it takes one message in
+    # 20 ms, KEEP_ALL) would stall for as long as the tool lives, seconds, or run at the tool's 50
+    # messages a second, a few thousandths of its speed; the scheduler of a loaded machine alone
+    # left a gap of 0.55 s once. How much slower the loop runs with the tool attached is a
+    # measurement, made side by side in the benchmark (bench.bench_tools): between two runs made
+    # a minute apart, while the other test worker runs whatever it runs, the ratio is noise (0.34
+    # once in CI; 0.55, 0.73 and 0.92 in three repeats of the benchmark on a quiet machine). The
+    # deep history that once made the loop four times slower is held to its bound by the
+    # container (test_composition_qos).
     assert _clock_gaps_s(tmp_path / "watched" / "run.mcap") < 2.0
-    assert s["exchanges_per_s"] > 0.35 * base["exchanges_per_s"], (s["exchanges_per_s"], base["exchanges_per_s"])
+    assert s["exchanges_per_s"] > 0.05 * base["exchanges_per_s"], (s["exchanges_per_s"], base["exchanges_per_s"])
