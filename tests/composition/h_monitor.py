@@ -9,6 +9,7 @@ from std_msgs.msg import Float64
 from fxts_ros import qos, topics
 from fxts_ros.component import Component
 from fxts_ros.graph import Role, Stream
+from fxts_ros.held_output import HeldOutput
 from fxts_ros.host import Host
 
 H_TOPIC = "fxts/h"
@@ -26,20 +27,11 @@ class HMonitor(Component):
 
     def __init__(self, *, host: Host) -> None:
         super().__init__("fxts_h_monitor", host=host)
-        self._readers = int(self.declare_parameter("expected_subscribers", 0).value)
-        self._held: list[float] | None = []
-        """Values received before the readers were there (None once they are)."""
+        readers = int(self.declare_parameter("expected_subscribers", 0).value)
         self._pub = self.stream_publisher(Float64, H_TOPIC, qos.STREAM)
+        self._out = HeldOutput([(self._pub, readers)])
+        """Values received before the readers were there are kept until they are."""
         self.stream_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self._on_status, qos.STREAM_SUB_LATE)
 
     def _on_status(self, status: ControllerStatus) -> None:
-        held = self._held
-        if held is not None:
-            held.append(status.h)
-            if self._pub.subscriber_count() < self._readers:
-                return
-            self._held = None
-            for h in held:
-                self._pub.publish(Float64(data=h))
-            return
-        self._pub.publish(Float64(data=status.h))
+        self._out.send(self._pub.publish, Float64(data=status.h))

@@ -34,15 +34,13 @@ from fxts_estimator.ekf import Ekf
 from fxts_estimator.parameters import PARAMS, settings_from
 from fxts_ros import params, process, qos, topics
 from fxts_ros.component import Component
+from fxts_ros.held_output import HeldOutput
 from fxts_ros.host import Host
-from fxts_ros.intra import Outlet
 from fxts_ros.samples import FRAME_ID, StateSample
 from fxts_ros.timebase import ns_from_stamp
 
 _new = tuple.__new__
 _NS = 1_000_000_000
-HELD_CHECK_S = 0.005
-"""How often held output looks for its readers again (as the plant's start gate does)."""
 
 
 class EstimatorNode(Component):
@@ -60,10 +58,11 @@ class EstimatorNode(Component):
         self._reading_ns = self.settings.period_ns
         self._dt_ns = round(self.settings.dt * _NS)
         want = [int(n) for n in values["expected_subscribers"]]  # type: ignore[attr-defined]
-        self._readers = (want + [0, 0, 0])[:3]
         self._est_pub = self.stream_publisher(SegwayState, topics.STATE_ESTIMATE, qos.STREAM)
         self._boundary_pub = self.stream_publisher(SegwayState, topics.BOUNDARY_STATE_ESTIMATE, qos.REFERENCE)
         self._cov_pub = self.stream_publisher(StateCovariance, topics.STATE_COVARIANCE, qos.STREAM)
+        self._out = HeldOutput(list(zip((self._est_pub, self._boundary_pub, self._cov_pub), (want + [0, 0, 0])[:3],
+                                        strict=True)))
         self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, samples=True)
         self.stream_subscription(Imu, topics.IMU, self._on_imu, qos.STREAM_SUB)
         self.stream_subscription(JointState, topics.JOINT_STATES, self._on_joints, qos.STREAM_SUB)
@@ -73,7 +72,6 @@ class EstimatorNode(Component):
         self._last_t_ns = -1
         self._next_reading_ns = 0
         self._next_boundary_ns = 0
-        self._held: list[tuple[Outlet, object, bool]] | None = []
         self.skipped_readings = 0
 
     # -- inputs (they store; poll() acts) ---------------------------------------------------
@@ -89,10 +87,9 @@ class EstimatorNode(Component):
 
     # -- work ---------------------------------------------------------------------------------
     def poll(self, now: float) -> float:
-        if self._held and not self._release():
-            # What it computed waits for its readers: look again soon (nothing else would wake it in
-            # lockstep, where the plant waits for the answer to the estimate held here).
-            return now + HELD_CHECK_S
+        look = self._out.next_look(now)
+        if look < math.inf:
+            return look  # what it computed waits for its readers (see HeldOutput)
         ticks = self._ticks
         while ticks:
             tick = ticks[0]
@@ -134,42 +131,16 @@ class EstimatorNode(Component):
                 ekf.update(reading)
         p, v, th, om = ekf.x
         sample = _new(StateSample, (t_ns, tick.step, p, v, th, om, tick.u_applied, tick.lockstep, FRAME_ID))
-        self._send(self._est_pub, sample, True)
+        out = self._out
+        out.send(self._est_pub.publish_sample, sample)
         if self._period_ns and t_ns >= self._next_boundary_ns:
             self._next_boundary_ns = (t_ns // self._period_ns + 1) * self._period_ns
-            self._send(self._boundary_pub, sample, True)
+            out.send(self._boundary_pub.publish_sample, sample)
         if reading is not None:
             cov = StateCovariance(step=tick.step, covariance=[float(c) for c in ekf.p.ravel()])
             cov.header.stamp.sec, cov.header.stamp.nanosec = t_ns // _NS, t_ns % _NS
             cov.header.frame_id = FRAME_ID
-            self._send(self._cov_pub, cov, False)
-
-    def _send(self, outlet: Outlet, item: object, sample: bool) -> None:
-        if self._held is not None:
-            self._held.append((outlet, item, sample))
-            self._release()
-            return
-        _publish(outlet, item, sample)
-
-    def _release(self) -> bool:
-        """Publish what is held once every stream has the readers the graph names; whether it did."""
-        held = self._held
-        if held is None:
-            return True
-        pubs = (self._est_pub, self._boundary_pub, self._cov_pub)
-        if any(pub.subscriber_count() < n for pub, n in zip(pubs, self._readers, strict=True)):
-            return False
-        self._held = None
-        for out, it, is_sample in held:
-            _publish(out, it, is_sample)
-        return True
-
-
-def _publish(outlet: Outlet, item: object, sample: bool) -> None:
-    if sample:
-        outlet.publish_sample(item)
-    else:
-        outlet.publish(item)
+            out.send(self._cov_pub.publish, cov)
 
 
 def main(args: list[str] | None = None) -> int:

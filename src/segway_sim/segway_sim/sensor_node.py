@@ -25,6 +25,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from fxts_ros import params, process, qos, topics
 from fxts_ros.component import Component
+from fxts_ros.held_output import HeldOutput
 from fxts_ros.host import Host
 from fxts_ros.samples import FRAME_ID, StateSample
 from segway_sim.sensor import SensorModel
@@ -33,8 +34,6 @@ from segway_sim.sensor_parameters import PARAMS, settings_from
 IMU, JOINT_STATES = topics.IMU, topics.JOINT_STATES
 WHEELS = ["left_wheel_joint", "right_wheel_joint"]
 _NS = 1_000_000_000
-HELD_CHECK_S = 0.005
-"""How often held readings look for their readers again (as the plant's start gate does)."""
 
 
 class SensorNode(Component):
@@ -46,7 +45,6 @@ class SensorNode(Component):
         super().__init__("segway_sensor", host=host)
         values = params.declare(self, PARAMS)
         want = [int(n) for n in values["expected_subscribers"]]
-        self._readers = (want + [0, 0])[:2]
         self.settings = settings_from(values)
         self.model = SensorModel(self.settings)
         self._period_ns = self.settings.period_ns
@@ -55,9 +53,9 @@ class SensorNode(Component):
         self._gyro_var = variances[4]
         self._pitch_var = variances[5] if self.settings.measure_pitch else -1.0
         self._pending: list[StateSample] = []
-        self._held: list[tuple[Imu, JointState]] | None = []
         self._imu_pub = self.stream_publisher(Imu, IMU, qos.STREAM)
         self._joint_pub = self.stream_publisher(JointState, JOINT_STATES, qos.STREAM)
+        self._out = HeldOutput(list(zip((self._imu_pub, self._joint_pub), (want + [0, 0])[:2], strict=True)))
         self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, samples=True)
 
     def _on_state(self, state: StateSample) -> None:
@@ -67,13 +65,12 @@ class SensorNode(Component):
 
     def poll(self, now: float) -> float:
         pending, self._pending = self._pending, []
+        out = self._out
         for state in pending:
-            self._send(self._messages(state))
-        if self._held and not self._release():
-            # Held readings wait for their readers: look again soon (in lockstep nothing else comes
-            # until the estimate they make is answered).
-            return now + HELD_CHECK_S
-        return math.inf
+            imu, joints = self._messages(state)
+            out.send(self._imu_pub.publish, imu)
+            out.send(self._joint_pub.publish, joints)
+        return out.next_look(now)
 
     def _messages(self, state: StateSample) -> tuple[Imu, JointState]:
         y = self.model.measure((state.p, state.v, state.theta, state.omega))
@@ -94,28 +91,6 @@ class SensorNode(Component):
             imu.orientation_covariance[0] = -1.0
         imu.linear_acceleration_covariance[0] = -1.0
         return imu, joints
-
-    def _send(self, pair: tuple[Imu, JointState]) -> None:
-        if self._held is not None:
-            self._held.append(pair)
-            self._release()
-            return
-        self._imu_pub.publish(pair[0])
-        self._joint_pub.publish(pair[1])
-
-    def _release(self) -> bool:
-        """Publish the held readings once both topics have the readers the graph names; whether it did."""
-        held = self._held
-        if held is None:
-            return True
-        if (self._imu_pub.subscriber_count() < self._readers[0]
-                or self._joint_pub.subscriber_count() < self._readers[1]):
-            return False
-        self._held = None
-        for imu, joints in held:
-            self._imu_pub.publish(imu)
-            self._joint_pub.publish(joints)
-        return True
 
 
 def main(args: list[str] | None = None) -> int:
