@@ -41,7 +41,7 @@ try:
     from fxts_bag.foxglove_bridge import DEFAULT_MAX_HZ, DEFAULT_PORT, BridgeError, parse_port
     from fxts_analysis.helpfmt import DefaultsHelp
     from fxts_bag.inspect_cli import TRUNCATE_LENGTH
-    from fxts_ros.graph import GRAPH
+    from fxts_ros.graph import GRAPH, SHIPPED
 except KeyboardInterrupt:
     print(INTERRUPTED, file=sys.stderr)
     sys.exit(130)
@@ -248,7 +248,7 @@ def parser() -> argparse.ArgumentParser:
     _add_live_domain(par)
 
     one = command("node", "start one node on its own, joining a running graph (remap it with --ros-args)")
-    one.add_argument("name", metavar="NAME", choices=list(GRAPH.names), help=_names(GRAPH.names))
+    one.add_argument("name", metavar="NAME", choices=list(SHIPPED.names), help=_names(SHIPPED.names))
     one.add_argument("--namespace", default="/", metavar="NS", help="the node's namespace (its relative topics follow)")
     one.add_argument("--manual", action="store_true",
                      help="leave a managed node unconfigured for a lifecycle manager (default: it configures "

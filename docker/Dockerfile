@@ -11,7 +11,10 @@ ENV DEBIAN_FRONTEND=noninteractive PIP_BREAK_SYSTEM_PACKAGES=1
 # System dependencies from the package manifests (rosdep keys), plus rosbag2's MCAP storage.
 WORKDIR /ws
 COPY src/ src/
-RUN apt-get update \
+# src/tf2_msgs stands in for ROS's tf2_msgs where the PyPI wheels lack it: here the real one
+# comes with the image (ros-jazzy-tf2-msgs, which rosdep installs for segway_sim's manifest).
+RUN touch src/tf2_msgs/COLCON_IGNORE \
+ && apt-get update \
  && apt-get install -y --no-install-recommends python3-pip ros-jazzy-rosbag2-storage-mcap \
  && rosdep update --rosdistro jazzy \
  && rosdep install --from-paths src --ignore-src -y --rosdistro jazzy \
@@ -23,7 +26,7 @@ COPY docker/requirements-docker.txt /tmp/requirements-docker.txt
 RUN python3 -m pip install --no-cache-dir -r /tmp/requirements-docker.txt
 
 COPY . /ws
-RUN source /opt/ros/jazzy/setup.bash \
+RUN touch src/tf2_msgs/COLCON_IGNORE && source /opt/ros/jazzy/setup.bash \
  && colcon build --symlink-install --cmake-args -DBUILD_TESTING=OFF
 
 # The entrypoint sources ROS and the workspace, so `ros2 topic echo /segway/state` and

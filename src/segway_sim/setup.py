@@ -20,6 +20,7 @@ setup(
         "console_scripts": [
             "segway_sim = segway_sim.node:main",
             "segway_sensor = segway_sim.sensor_node:main",
+            "segway_frames = segway_sim.frames_node:main",
         ],
     },
 )

@@ -22,7 +22,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from fxts_msgs.msg import ControllerStatus, PlannerReference, SegwayState
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import Header
+from std_msgs.msg import Header, String
 
 from fxts_bag import msgdefs
 from fxts_analysis import scenarios
@@ -118,6 +118,25 @@ def test_a_client_that_stops_reading_holds_up_neither_the_publisher_nor_the_end(
             assert time.monotonic() - t0 < 3.0
         assert bridge.forwarded == n and bridge.errors == 0
         assert per_message_us < 20, per_message_us  # measured 0.4-1.3 us; blocking would be a hang
+    finally:
+        bridge.close()
+
+
+def test_a_viewer_that_subscribes_late_gets_the_latest_of_a_latched_topic_only() -> None:
+    latched, stream = "/robot_description", STATE
+    bridge = FoxgloveBridge(port=0, max_hz=0, latched=[latched])
+    try:
+        string = serializer(String)
+        bridge.offer(latched, "std_msgs/msg/String", string(String(data="old")), 1)
+        bridge.offer(latched, "std_msgs/msg/String", string(String(data="urdf")), 2)
+        bridge.offer(stream, STATE_TYPE, _state(7), 3)  # before anyone subscribed: gone for the viewer
+        with LiveClient(bridge.url, wait_s=5) as client:
+            _wait_for(client, latched, 5)
+            _wait_for(client, stream, 5)
+            client.subscribe(latched)
+            client.subscribe(stream)
+            got = [e for e in client.events(2.0) if e is not None]
+        assert [(t, log_time, deserialize_message(p, String).data) for t, log_time, p in got] == [(latched, 2, "urdf")]
     finally:
         bridge.close()
 
@@ -225,3 +244,59 @@ def test_the_layout_plots_fields_our_messages_have_and_the_paper_bounds() -> Non
         numbers = scenarios.load(name).numbers()
         assert bounds == {numbers.u_max, -numbers.u_max, numbers.um_max, -numbers.um_max}, name
     assert layout["configById"]["RawMessages!plan"]["topicPath"] in TYPES
+
+
+def test_the_layout_s_3d_panel_follows_the_robot_s_frames_and_draws_its_urdf() -> None:
+    from fxts_ros.graph import FRAMES
+    from segway_sim.frames import transforms
+
+    panel = json.loads(LAYOUT.read_text())["configById"]["3D!robot"]
+    streams = {"/" + s.topic: s.type_name for s in FRAMES.publishes}
+    assert streams == {"/tf": "tf2_msgs/msg/TFMessage", "/robot_description": "std_msgs/msg/String"}
+    assert panel["followTf"] in {t.child for t in transforms(0.0, 0.0)}
+    assert panel["topics"] == {"/robot_description": {"visible": True}}  # Foxglove's URDF topic, off by default
+    assert panel["layers"]["grid"]["frameId"] == "world"
+
+
+def test_a_live_run_with_the_frames_serves_transforms_and_the_urdf_as_ros2_types(tmp_path: Path) -> None:
+    """What the live view serves of the robot in 3D decodes with rosbags' own ROS 2 Jazzy types: the
+    transforms of world -> base_link -> the wheels, and the URDF (a late subscriber gets it too)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from segway_sim.frames import urdf
+
+    scenario = tmp_path / "framed.yaml"
+    scenario.write_text("fxts_launch: {base: paper1, frames: true, name: framed}\n")
+    argv = [PY, LAUNCH, "run", "--scenario", scenario, "--out", tmp_path / "run", "--duration", "2.0", "--no-plots",
+            "--foxglove", "0", "--foxglove-rate", "0"]
+    proc = subprocess.Popen([str(a) for a in argv], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    try:
+        lines = []
+        while (line := proc.stdout.readline()) and "live view: ws://" not in line:
+            lines.append(line)
+        url = re.search(r"live view: (ws://127\.0\.0\.1:\d+) ", line)
+        assert url, "".join(lines) + proc.stderr.read()
+        got: dict[str, list] = {"/tf": [], "/robot_description": []}
+        with LiveClient(url.group(1), wait_s=10) as client:
+            for topic, type_name in (("/tf", "tf2_msgs/msg/TFMessage"), ("/robot_description", "std_msgs/msg/String")):
+                channel = _wait_for(client, topic)
+                assert (channel["schemaName"], channel["encoding"]) == (type_name, "cdr")
+                assert channel["schema"] == msgdefs.schema_text(type_name)
+                client.subscribe(topic)
+            for event in client.events(120):
+                if event is not None:
+                    got[event[0]].append(store.deserialize_cdr(event[2], channel_types[event[0]]))
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, stdout + stderr
+    assert got["/tf"], "no transforms served"
+    assert all([(t.header.frame_id, t.child_frame_id) for t in m.transforms] == [
+        ("world", "base_link"), ("base_link", "left_wheel"), ("base_link", "right_wheel")] for m in got["/tf"])
+    assert [m.data for m in got["/robot_description"]] == [urdf()]
+
+
+channel_types = {"/tf": "tf2_msgs/msg/TFMessage", "/robot_description": "std_msgs/msg/String"}

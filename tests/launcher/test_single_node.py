@@ -48,6 +48,9 @@ def test_the_controller_alone_remapped_answers_another_plant(procs, domain_id, t
     (["fxts_planner", "--ros-args", "-p", "c:=.nan"], "launch.py node: fxts_planner.c must be finite, got nan"),
     (["fxts_recorder", "--ros-args", "-p", "chunk_sise:=1024"],
      "launch.py node: unknown parameter fxts_recorder.chunk_sise in -p chunk_sise:=1024 (did you mean 'chunk_size'?)"),
+    (["segway_frames", "--ros-args", "-p", "rate_hs:=10.0"],  # the nodes a scenario adds start alone too
+     "launch.py node: unknown parameter segway_frames.rate_hs in -p rate_hs:=10.0 (did you mean 'rate_hz'?)"),
+    (["segway_sensor", "--ros-args", "-p", "gyro_std:=.inf"], "launch.py node: segway_sensor.gyro_std must be finite"),
 ])
 def test_a_misspelt_or_mistyped_parameter_is_refused_before_the_node_starts(args, text) -> None:
     cp = subprocess.run([PY, LAUNCH, "node", *args], capture_output=True, text=True, timeout=60)
@@ -76,3 +79,4 @@ def test_what_a_node_waits_for_is_said() -> None:
                       manual=False, namespace="/r1")
     assert "its start gate waits for 3 subscriber(s) of segway/state among them fxts_controller" in plant, plant
     assert waits_for("fxts_recorder", {}, manual=False).startswith("records from its start")
+    assert waits_for("fxts_estimator", {}, manual=False).startswith("answers what it reads from its start")

@@ -12,11 +12,14 @@
 #     its measurement noise is the sensor's (the encoder angle's quantisation as 4.4e-4 rad, quantum /
 #     sqrt(12)); its process noise the default, which stands for the delay and the mismatch it does
 #     not model.
+#   segway_frames (not a deviation: a view): the robot in 3D, its transforms on /tf and its URDF
+#     on /robot_description, for Foxglove's 3D panel and rviz.
 fxts_launch:
   base: paper2
   name: realistic2
   description: "REALISTIC ROBOT (deviates from the paper): scenario 2 with a 1 ms input delay, a 5 % motor and damping mismatch, encoders and gyro with noise, and an EKF in the loop"
   estimator: true
+  frames: true
 
 segway_sim:
   ros__parameters:

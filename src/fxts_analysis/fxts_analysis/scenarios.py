@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from fxts_ros.graph import ESTIMATOR, GRAPH, SENSOR, Graph, with_estimator
+from fxts_ros.graph import ESTIMATOR, FRAMES, GRAPH, SENSOR, Graph, with_estimator, with_frames
 
 from fxts_analysis.yamlfile import read_yaml
 from fxts_ros.numbers import as_number, is_number, load_yaml, number_text
@@ -32,10 +32,12 @@ __all__ = ["NODES", "SHARED", "Scenario", "ScenarioError", "Numbers", "builtin_n
 NODES = GRAPH.with_parameters
 """The nodes a scenario has a section for (the graph's nodes with a parameter table)."""
 LAUNCH_KEY = "fxts_launch"
-LAUNCH_KEYS = ("name", "description", "duration_s", "base", "estimator")
+LAUNCH_KEYS = ("name", "description", "duration_s", "base", "estimator", "frames")
 """What a scenario's ``fxts_launch`` section may hold."""
 ESTIMATED = (SENSOR.name, ESTIMATOR.name)
 """The nodes ``fxts_launch.estimator: true`` adds (:func:`fxts_ros.graph.with_estimator`)."""
+ADDED_BY = {**{n: "fxts_launch.estimator: true" for n in ESTIMATED}, FRAMES.name: "fxts_launch.frames: true"}
+"""Each node a scenario key adds, and the key."""
 PARAMS_KEY = "ros__parameters"
 NS_PER_S = 1_000_000_000
 
@@ -230,7 +232,7 @@ def _owners(node: str | None, param: str, tables: dict[str, dict[str, Any]], ite
     nodes = tuple(tables)  # the scenario's graph's nodes
     if node is not None:
         if node not in nodes:
-            hint = " (fxts_launch.estimator: true adds it)" if node in ESTIMATED else ""
+            hint = f" ({ADDED_BY[node]} adds it)" if node in ADDED_BY else ""
             msg = f"unknown node {node!r} in --set {item!r}{nearest(node, nodes)}{hint}: the nodes are {', '.join(nodes)}"
             raise ScenarioError(msg)
         return (node,)
@@ -326,7 +328,7 @@ def load(
     params: dict[str, dict[str, Any]] = {n: {} for n in nodes}
     for node, body in doc.items():
         if node not in nodes:
-            hint = " (fxts_launch.estimator: true adds it)" if node in ESTIMATED else ""
+            hint = f" ({ADDED_BY[node]} adds it)" if node in ADDED_BY else ""
             msg = (f"unknown node {node!r} in {source!r}{nearest(node, [*nodes, LAUNCH_KEY])}{hint}: the nodes are "
                    f"{', '.join(nodes)}")
             raise ScenarioError(msg)
@@ -392,6 +394,9 @@ def load(
     params["fxts_planner"]["lockstep"] = sim_mode == "lockstep"
     if ESTIMATOR.name in params:
         _share_with_estimator(params, tables, lockstep=sim_mode == "lockstep")
+    if FRAMES.name in params and SENSOR.name in params:
+        for name, (node, theirs) in FRAMES_SHARES.items():
+            params[FRAMES.name].setdefault(name, params[node].get(theirs, tables[node][theirs]))
     scenario = Scenario(
         name=str(launch.get("name", Path(source).stem)),
         description=str(launch.get("description", "")),
@@ -406,19 +411,22 @@ def load(
 
 
 def _graph_of(doc: dict[str, Any], launch: dict[str, Any], source: str, graph: Graph) -> Graph:
-    """``graph``, with the sensor and the estimator when the scenario asks for them: ``fxts_launch.estimator:
-    true``, or a section of theirs in a file with no such key (a run's params.yaml, which has no
-    ``fxts_launch``, runs again with its graph)."""
-    sections = [n for n in ESTIMATED if n in doc]
-    wanted = launch.get("estimator", bool(sections))
-    if not isinstance(wanted, bool):
-        msg = f"{LAUNCH_KEY}.estimator in {source!r} must be true or false, got {wanted!r}"
-        raise ScenarioError(msg)
-    if not wanted:
-        return graph
-    if any(n in graph for n in ESTIMATED):
-        return graph
-    return with_estimator(graph)
+    """``graph``, with the nodes the scenario asks for: the sensor and the estimator with
+    ``fxts_launch.estimator: true``, the frames with ``fxts_launch.frames: true``, or with a section
+    of theirs in a file with no such key (a run's params.yaml, which has no ``fxts_launch``, runs
+    again with its graph)."""
+    for key, names, extend in (("estimator", ESTIMATED, with_estimator), ("frames", (FRAMES.name,), with_frames)):
+        wanted = launch.get(key, any(n in doc for n in names))
+        if not isinstance(wanted, bool):
+            msg = f"{LAUNCH_KEY}.{key} in {source!r} must be true or false, got {wanted!r}"
+            raise ScenarioError(msg)
+        if wanted and not any(n in graph for n in names):
+            graph = extend(graph)
+    return graph
+
+
+FRAMES_SHARES = {"wheel_radius_m": (SENSOR.name, "wheel_radius_m")}
+"""What the frames take from the sensor, when the run has one, unless the scenario sets it."""
 
 
 ESTIMATOR_SHARES = {"dt": ("segway_sim", "dt"), "u_max": ("segway_sim", "u_max"), "period_s": ("fxts_planner", "period_s"),
@@ -498,15 +506,16 @@ def _check_shared(s: Scenario) -> None:
             raise ScenarioError(msg)
 
 
-def _validators() -> dict[str, Any]:
-    """Each node's own settings check (the one its set-parameters callback runs)."""
+def _validators(graph: Graph) -> dict[str, Any]:
+    """Each node's own settings check (the one its set-parameters callback runs): ``settings_from``
+    of its role's parameter module; the plant's is its settings' own (the module has no such call)."""
     from segway_sim.settings import PlantSettings  # noqa: PLC0415
 
     out: dict[str, Any] = {"segway_sim": PlantSettings.from_mapping}
-    for node in ("fxts_planner", "fxts_controller"):
-        out[node] = importlib.import_module(f"{node}.parameters").settings_from
-    for role in (SENSOR, ESTIMATOR):
-        out[role.name] = importlib.import_module(role.parameters).settings_from  # type: ignore[arg-type]
+    for role in graph.roles:
+        check = getattr(importlib.import_module(role.parameters), "settings_from", None) if role.parameters else None
+        if check is not None and role.name not in out:
+            out[role.name] = check
     return out
 
 
@@ -521,7 +530,7 @@ def _check_with_nodes(s: Scenario) -> None:
             SensorSettings.from_mapping(values).check_step(s.value("segway_sim", "dt"))
         except ValueError as exc:
             raise ScenarioError(str(exc)) from None
-    for node, validate in _validators().items():
+    for node, validate in _validators(s.graph).items():
         if node not in s.params:
             continue
         values = {**s.defaults[node], **s.params[node]}

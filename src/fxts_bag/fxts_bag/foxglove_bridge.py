@@ -15,6 +15,12 @@ clients (docs/performance.md). What a live view does not need is 10 kHz, and a v
 two cores would take their time: each topic is forwarded at most ``max_hz`` times per second of
 log time (wall clock) on average, in bursts of at most ``BURST``; the rest is skipped for the
 viewer only, and the bag keeps every message.
+
+A latched topic (one a node publishes once, or once a period, transient local: the robot's URDF
+on ``robot_description``, the latest plan) would reach only the viewers that were subscribed when
+it came; as foxglove_bridge hands a new subscriber the publisher's transient-local history, the
+bridge keeps the latest message of each latched topic and logs it again when a viewer subscribes
+(those already subscribed get it once more).
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from __future__ import annotations
 import errno
 import socket
 import threading
+from collections.abc import Collection
 from typing import Any
 
 from fxts_bag import msgdefs
@@ -91,24 +98,47 @@ class _Lane:
     ``BURST`` messages' worth (so messages that come together, such as every node's
     /diagnostics of one second, all pass, while a 10 kHz stream is held to ``max_hz``)."""
 
-    __slots__ = ("credit_ns", "last_ns", "log")
+    __slots__ = ("credit_ns", "last_ns", "latched", "latest", "log")
 
-    def __init__(self, log: Any, credit_ns: int) -> None:
+    def __init__(self, log: Any, credit_ns: int, *, latched: bool) -> None:
         self.log = log
         self.credit_ns = credit_ns
         self.last_ns = 0
+        self.latched = latched
+        self.latest: tuple[bytes, int] | None = None
+        """A latched topic's newest message and its log time (replaced whole: read by the SDK's thread)."""
+
+
+class _Listener:
+    """The server's callbacks: a viewer that subscribes to a latched topic gets its latest message."""
+
+    def __init__(self, lanes: dict[int, _Lane]) -> None:
+        self._lanes = lanes
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:  # noqa: ARG002 - the SDK's signature
+        lane = self._lanes.get(channel.id)
+        latest = lane.latest if lane is not None else None
+        if latest is not None:
+            try:
+                lane.log(*latest)
+            except Exception:  # noqa: BLE001, S110 - the viewer's loss; never the SDK thread's end
+                pass
 
 
 class FoxgloveBridge:
     """A Foxglove WebSocket server on ``HOST:port`` and one channel per topic offered to it."""
 
-    def __init__(self, *, port: int, max_hz: float = DEFAULT_MAX_HZ, name: str = "fxts") -> None:
+    def __init__(self, *, port: int, max_hz: float = DEFAULT_MAX_HZ, name: str = "fxts",
+                 latched: Collection[str] = ()) -> None:
         import foxglove  # noqa: PLC0415 - only processes that serve a live view load the SDK
 
         self._foxglove = foxglove
         self._context = foxglove.Context()  # channels of this server only
+        self._latched = frozenset(latched)
+        self._by_channel: dict[int, _Lane] = {}
         try:
-            self._server = foxglove.start_server(name=name, host=HOST, port=port, context=self._context)
+            self._server = foxglove.start_server(name=name, host=HOST, port=port, context=self._context,
+                                                 server_listener=_Listener(self._by_channel))
         except RuntimeError as exc:  # the SDK's FoxgloveError: "Failed to bind port: ..."
             msg = f"live view: cannot serve on {HOST}:{port}: {exc}"
             raise BridgeError(msg) from None
@@ -133,6 +163,8 @@ class FoxgloveBridge:
         lane = self._lanes.get(topic)
         if lane is None:
             lane = self._open(topic, type_name)
+        if lane.latched:
+            lane.latest = (data, log_time_ns)
         credit = lane.credit_ns + log_time_ns - lane.last_ns
         lane.last_ns = log_time_ns
         if credit > self._full_ns:
@@ -155,7 +187,8 @@ class FoxgloveBridge:
         schema = fg.Schema(name=type_name, encoding="ros2msg", data=msgdefs.schema_text(type_name).encode())
         channel = fg.Channel(topic, schema=schema, message_encoding="cdr", context=self._context)
         # The SDK's own log, without Channel.log's JSON conveniences (about 1 us a message under load).
-        lane = self._lanes[topic] = _Lane(channel.base.log, self._full_ns)
+        lane = self._lanes[topic] = _Lane(channel.base.log, self._full_ns, latched=topic in self._latched)
+        self._by_channel[channel.id()] = lane
         return lane
 
     def close(self) -> None:

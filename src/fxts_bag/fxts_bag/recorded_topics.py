@@ -10,9 +10,9 @@ from typing import Any
 from rclpy.qos import DurabilityPolicy
 
 from fxts_ros import qos, topics
-from fxts_ros.graph import GRAPH, Graph
+from fxts_ros.graph import GRAPH, SHIPPED, Graph
 
-__all__ = ["SHARED_TOPICS", "import_type", "known_topics"]
+__all__ = ["SHARED_TOPICS", "import_type", "known_topics", "latched_topics"]
 
 
 _DURABILITY = {"step": qos.STREAM.durability, "period": qos.REFERENCE.durability,
@@ -29,6 +29,14 @@ def known_topics(namespace: str = "/", graph: Graph = GRAPH) -> dict[str, tuple[
 
     out = {absolute(s.topic): (s.type_name, _DURABILITY[s.rate]) for s in graph.streams()}
     return {**out, **{name: (type_name, durability) for name, (type_name, durability) in SHARED_TOPICS.items()}}
+
+
+def latched_topics(namespace: str = "/") -> set[str]:
+    """The topics published once, or once a period, transient local, of every role the stack ships
+    (the paper's graph, the sensor, the estimator, the frames): the plans, the planning instants'
+    states, the URDF. A viewer that comes later still wants the latest of each."""
+    prefix = namespace.rstrip("/")
+    return {s.topic if s.topic.startswith("/") else f"{prefix}/{s.topic}" for s in SHIPPED.streams() if s.rate == "period"}
 
 
 SHARED_TOPICS = {

@@ -42,7 +42,7 @@ from typing import Any
 from fxts_bag import foxglove_bridge, run_status
 from fxts_bag.bag_writer import BagTopic, BagWriter
 from fxts_bag.final_counts import FinalCounts
-from fxts_bag.recorded_topics import import_type, known_topics
+from fxts_bag.recorded_topics import import_type, known_topics, latched_topics
 from fxts_bag.subscriptions import Subscriptions
 from fxts_ros import cdr, diagnostics, process, topics
 from fxts_ros.component import Component
@@ -131,7 +131,8 @@ class Recorder(Component):
         The live view starts first: a port taken meanwhile is a configuration error (exit 2)
         that leaves no bag behind."""
         if self._live_port >= 0:
-            self._live = foxglove_bridge.FoxgloveBridge(port=self._live_port, max_hz=self._live_max_hz)
+            self._live = foxglove_bridge.FoxgloveBridge(port=self._live_port, max_hz=self._live_max_hz,
+                                                        latched=latched_topics(self._namespace))
             for name, (type_name, _durability) in known_topics(self._namespace).items():
                 self._live.advertise(name, type_name)  # a viewer can subscribe before the first message
             self.get_logger().info(f"live view on {self._live.url} (Foxglove WebSocket)")

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from fxts_ros.graph import GRAPH
+from fxts_ros.graph import SHIPPED
 
 __all__ = ["check_parameters", "node_table", "waits_for"]
 
@@ -25,7 +25,7 @@ ROS_OWN = ("use_sim_time", "start_type_description_service")
 
 def node_table(name: str) -> dict[str, Any]:
     """``{parameter: default}`` of node ``name`` (its own table, plus what every managed node has)."""
-    role = GRAPH[name]
+    role = SHIPPED[name]
     # The parameter table of the role, or the one next to its component (the recorder's).
     module = importlib.import_module(role.parameters or role.component.partition(":")[0])
     table = {p.name: p.default for p in module.PARAMS}
@@ -111,8 +111,10 @@ def check_parameters(node: str, ros_args: Sequence[str], namespace: str = "/") -
 def waits_for(node: str, given: dict[str, Any], *, manual: bool, namespace: str = "/") -> str:
     """What ``node`` does once started, before it sends anything: a sentence for the user."""
     full = f"{namespace.rstrip('/')}/{node}"
-    if not GRAPH[node].managed:
+    if node == "fxts_recorder":
         return "records from its start; Ctrl-C stops it"
+    if not SHIPPED[node].managed:
+        return "answers what it reads from its start, once its readers are there; Ctrl-C stops it"
     if manual:
         return (f"waits unconfigured for a lifecycle manager (e.g. `ros2 lifecycle set {full} configure`, then "
                 f"`activate`; or a run's --remote {node}); Ctrl-C stops it")

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 
 from fxts_bringup.node_args import check_parameters, waits_for
 from fxts_ros.domain import discovery_env
-from fxts_ros.graph import GRAPH
+from fxts_ros.graph import SHIPPED
 from fxts_ros.workspace import ament_env, node_executable
 
 __all__ = ["main"]
@@ -29,10 +29,10 @@ __all__ = ["main"]
 
 def command(name: str, *, namespace: str = "/", manual: bool = False, ros_args: Sequence[str] = ()) -> list[str]:
     """The node's command line (raises ValueError for an unknown node)."""
-    if name not in GRAPH:
-        msg = f"unknown node {name!r}: choose from {', '.join(GRAPH.names)}"
+    if name not in SHIPPED:
+        msg = f"unknown node {name!r}: choose from {', '.join(SHIPPED.names)}"
         raise ValueError(msg)
-    role = GRAPH[name]
+    role = SHIPPED[name]
     if role.package and role.executable:
         argv = [str(node_executable(role.package, role.executable)), "--ros-args"]
     else:

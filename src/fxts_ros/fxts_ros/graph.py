@@ -23,7 +23,7 @@ from typing import Literal
 
 from fxts_ros import topics
 
-__all__ = ["ESTIMATOR", "GRAPH", "SENSOR", "Graph", "Role", "Stream", "with_estimator"]
+__all__ = ["ESTIMATOR", "FRAMES", "GRAPH", "SENSOR", "Graph", "Role", "Stream", "SHIPPED", "with_estimator", "with_frames"]
 
 Rate = Literal["step", "period", "slow"]
 LoopPart = Literal["plant", "update", "boundary", "none"]
@@ -236,6 +236,19 @@ ESTIMATOR = Role("fxts_estimator", "fxts_estimator.node:EstimatorNode", "fxts_es
 and the applied voltage; see :func:`with_estimator`."""
 
 
+FRAMES = Role("segway_frames", "segway_sim.frames_node:FramesNode", "segway_sim", "segway_frames",
+               publishes=(Stream(topics.TF, "tf2_msgs/msg/TFMessage"),
+                          Stream(topics.ROBOT_DESCRIPTION, "std_msgs/msg/String", "period")),
+               subscribes=(STATE,), managed=False, loop="update", parameters="segway_sim.frames_parameters")
+"""The robot in 3D (not in the paper's graph): its transforms from the true state, and its URDF; see
+:func:`with_frames`."""
+
+
+def with_frames(graph: Graph) -> Graph:
+    """``graph`` with the frames right after its plant (they read the true state, not an estimate)."""
+    return graph.with_role(FRAMES, after=graph.plant.name)
+
+
 def with_estimator(graph: Graph) -> Graph:
     """``graph`` with the sensor and the estimator after its plant, and the controller and the planner
     reading the estimate (``segway/state_estimate``, ``segway/boundary_state_estimate``) by remapping."""
@@ -245,3 +258,8 @@ def with_estimator(graph: Graph) -> Graph:
         if name in out:
             out = out.replaced(name, remaps=(*out[name].remaps, (frm, to)))
     return out
+
+
+SHIPPED = with_frames(with_estimator(GRAPH))
+"""Every role the stack ships: the paper's graph, the sensor, the estimator and the frames (what
+``launch.py node`` can start, and whose latched topics the live view keeps)."""
