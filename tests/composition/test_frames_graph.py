@@ -80,8 +80,10 @@ def test_the_bag_s_transforms_decode_as_ros2_s_and_follow_the_recorded_state(tmp
     theirs = []
     with bag.open("rb") as f:
         reader = make_reader(f)
-        for schema, _channel, message in reader.iter_messages(topics=[TF]):
+        for _schema, _channel, message in reader.iter_messages(topics=[TF]):
             theirs.append([_flat(t) for t in store.deserialize_cdr(message.data, "tf2_msgs/msg/TFMessage").transforms])
+        summary = reader.get_summary()
+        (schema,) = [summary.schemas[c.schema_id] for c in summary.channels.values() if c.topic == TF]
     assert theirs == ours
     assert schema.name == "tf2_msgs/msg/TFMessage" and schema.encoding == "ros2msg"
     main = schema.data.decode().split("=" * 80)[0]

@@ -173,16 +173,11 @@ def test_a_live_run_serves_the_state_to_a_websocket_client(tmp_path: Path, compo
     out = tmp_path / "run"
     argv = [PY, LAUNCH, "run", "--scenario", "paper1", "--out", out, "--duration", duration, "--no-plots",
             "--foxglove", "0", *composition]
-    proc = subprocess.Popen([str(a) for a in argv], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+    proc = _start(argv)
     try:
-        lines = []
-        while (line := proc.stdout.readline()) and "live view: ws://" not in line:
-            lines.append(line)
-        url = re.search(r"live view: (ws://127\.0\.0\.1:\d+) ", line)
-        assert url, "".join(lines) + proc.stderr.read()
+        url = _live_url(proc)
         states = []
-        with LiveClient(url.group(1), wait_s=10) as client:
+        with LiveClient(url, wait_s=10) as client:
             channel = _wait_for(client, STATE)
             assert channel["schema"] == msgdefs.schema_text(STATE_TYPE) and channel["encoding"] == "cdr"
             client.subscribe(STATE)
@@ -208,6 +203,21 @@ def test_a_live_run_serves_the_state_to_a_websocket_client(tmp_path: Path, compo
     with open(out / "run.mcap", "rb") as f:
         finals_bag = set().union(*(_finals(m.data) for _s, _c, m in make_reader(f).iter_messages([DIAGNOSTICS])))
     assert len(finals_bag) >= 3 and finals_live == finals_bag, (finals_live, finals_bag)
+
+
+def _start(argv: list) -> subprocess.Popen:
+    return subprocess.Popen([str(a) for a in argv], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+
+
+def _live_url(proc: subprocess.Popen) -> str:
+    """The live view's address, from the launcher's line that prints it."""
+    lines = []
+    while (line := proc.stdout.readline()) and "live view: ws://" not in line:
+        lines.append(line)
+    url = re.search(r"live view: (ws://127\.0\.0\.1:\d+) ", line)
+    assert url, "".join(lines) + proc.stderr.read()
+    return url.group(1)
 
 
 def _finals(cdr: bytes) -> set[str]:
@@ -269,17 +279,12 @@ def test_a_live_run_with_the_frames_serves_transforms_and_the_urdf_as_ros2_types
     scenario.write_text("fxts_launch: {base: paper1, frames: true, name: framed}\n")
     argv = [PY, LAUNCH, "run", "--scenario", scenario, "--out", tmp_path / "run", "--duration", "2.0", "--no-plots",
             "--foxglove", "0", "--foxglove-rate", "0"]
-    proc = subprocess.Popen([str(a) for a in argv], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
     store = get_typestore(Stores.ROS2_JAZZY)
+    proc = _start(argv)
     try:
-        lines = []
-        while (line := proc.stdout.readline()) and "live view: ws://" not in line:
-            lines.append(line)
-        url = re.search(r"live view: (ws://127\.0\.0\.1:\d+) ", line)
-        assert url, "".join(lines) + proc.stderr.read()
+        url = _live_url(proc)
         got: dict[str, list] = {"/tf": [], "/robot_description": []}
-        with LiveClient(url.group(1), wait_s=10) as client:
+        with LiveClient(url, wait_s=10) as client:
             for topic, type_name in (("/tf", "tf2_msgs/msg/TFMessage"), ("/robot_description", "std_msgs/msg/String")):
                 channel = _wait_for(client, topic)
                 assert (channel["schemaName"], channel["encoding"]) == (type_name, "cdr")

@@ -133,26 +133,21 @@ class LifecycleManager:
         goal = _GOALS[transition]
         done: dict[str, bool] = {}
         looks: dict[str, Any] = {}
-        deadline = time.monotonic() + TRANSITION_TIMEOUT_S
-        look_at = time.monotonic() + ASK_AGAIN_S
-        while True:
+
+        def late() -> list[str]:
             for n, f in futures.items():
                 if n not in done and f.done():
                     done[n] = bool(f.result().success)
             for n, f in looks.items():
                 if n not in done and f.done() and f.result().current_state.label == goal:
                     done[n] = True
-            late = [n for n in futures if n not in done]
-            if not late:
-                return done
-            now = time.monotonic()
-            if now > deadline:
-                msg = f"{', '.join(late)} did not answer {transition} within {TRANSITION_TIMEOUT_S:g} s"
-                raise LifecycleError(msg)
-            if now >= look_at:
-                looks.update({n: self._clients(n)[0].call_async(GetState.Request()) for n in late})  # type: ignore[attr-defined]
-                look_at = now + ASK_AGAIN_S
-            self._executor.spin_once(timeout_sec=0.02)
+            return [n for n in futures if n not in done]
+
+        def look(names: list[str]) -> None:
+            looks.update({n: self._clients(n)[0].call_async(GetState.Request()) for n in names})  # type: ignore[attr-defined]
+
+        self._wait(late, look, transition)
+        return done
 
     def _answers(self, asks: Mapping[str, Callable[[], Any]], what: str) -> dict[str, Any]:
         """``{name: answer}``: each ask (a call that changes nothing, returning a future) made, and
@@ -160,24 +155,34 @@ class LifecycleManager:
         ``TRANSITION_TIMEOUT_S``; LifecycleError names those that did not answer ``what`` in time."""
         pending = {n: [ask()] for n, ask in asks.items()}
         answers: dict[str, Any] = {}
-        deadline = time.monotonic() + TRANSITION_TIMEOUT_S
-        ask_at = time.monotonic() + ASK_AGAIN_S
-        while True:
+
+        def late() -> list[str]:
             for n, futures in pending.items():
                 first = next((f for f in futures if f.done()), None) if n not in answers else None
                 if first is not None:
                     answers[n] = first.result()
-            late = [n for n in pending if n not in answers]
-            if not late:
-                return answers
+            return [n for n in pending if n not in answers]
+
+        def again(names: list[str]) -> None:
+            for n in names:
+                pending[n].append(asks[n]())
+
+        self._wait(late, again, what)
+        return answers
+
+    def _wait(self, late: Callable[[], list[str]], again: Callable[[list[str]], None], what: str) -> None:
+        """Serve the manager's node until ``late()`` names no one, calling ``again`` with those it
+        names every ``ASK_AGAIN_S``; LifecycleError names them after ``TRANSITION_TIMEOUT_S``."""
+        deadline = time.monotonic() + TRANSITION_TIMEOUT_S
+        again_at = time.monotonic() + ASK_AGAIN_S
+        while names := late():
             now = time.monotonic()
             if now > deadline:
-                msg = f"{', '.join(late)} did not answer {what} within {TRANSITION_TIMEOUT_S:g} s"
+                msg = f"{', '.join(names)} did not answer {what} within {TRANSITION_TIMEOUT_S:g} s"
                 raise LifecycleError(msg)
-            if now >= ask_at:
-                for n in late:
-                    pending[n].append(asks[n]())
-                ask_at = now + ASK_AGAIN_S
+            if now >= again_at:
+                again(names)
+                again_at = now + ASK_AGAIN_S
             self._executor.spin_once(timeout_sec=0.02)
 
     def set_parameters(self, node: str, values: Mapping[str, Any]) -> list[str]:
