@@ -42,14 +42,13 @@ def test_an_earlier_run_in_out_is_refused_and_replaced_whole_with_force(tmp_path
     again = _run("--scenario", "paper2", "--out", out, "--duration", "0.25", "--no-plots", "--quiet")
     _refused(again, f"--out {out} holds an earlier run", "--force")
     assert json.loads((out / "summary.json").read_text()) == before  # untouched
+    (out / "notes.txt").write_text("mine")  # a file of the user's own is not a run's
     forced = _run("--scenario", "paper2", "--out", out, "--duration", "0.25", "--no-plots", "--quiet", "--force")
     assert forced.returncode == 0, forced.stderr
     assert json.loads((out / "summary.json").read_text())["scenario"] == "paper2"
-    # Nothing of the first run is left beside the second (it made plots; the second did not).
+    # Nothing of the first run is left beside the second (it made plots; the second did not), and
+    # the user's own file is.
     assert not (out / "report.md").exists() and not (out / "fig2.png").exists()
-    (out / "notes.txt").write_text("mine")  # a file of the user's own is not a run's
-    assert _run("--scenario", "paper2", "--out", out, "--duration", "0.25", "--no-plots", "--quiet",
-                "--force").returncode == 0
     assert (out / "notes.txt").read_text() == "mine"
 
 

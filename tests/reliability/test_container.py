@@ -50,9 +50,10 @@ def _clock_gaps_s(bag: Path) -> float:
 
 
 def test_a_slow_reliable_subscriber_joining_mid_run_neither_slows_nor_stalls_the_loop(tmp_path: Path) -> None:
-    # Long enough that the tool (a Python process that takes seconds to start and be discovered
-    # on a loaded machine) joins while the loop runs: at about real time, some 10 s.
-    duration = "10.0"
+    # Long enough that the tool, started ahead and told to join once the loop runs, subscribes
+    # and is discovered (a second or two on a loaded machine) while the loop still runs: 5 s at
+    # about real time.
+    duration = "5.0"
     alone = LauncherRun(tmp_path / "alone", "--duration", duration, "--quiet")
     try:
         assert alone.wait(180) == 0, f"{alone.stdout}\n{alone.stderr}"
@@ -90,7 +91,7 @@ def test_a_slow_reliable_subscriber_joining_mid_run_neither_slows_nor_stalls_the
     timed = ("/diagnostics", "/rosout", "/parameter_events")
     assert {t: n for t, n in s["messages_recorded"].items() if t not in timed} == {
         t: n for t, n in base["messages_recorded"].items() if t not in timed}
-    assert s["steps"] == base["steps"] == 100_000
+    assert s["steps"] == base["steps"] == 50_000
     # No stall, and no pace but its own. A writer waiting for the tool (it takes one message in
     # 20 ms, KEEP_ALL) would stall for as long as the tool lives, seconds, or run at the tool's 50
     # messages a second, a few thousandths of its speed; the scheduler of a loaded machine alone
