@@ -10,6 +10,7 @@ the estimate of every step, and the message path computes what the single-proces
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +45,10 @@ def test_the_controller_answers_the_estimate_of_every_step(tmp_path: Path, isola
     for m in read_ros2_messages(str(tmp_path / "run" / "run.mcap"), topics=TOPICS):
         got[m.channel.topic].append(m.ros_msg)
     counts = {t: len(v) for t, v in got.items()}
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    # The summary's loss check covers the sensor's and the estimator's topics too.
+    assert {"/segway_sensor", "/fxts_estimator"} <= set(summary["nodes_final_diagnostics"])
+    assert {t: summary["messages_published"][t] for t in TOPICS} == counts and summary["messages_missing"] == {}
     assert counts == {"/segway/state": 2001, "/segway/imu": 201, "/segway/joint_states": 201,
                       "/segway/state_estimate": 2001, "/segway/boundary_state_estimate": 2,
                       "/segway/state_estimate_covariance": 201, "/segway/voltage": 2001}

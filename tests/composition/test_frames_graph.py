@@ -8,6 +8,7 @@ that schema must be the same type as rosbags' TFMessage.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -58,6 +59,11 @@ def test_the_bag_s_transforms_decode_as_ros2_s_and_follow_the_recorded_state(tmp
     opts = Options(scenario=str(scenario), out=tmp_path / "run", overrides=[], duration_s=0.2, plots=False, quiet=True)
     assert launcher.run(opts) == 0
     bag = tmp_path / "run" / "run.mcap"
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    # The summary's loss check covers the frames' topics: their final counts against the bag.
+    assert "/segway_frames" in summary["nodes_final_diagnostics"]
+    assert summary["messages_published"][TF] == summary["messages_recorded"][TF] == 11
+    assert summary["messages_published"][DESCRIPTION] == 1 and summary["messages_missing"] == {}
     states: dict[int, tuple[float, float]] = {}
     ours: list[list[tuple]] = []
     descriptions: list[str] = []

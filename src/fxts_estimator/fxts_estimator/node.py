@@ -32,7 +32,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from fxts_estimator.ekf import Ekf
 from fxts_estimator.parameters import PARAMS, settings_from
-from fxts_ros import params, process, qos, topics
+from fxts_ros import diagnostics, params, process, qos, topics
 from fxts_ros.component import Component
 from fxts_ros.held_output import HeldOutput
 from fxts_ros.host import Host
@@ -73,6 +73,8 @@ class EstimatorNode(Component):
         self._next_reading_ns = 0
         self._next_boundary_ns = 0
         self.skipped_readings = 0
+        self.diag = diagnostics.Diagnostics(self, status=self._status)
+        self.diag.track(self._est_pub, self._boundary_pub, self._cov_pub)
 
     # -- inputs (they store; poll() acts) ---------------------------------------------------
     def _on_state(self, state: StateSample) -> None:
@@ -142,6 +144,16 @@ class EstimatorNode(Component):
             cov.header.frame_id = FRAME_ID
             out.send(self._cov_pub.publish, cov)
 
+
+    def _status(self) -> tuple[int, str]:
+        self.diag.counters["skipped_readings"] = self.skipped_readings
+        if self.skipped_readings:
+            return diagnostics.WARN, f"{self.skipped_readings} sensor instants without a reading (predicted only)"
+        return diagnostics.OK, "estimating"
+
+    def finish(self) -> None:
+        """Final diagnostics (with the publish counts the summary checks), then the acknowledgements."""
+        self.diag.finish(self._est_pub, self._boundary_pub, self._cov_pub)
 
 def main(args: list[str] | None = None) -> int:
     """Entry point ``fxts_estimator``: the estimator alone in its process."""

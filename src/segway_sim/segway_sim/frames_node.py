@@ -18,7 +18,7 @@ from geometry_msgs.msg import TransformStamped
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
-from fxts_ros import params, process, qos, topics
+from fxts_ros import diagnostics, params, process, qos, topics
 from fxts_ros.component import Component
 from fxts_ros.held_output import HeldOutput
 from fxts_ros.host import Host
@@ -48,6 +48,8 @@ class FramesNode(Component):
         self._tf_pub = self.stream_publisher(TFMessage, topics.TF, qos.STREAM)
         self._description_pub = self.stream_publisher(String, topics.ROBOT_DESCRIPTION, qos.REFERENCE)
         self._out = HeldOutput(list(zip((self._tf_pub, self._description_pub), (want + [0, 0])[:2], strict=True)))
+        self.diag = diagnostics.Diagnostics(self, status=lambda: (diagnostics.OK, "publishing the frames"))
+        self.diag.track(self._tf_pub, self._description_pub)
         self._description: String | None = String(data=urdf(self.geometry))
         """Sent with the first poll (nothing may be published before the host has wired the recorder)."""
         self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, samples=True)
@@ -79,6 +81,10 @@ class FramesNode(Component):
             q.x, q.y, q.z, q.w = t.rotation
             msg.transforms.append(ts)
         return msg
+
+    def finish(self) -> None:
+        """Final diagnostics (with the publish counts the summary checks), then the acknowledgements."""
+        self.diag.finish(self._tf_pub, self._description_pub)
 
 
 def main(args: list[str] | None = None) -> int:

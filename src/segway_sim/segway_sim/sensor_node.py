@@ -23,7 +23,7 @@ from builtin_interfaces.msg import Time
 from fxts_msgs.msg import SegwayState
 from sensor_msgs.msg import Imu, JointState
 
-from fxts_ros import params, process, qos, topics
+from fxts_ros import diagnostics, params, process, qos, topics
 from fxts_ros.component import Component
 from fxts_ros.held_output import HeldOutput
 from fxts_ros.host import Host
@@ -56,6 +56,8 @@ class SensorNode(Component):
         self._imu_pub = self.stream_publisher(Imu, IMU, qos.STREAM)
         self._joint_pub = self.stream_publisher(JointState, JOINT_STATES, qos.STREAM)
         self._out = HeldOutput(list(zip((self._imu_pub, self._joint_pub), (want + [0, 0])[:2], strict=True)))
+        self.diag = diagnostics.Diagnostics(self, status=lambda: (diagnostics.OK, "measuring"))
+        self.diag.track(self._imu_pub, self._joint_pub)
         self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, samples=True)
 
     def _on_state(self, state: StateSample) -> None:
@@ -91,6 +93,10 @@ class SensorNode(Component):
             imu.orientation_covariance[0] = -1.0
         imu.linear_acceleration_covariance[0] = -1.0
         return imu, joints
+
+    def finish(self) -> None:
+        """Final diagnostics (with the publish counts the summary checks), then the acknowledgements."""
+        self.diag.finish(self._imu_pub, self._joint_pub)
 
 
 def main(args: list[str] | None = None) -> int:
