@@ -51,6 +51,10 @@ def test_the_controller_alone_remapped_answers_another_plant(procs, domain_id, t
     (["segway_frames", "--ros-args", "-p", "rate_hs:=10.0"],  # the nodes a scenario adds start alone too
      "launch.py node: unknown parameter segway_frames.rate_hs in -p rate_hs:=10.0 (did you mean 'rate_hz'?)"),
     (["segway_sensor", "--ros-args", "-p", "gyro_std:=.inf"], "launch.py node: segway_sensor.gyro_std must be finite"),
+    # A value the node itself would refuse is refused before it starts, in the node's words.
+    (["segway_frames", "--ros-args", "-p", "rate_hz:=5000.0"],
+     "launch.py node: segway_frames.rate_hz must be between 1 and 1000 (got 5000.0)"),
+    (["fxts_controller", "--ros-args", "-p", "c:=-1.0"], "launch.py node: fxts_controller.c must be finite and > 0"),
 ])
 def test_a_misspelt_or_mistyped_parameter_is_refused_before_the_node_starts(args, text) -> None:
     cp = subprocess.run([PY, LAUNCH, "node", *args], capture_output=True, text=True, timeout=60)

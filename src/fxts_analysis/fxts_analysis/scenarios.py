@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from fxts_ros.graph import ESTIMATOR, FRAMES, GRAPH, SENSOR, Graph, with_estimator, with_frames
+from fxts_ros.graph import ESTIMATOR, FRAMES, GRAPH, SENSOR, SHIPPED, Graph, with_estimator, with_frames
 
 from fxts_analysis.yamlfile import read_yaml
 from fxts_ros.numbers import as_number, is_number, load_yaml, number_text
@@ -530,15 +530,23 @@ def _check_with_nodes(s: Scenario) -> None:
             SensorSettings.from_mapping(values).check_step(s.value("segway_sim", "dt"))
         except ValueError as exc:
             raise ScenarioError(str(exc)) from None
-    for node, validate in _validators(s.graph).items():
-        if node not in s.params:
-            continue
-        values = {**s.defaults[node], **s.params[node]}
-        try:
-            validate(values)
-        except (ValueError, TypeError, KeyError) as exc:
-            text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            if node == "fxts_controller" and text.startswith("fxt."):
-                text = f"{node}.{text[4:]}"  # FxtParams' own names are the controller's parameters
-            msg = text if text.startswith(f"{node}.") else f"{node}: {text}"
-            raise ScenarioError(msg) from None
+    validators = _validators(s.graph)
+    for node in validators:
+        if node in s.params:
+            check_node(node, {**s.defaults[node], **s.params[node]}, validators)
+
+
+def check_node(node: str, values: dict[str, Any], validators: dict[str, Any] | None = None) -> None:
+    """Run ``node``'s own settings check on ``values`` (its whole table); ScenarioError with one
+    line naming the parameter, as the node itself would refuse it."""
+    validate = (validators if validators is not None else _validators(SHIPPED)).get(node)
+    if validate is None:
+        return
+    try:
+        validate(values)
+    except (ValueError, TypeError, KeyError) as exc:
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        if node == "fxts_controller" and text.startswith("fxt."):
+            text = f"{node}.{text[4:]}"  # FxtParams' own names are the controller's parameters
+        msg = text if text.startswith(f"{node}.") else f"{node}: {text}"
+        raise ScenarioError(msg) from None

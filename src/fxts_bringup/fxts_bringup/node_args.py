@@ -79,9 +79,10 @@ def _file_params(ros_args: Sequence[str], node: str, namespace: str) -> list[tup
 
 
 def check_parameters(node: str, ros_args: Sequence[str], namespace: str = "/") -> dict[str, Any]:
-    """The parameters ``ros_args`` give ``node`` (checked, typed); ValueError with one line for an
-    unknown one (naming the nearest) or a value of the wrong kind."""
-    from fxts_analysis.scenarios import ScenarioError, coerce, nearest  # noqa: PLC0415
+    """The parameters ``ros_args`` give ``node`` (checked, typed, and with the node's own settings
+    check on the values it will run with); ValueError with one line for an unknown one (naming the
+    nearest), a value of the wrong kind or one the node would refuse."""
+    from fxts_analysis.scenarios import ScenarioError, check_node, coerce, nearest  # noqa: PLC0415
     from fxts_ros.numbers import load_yaml  # noqa: PLC0415
 
     table = node_table(node)
@@ -105,6 +106,10 @@ def check_parameters(node: str, ros_args: Sequence[str], namespace: str = "/") -
             given[name] = value if default is None else coerce(node, name, value, default)
         except ScenarioError as exc:
             raise ValueError(f"{exc} ({where})") from None
+    try:
+        check_node(node, {**table, **given})
+    except ScenarioError as exc:
+        raise ValueError(str(exc)) from None
     return given
 
 
