@@ -73,3 +73,15 @@ def test_the_urdf_has_the_frames_the_transforms_name_and_the_same_geometry() -> 
 def test_bad_settings_are_refused_naming_the_parameter(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         FramesSettings(**kwargs).validate()
+
+
+def test_the_command_prints_the_urdf_and_refuses_a_bad_radius_in_one_line(capsys) -> None:  # noqa: ANN001
+    from segway_sim.frames import main
+
+    assert main([]) == 0
+    assert capsys.readouterr().out == urdf()
+    with pytest.raises(SystemExit) as info:
+        main(["--wheel-radius", "0"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err == "python -m segway_sim.frames: wheel_radius_m must be between 0.01 and 2 m (got 0.0)\n"

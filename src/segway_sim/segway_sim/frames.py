@@ -114,6 +114,21 @@ def urdf(geometry: Geometry = Geometry()) -> str:
 """
 
 
+def main(argv: list[str] | None = None) -> int:
+    """``python -m segway_sim.frames``: the URDF on stdout (for rviz, or a robot_state_publisher)."""
+    import argparse  # noqa: PLC0415
+
+    parser = argparse.ArgumentParser(prog="python -m segway_sim.frames",
+                                     description="Print the Segway's URDF (the robot segway_frames draws).")
+    parser.add_argument("--wheel-radius", type=float, default=Geometry.wheel_radius_m, metavar="M",
+                        help="wheel radius [m] (default: %(default)s, the sensor's)")
+    args = parser.parse_args(argv)
+    try:
+        sys.stdout.write(urdf(Geometry(wheel_radius_m=args.wheel_radius)))
+    except ValueError as exc:
+        parser.exit(2, f"{parser.prog}: {exc}\n")
+    return 0
+
+
 if __name__ == "__main__":
-    # python -m segway_sim.frames: the URDF on stdout (for rviz, or a robot_state_publisher)
-    sys.stdout.write(urdf())
+    sys.exit(main())
