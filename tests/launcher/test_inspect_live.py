@@ -76,7 +76,7 @@ def test_a_topic_without_publisher_is_said_to_be_waited_for_within_the_bound(dom
     assert cp.returncode == 1, (cp.stdout, cp.stderr)
     assert f"[{name}] waiting for a publisher on /nobody/here (domain {domain_id}; up to 2 s) ..." in cp.stderr
     assert cp.stderr.strip().splitlines()[-1] == (
-        f"launch.py {name}: no publisher of /nobody/here on domain {domain_id} within 2 s")
+        f"launch.py {name}: no publisher of /nobody/here discovered on domain {domain_id} within 2 s")
     assert "Traceback" not in cp.stderr and time.monotonic() - t0 < 60
 
 

@@ -208,8 +208,10 @@ def _wait_for_topic(node: Any, topic: str, stop: Stop, timeout_s: float, tool: s
             if not said:
                 print(f"[{tool}] waiting for a publisher on {topic} (domain {domain_id}; up to {timeout_s:g} s) ...",
                       file=sys.stderr)
-            print(f"launch.py {tool}: no publisher of {topic} on domain {domain_id} within {timeout_s:g} s",
-                  file=sys.stderr)
+            # Not "none exists": DDS may not have discovered it yet (seconds on a busy machine; the
+            # bound counts from the command's start).
+            print(f"launch.py {tool}: no publisher of {topic} discovered on domain {domain_id} within "
+                  f"{timeout_s:g} s", file=sys.stderr)
             return None
         time.sleep(0.05)
     return None
