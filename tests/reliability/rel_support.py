@@ -100,7 +100,12 @@ class LauncherRun:
         st = self.recorder_status()
         return (st.clock_ns or 0) / 1e9 if st is not None else 0.0
 
-    def wait_sim(self, t: float, timeout_s: float = 60.0) -> None:
+    def wait_sim(self, t: float, timeout_s: float = 300.0) -> None:
+        """Until the recorder reports simulated time ``t``. What ends a run that makes no progress
+        is the launcher's own bounds (each lifecycle transition 30 s, each start gate its timeout):
+        the run ending early fails the wait at once. ``timeout_s`` is only a net for a launcher
+        that hangs; an isolated run's start took more than 60 s at a load of 7 (two CPU burners
+        beside the suite), where it takes 16-19 s on a quiet machine."""
         deadline = time.monotonic() + timeout_s
         while self.sim_time() < t:
             assert self.proc.poll() is None, f"the run ended early:\n{self.stdout}\n{self.stderr}"
