@@ -95,3 +95,17 @@ def test_the_bag_s_transforms_decode_as_ros2_s_and_follow_the_recorded_state(tmp
     main = schema.data.decode().split("=" * 80)[0]
     carried = get_types_from_msg(main, "tf2_msgs/msg/TFMessage")["tf2_msgs/msg/TFMessage"]
     assert carried == store.fielddefs["tf2_msgs/msg/TFMessage"]
+
+
+UPSTREAM_TF_HASH = "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087"
+"""tf2_msgs/msg/TFMessage's type hash as ROS 2 Jazzy's own tf2_msgs reports it (``ros2 topic info -v
+/tf`` of a robot_state_publisher): DDS endpoints carry it, and ROS 2 tools compare it."""
+
+
+def test_the_built_tfmessage_has_ros_2_s_own_type_hash() -> None:
+    from fxts_ros.workspace import ament_prefixes
+
+    (description,) = [p / "share" / "tf2_msgs" / "msg" / "TFMessage.json" for p in ament_prefixes()
+                      if (p / "share" / "tf2_msgs" / "msg" / "TFMessage.json").is_file()][:1]
+    hashes = {h["type_name"]: h["hash_string"] for h in json.loads(description.read_text())["type_hashes"]}
+    assert hashes["tf2_msgs/msg/TFMessage"] == UPSTREAM_TF_HASH
