@@ -29,7 +29,7 @@ class HMonitor(Component):
         super().__init__("fxts_h_monitor", host=host)
         readers = int(self.declare_parameter("expected_subscribers", 0).value)
         self._pub = self.stream_publisher(Float64, H_TOPIC, qos.STREAM)
-        self._out = HeldOutput([(self._pub, readers)])
+        self._out = HeldOutput([self._pub], [readers])
         """Values received before the readers were there are kept until they are."""
         self.stream_subscription(ControllerStatus, topics.CONTROLLER_STATUS, self._on_status, qos.STREAM_SUB_LATE)
 

@@ -21,7 +21,7 @@ class Pub:
 
 def test_held_until_every_stream_has_its_readers_then_in_order_then_straight_through() -> None:
     a, b = Pub(), Pub()
-    out = HeldOutput([(a, 1), (b, 2)])
+    out = HeldOutput([a, b], [1, 2])
     assert out.holding and out.next_look(10.0) == math.inf  # nothing held yet: nothing to look for
     out.send(a.publish, "a0")
     out.send(b.publish, "b0")
@@ -39,6 +39,6 @@ def test_held_until_every_stream_has_its_readers_then_in_order_then_straight_thr
 
 def test_nothing_is_held_when_no_readers_are_named() -> None:
     a = Pub()
-    out = HeldOutput([(a, 0)])
+    out = HeldOutput([a], [])  # no count given: none waited for
     out.send(a.publish, "x")
     assert a.sent == ["x"] and not out.holding and out.next_look(0.0) == math.inf

@@ -57,12 +57,11 @@ class EstimatorNode(Component):
         self._period_ns = round(float(values["period_s"]) * _NS)  # type: ignore[arg-type]
         self._reading_ns = self.settings.period_ns
         self._dt_ns = round(self.settings.dt * _NS)
-        want = [int(n) for n in values["expected_subscribers"]]  # type: ignore[attr-defined]
         self._est_pub = self.stream_publisher(SegwayState, topics.STATE_ESTIMATE, qos.STREAM)
         self._boundary_pub = self.stream_publisher(SegwayState, topics.BOUNDARY_STATE_ESTIMATE, qos.REFERENCE)
         self._cov_pub = self.stream_publisher(StateCovariance, topics.STATE_COVARIANCE, qos.STREAM)
-        self._out = HeldOutput(list(zip((self._est_pub, self._boundary_pub, self._cov_pub), (want + [0, 0, 0])[:3],
-                                        strict=True)))
+        self._out = HeldOutput((self._est_pub, self._boundary_pub, self._cov_pub),
+                               values["expected_subscribers"])  # type: ignore[arg-type]
         self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, samples=True)
         self.stream_subscription(Imu, topics.IMU, self._on_imu, qos.STREAM_SUB)
         self.stream_subscription(JointState, topics.JOINT_STATES, self._on_joints, qos.STREAM_SUB)
@@ -153,7 +152,7 @@ class EstimatorNode(Component):
 
     def finish(self) -> None:
         """Final diagnostics (with the publish counts the summary checks), then the acknowledgements."""
-        self.diag.finish(self._est_pub, self._boundary_pub, self._cov_pub)
+        self.diag.finish()
 
 def main(args: list[str] | None = None) -> int:
     """Entry point ``fxts_estimator``: the estimator alone in its process."""

@@ -96,7 +96,8 @@ class Diagnostics:
     def finish(self, *publishers: Outlet, timeout_s: float = ACK_TIMEOUT_S, report_loss: bool = True) -> None:
         """A node's last act: the final status, then wait until every reliable subscriber outside
         the process (the recorder, when it runs in a process of its own) has acknowledged
-        everything sent on ``publishers`` and on /diagnostics (in-process readers have it all).
+        everything sent on ``publishers`` (by default the tracked outlets) and on /diagnostics
+        (in-process readers have it all).
 
         What a subscriber has not acknowledged when the process exits is lost, so the wait is
         long enough for a recorder that lags by seconds (two runs on two cores); it is said out
@@ -106,7 +107,7 @@ class Diagnostics:
         self.stop()
         self.publish()
         deadline = time.monotonic() + timeout_s
-        for pub in (*publishers, self.publisher):
+        for pub in (*(publishers or self._tracked), self.publisher):
             left = max(0.0, deadline - time.monotonic())
             if not pub.wait_for_all_acked(left) and report_loss:
                 self._node.get_logger().error(

@@ -28,10 +28,12 @@ class _Counted(Protocol):
 
 
 class HeldOutput:
-    """Publishes through ``send`` once every ``(publisher, count)`` of ``wanted`` has ``count`` readers."""
+    """Publishes through ``send`` once each of ``outlets`` has the readers ``counts`` names for it
+    (in the same order, as ``expected_subscribers`` lists them; a missing count is 0)."""
 
-    def __init__(self, wanted: Sequence[tuple[_Counted, int]]) -> None:
-        self._wanted = [(pub, n) for pub, n in wanted if n > 0]
+    def __init__(self, outlets: Sequence[_Counted], counts: Sequence[int]) -> None:
+        padded = ([int(n) for n in counts] + [0] * len(outlets))[:len(outlets)]
+        self._wanted = [(pub, n) for pub, n in zip(outlets, padded, strict=True) if n > 0]
         self._held: list[tuple[Callable[[Any], None], Any]] | None = [] if self._wanted else None
         """What was sent before the readers were there, with the call that publishes it; None once
         they are."""

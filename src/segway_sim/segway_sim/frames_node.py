@@ -23,13 +23,11 @@ from fxts_ros.component import Component
 from fxts_ros.held_output import HeldOutput
 from fxts_ros.host import Host
 from fxts_ros.samples import StateSample
+from fxts_ros.timebase import stamp_from_ns
 from segway_sim.frames import Geometry, transforms, urdf
 from segway_sim.frames_parameters import PARAMS, settings_from
 
 __all__ = ["FramesNode", "main"]
-
-_NS = 1_000_000_000
-
 
 class FramesNode(Component):
     """Publishes the robot's transforms at ``rate_hz`` and its URDF once."""
@@ -41,13 +39,12 @@ class FramesNode(Component):
         values = params.declare(self, PARAMS)
         self.settings = settings_from(values)
         self.geometry = Geometry(wheel_radius_m=self.settings.wheel_radius_m)
-        want = [int(n) for n in values["expected_subscribers"]]  # type: ignore[attr-defined]
         self._period_ns = self.settings.period_ns
         self._next_ns = 0
         self._pending: list[StateSample] = []
         self._tf_pub = self.stream_publisher(TFMessage, topics.TF, qos.STREAM)
         self._description_pub = self.stream_publisher(String, topics.ROBOT_DESCRIPTION, qos.REFERENCE)
-        self._out = HeldOutput(list(zip((self._tf_pub, self._description_pub), (want + [0, 0])[:2], strict=True)))
+        self._out = HeldOutput((self._tf_pub, self._description_pub), values["expected_subscribers"])  # type: ignore[arg-type]
         self.diag = diagnostics.Diagnostics(self, status=lambda: (diagnostics.OK, "publishing the frames"))
         self.diag.track(self._tf_pub, self._description_pub)
         self._description: String | None = String(data=urdf(self.geometry))
@@ -70,11 +67,11 @@ class FramesNode(Component):
         return out.next_look(now)
 
     def _message(self, state: StateSample) -> TFMessage:
-        sec, nanosec = divmod(state.t_ns, _NS)
+        stamp = stamp_from_ns(state.t_ns)
         msg = TFMessage()
         for t in transforms(state.p, state.theta, self.geometry):
             ts = TransformStamped()
-            ts.header.stamp.sec, ts.header.stamp.nanosec = sec, nanosec
+            ts.header.stamp = stamp
             ts.header.frame_id, ts.child_frame_id = t.parent, t.child
             tr, q = ts.transform.translation, ts.transform.rotation
             tr.x, tr.y, tr.z = t.translation
@@ -84,7 +81,7 @@ class FramesNode(Component):
 
     def finish(self) -> None:
         """Final diagnostics (with the publish counts the summary checks), then the acknowledgements."""
-        self.diag.finish(self._tf_pub, self._description_pub)
+        self.diag.finish()
 
 
 def main(args: list[str] | None = None) -> int:

@@ -44,7 +44,6 @@ class SensorNode(Component):
     def __init__(self, *, host: Host) -> None:
         super().__init__("segway_sensor", host=host)
         values = params.declare(self, PARAMS)
-        want = [int(n) for n in values["expected_subscribers"]]
         self.settings = settings_from(values)
         self.model = SensorModel(self.settings)
         self._period_ns = self.settings.period_ns
@@ -55,7 +54,7 @@ class SensorNode(Component):
         self._pending: list[StateSample] = []
         self._imu_pub = self.stream_publisher(Imu, IMU, qos.STREAM)
         self._joint_pub = self.stream_publisher(JointState, JOINT_STATES, qos.STREAM)
-        self._out = HeldOutput(list(zip((self._imu_pub, self._joint_pub), (want + [0, 0])[:2], strict=True)))
+        self._out = HeldOutput((self._imu_pub, self._joint_pub), values["expected_subscribers"])  # type: ignore[arg-type]
         self.diag = diagnostics.Diagnostics(self, status=lambda: (diagnostics.OK, "measuring"))
         self.diag.track(self._imu_pub, self._joint_pub)
         self.stream_subscription(SegwayState, topics.STATE, self._on_state, qos.STREAM_SUB, samples=True)
@@ -96,7 +95,7 @@ class SensorNode(Component):
 
     def finish(self) -> None:
         """Final diagnostics (with the publish counts the summary checks), then the acknowledgements."""
-        self.diag.finish(self._imu_pub, self._joint_pub)
+        self.diag.finish()
 
 
 def main(args: list[str] | None = None) -> int:
